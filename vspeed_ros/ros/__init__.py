@@ -1,0 +1,1 @@
+"""rclpy nodes, message conversion and bag tools of vspeed_ros."""
