@@ -30,8 +30,9 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>python3-numba</exec_depend>
-  <exec_depend>python3-rosbags-pip</exec_depend>
+  <!-- numba and rosbags have no rosdep key for Ubuntu 24.04 (noble):
+       install them with `pip install -r requirements/apt-ros.txt`
+       (see README, "On a machine with ROS 2 Jazzy from apt"). -->
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>
