@@ -1,0 +1,387 @@
+"""
+Command-line calibration: intrinsics from a chessboard, the road plane, a visual check.
+
+::
+
+    calibrate intrinsics --images 'DIR/*.jpg' --board 9x6 --square 0.025 -o camera.yaml
+    calibrate road --intrinsics camera.yaml --points points.csv -o road.yaml
+    calibrate road --points points.csv --size 640x480 -o road.yaml     # homography
+    calibrate check road.yaml --image frame.png -o check.png
+"""
+
+import argparse
+import csv
+import glob
+from pathlib import Path
+import sys
+
+import cv2
+import numpy as np
+from vspeed_ros.core.calibration import (calibration_from_dict, check_image_size,
+                                         Intrinsics, intrinsics_to_dict,
+                                         load_calibration, load_intrinsics,
+                                         save_calibration, save_intrinsics)
+from vspeed_ros.core.chessboard import calibrate_chessboard, parse_board
+from vspeed_ros.core.road_grid import draw_road_grid
+
+PROG = 'calibrate'
+
+
+def _progress(text: str) -> None:
+    """
+    Print a progress line on stderr.
+
+    Parameters
+    ----------
+    text : str
+        The line.
+
+    """
+    print(f'{PROG}: {text}', file=sys.stderr, flush=True)
+
+
+def _parse_size(text: str) -> tuple:
+    """
+    Parse ``WIDTHxHEIGHT``.
+
+    Parameters
+    ----------
+    text : str
+        Such as ``640x480``.
+
+    Returns
+    -------
+    tuple of int
+        ``(width, height)``.
+
+    Raises
+    ------
+    ValueError
+        If malformed or not positive.
+
+    """
+    try:
+        width, height = (int(p) for p in text.lower().split('x'))
+    except ValueError as err:
+        raise ValueError(f'--size: expected WIDTHxHEIGHT such as 640x480, got {text!r}') \
+            from err
+    if width <= 0 or height <= 0:
+        raise ValueError(f'--size: must be positive, got {text!r}')
+    return width, height
+
+
+def read_points_csv(path: str) -> tuple:
+    """
+    Read ground points from a CSV of ``u,v,x,y`` rows.
+
+    A first row that is not numeric is taken as a header; empty lines and
+    lines starting with ``#`` are skipped.
+
+    Parameters
+    ----------
+    path : str
+        CSV file.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``(pixels, world)``, ``(N, 2)`` each.
+
+    Raises
+    ------
+    ValueError
+        Naming the file and line of a malformed row.
+
+    """
+    rows = []
+    try:
+        with open(path, newline='') as stream:
+            for number, row in enumerate(csv.reader(stream), start=1):
+                cells = [c.strip() for c in row]
+                if not cells or not any(cells) or cells[0].startswith('#'):
+                    continue
+                try:
+                    values = [float(c) for c in cells]
+                except ValueError as err:
+                    if not rows and number == 1:
+                        continue  # header
+                    raise ValueError(f'{path}: line {number}: not a number ({err})') from err
+                if len(values) != 4:
+                    raise ValueError(f'{path}: line {number}: expected 4 values u,v,x,y, '
+                                     f'got {len(values)}')
+                rows.append(values)
+    except OSError as err:
+        raise ValueError(f'{path}: cannot read ({err.strerror})') from err
+    data = np.array(rows, dtype=np.float64).reshape(-1, 4)
+    return data[:, :2], data[:, 2:]
+
+
+def _parse_reference(text: str) -> dict:
+    """
+    Parse ``--reference u1,v1,u2,v2,meters``.
+
+    Parameters
+    ----------
+    text : str
+        Five comma-separated numbers.
+
+    Returns
+    -------
+    dict
+        A ``reference_distance`` block.
+
+    Raises
+    ------
+    ValueError
+        If there are not five numbers.
+
+    """
+    try:
+        values = [float(p) for p in text.split(',')]
+    except ValueError as err:
+        raise ValueError(f'--reference: expected u1,v1,u2,v2,meters, got {text!r}') from err
+    if len(values) != 5:
+        raise ValueError(f'--reference: expected 5 values u1,v1,u2,v2,meters, got {text!r}')
+    return {'pixels': [values[0:2], values[2:4]], 'meters': values[4]}
+
+
+def _read_frame(path: str) -> np.ndarray:
+    """
+    Read an image, or the first frame of a video.
+
+    Parameters
+    ----------
+    path : str
+        Image or video file.
+
+    Returns
+    -------
+    numpy.ndarray
+        BGR image.
+
+    Raises
+    ------
+    ValueError
+        If nothing can be read.
+
+    """
+    image = cv2.imread(path, cv2.IMREAD_COLOR)
+    if image is None:
+        capture = cv2.VideoCapture(path)
+        ok, image = capture.read()
+        capture.release()
+        if not ok:
+            raise ValueError(f'{path}: not a readable image or video')
+    return image
+
+
+def cmd_intrinsics(args: argparse.Namespace) -> int:
+    """
+    Run ``calibrate intrinsics``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed arguments.
+
+    Returns
+    -------
+    int
+        Exit status.
+
+    """
+    paths = sorted({p for pattern in args.images for p in
+                    (glob.glob(str(Path(pattern) / '*')) if Path(pattern).is_dir()
+                     else glob.glob(pattern))})
+    if not paths:
+        raise ValueError(f'--images: no file matches {" ".join(args.images)}')
+    board = parse_board(args.board)
+    result = calibrate_chessboard(paths, board, args.square, rational=args.rational,
+                                  progress=_progress)
+    intrinsics = Intrinsics(result.camera_matrix, result.dist_coeffs,
+                            result.distortion_model, result.width, result.height,
+                            args.name)
+    save_intrinsics(intrinsics, args.output)
+    K = result.camera_matrix
+    print(f'RMS reprojection error: {result.rms_px:.4f} px '
+          f'({len(result.per_image_px)} images used, {len(result.rejected)} rejected)')
+    print(f'fx={K[0, 0]:.3f} fy={K[1, 1]:.3f} cx={K[0, 2]:.3f} cy={K[1, 2]:.3f} '
+          f'{result.distortion_model}: {np.array2string(result.dist_coeffs, precision=5)}')
+    for name, error in result.per_image_px.items():
+        print(f'  {name}: {error:.4f} px')
+    for name, reason in result.rejected.items():
+        print(f'  rejected {name}: {reason}')
+    print(f'wrote {args.output}')
+    return 0
+
+
+def cmd_road(args: argparse.Namespace) -> int:
+    """
+    Run ``calibrate road``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed arguments.
+
+    Returns
+    -------
+    int
+        Exit status.
+
+    """
+    pixels, world = read_points_csv(args.points)
+    if args.intrinsics:
+        d = intrinsics_to_dict(load_intrinsics(args.intrinsics))
+        if args.name:
+            d['camera_name'] = args.name
+    else:
+        if args.size:
+            width, height = _parse_size(args.size)
+        elif args.image:
+            height, width = _read_frame(args.image).shape[:2]
+        else:
+            raise ValueError('--size: the image size is needed without --intrinsics '
+                             '(give --size WxH or --image frame.png)')
+        d = {'image_width': width, 'image_height': height}
+        if args.name:
+            d['camera_name'] = args.name
+    d['ground_points'] = [{'pixel': p.tolist(), 'world': w.tolist()}
+                          for p, w in zip(pixels, world)]
+    if args.reference:
+        d['reference_distance'] = _parse_reference(args.reference)
+    try:
+        cal = calibration_from_dict(d)
+    except ValueError as err:
+        raise ValueError(f'{args.points}: {err}') from err
+    print(f'mode: {cal.mode}, RMS reprojection error {cal.reprojection_error_px:.4f} px')
+    for i, (p, w, e) in enumerate(zip(pixels, world, cal.point_errors_px)):
+        print(f'  point {i}: pixel ({p[0]:.2f}, {p[1]:.2f}) road ({w[0]:.3f}, {w[1]:.3f}) '
+              f'error {e:.4f} px')
+    if cal.camera is not None:
+        c = cal.camera.camera_center
+        # Pitch: angle of the optical axis (third row of R) below the horizon.
+        pitch = np.degrees(np.arcsin(np.clip(-cal.camera.R[2, 2], -1.0, 1.0)))
+        print(f'camera at ({c[0]:.3f}, {c[1]:.3f}, {c[2]:.3f}) m, {pitch:.2f} deg below '
+              f'the horizon')
+    if cal.reference is not None:
+        print(f'reference distance: ctod = {cal.scale:.6f}')
+    save_calibration(cal, args.output)
+    print(f'wrote {args.output}')
+    return 0
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    """
+    Run ``calibrate check``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed arguments.
+
+    Returns
+    -------
+    int
+        Exit status.
+
+    """
+    cal = load_calibration(args.calibration)
+    frame = _read_frame(args.image)
+    try:
+        check_image_size(cal, frame.shape[1], frame.shape[0])
+    except ValueError as err:
+        raise ValueError(f'{args.image}: {err}') from err
+    out = draw_road_grid(frame, cal.mapping, spacing=args.spacing,
+                         ground_pixels=cal.ground_pixels, ground_world=cal.ground_world,
+                         reference=cal.reference)
+    if not cv2.imwrite(args.output, out):
+        raise ValueError(f'{args.output}: cannot write the image')
+    error = cal.reprojection_error_px
+    print(f'mode: {cal.mode}' + ('' if error is None else f', RMS {error:.4f} px')
+          + f'; wrote {args.output}')
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """
+    Build the argument parser.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        Parser with the ``intrinsics``, ``road`` and ``check`` sub-commands.
+
+    """
+    parser = argparse.ArgumentParser(
+        prog=PROG, description='Calibrate a traffic camera: intrinsics from chessboard '
+        'photos, the road plane from measured ground points, and a visual check.')
+    sub = parser.add_subparsers(dest='command', required=True)
+
+    p = sub.add_parser('intrinsics', help='intrinsics from chessboard photographs',
+                       description='Detect a chessboard in each image (sub-pixel corners), '
+                       'fit K and the distortion, write a ROS camera_calibration YAML.')
+    p.add_argument('--images', nargs='+', required=True,
+                   help="image glob(s) or directories, e.g. 'calib/*.jpg' (quote the glob)")
+    p.add_argument('--board', required=True, help='inner corners COLSxROWS, e.g. 9x6')
+    p.add_argument('--square', type=float, default=0.025,
+                   help='square side in metres (default 0.025; does not change K)')
+    p.add_argument('--rational', action='store_true',
+                   help='fit the 8-coefficient rational_polynomial model')
+    p.add_argument('--name', default='camera', help='camera_name written to the file')
+    p.add_argument('-o', '--output', required=True, help='output YAML (camera.yaml)')
+    p.set_defaults(func=cmd_intrinsics)
+
+    p = sub.add_parser('road', help='locate the road plane from ground points',
+                       description='Solve the camera pose (with --intrinsics) or a plane '
+                       'homography (without) from measured ground points, write road.yaml.')
+    p.add_argument('--points', required=True,
+                   help='CSV of u,v,x,y rows: pixel and road position in metres (>= 4, '
+                   'spread over the road, not on one line)')
+    p.add_argument('--intrinsics', help='camera.yaml from "calibrate intrinsics" '
+                   '(omit for a distortion-free homography)')
+    p.add_argument('--size', help='image size WxH (needed without --intrinsics)')
+    p.add_argument('--image', help='a frame of the camera, to take the image size from')
+    p.add_argument('--reference', help='u1,v1,u2,v2,meters: two road pixels and their '
+                   'measured distance; rescales road coordinates by ctod')
+    p.add_argument('--name', help='camera_name written to the file')
+    p.add_argument('-o', '--output', required=True, help='output YAML (road.yaml)')
+    p.set_defaults(func=cmd_road)
+
+    p = sub.add_parser('check', help='draw the road grid over a frame',
+                       description='Draw the road grid (every metre, labelled every 5 m), '
+                       'the ground points (circle: clicked, cross: re-projected) and the '
+                       'reference distance over a frame.')
+    p.add_argument('calibration', help='calibration YAML (road.yaml)')
+    p.add_argument('--image', required=True, help='a frame (image, or a video: first frame)')
+    p.add_argument('--spacing', type=float, default=1.0, help='grid spacing in metres')
+    p.add_argument('-o', '--output', required=True, help='output image (check.png)')
+    p.set_defaults(func=cmd_check)
+    return parser
+
+
+def main(argv: list | None = None) -> int:
+    """
+    Run the ``calibrate`` command.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Arguments (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        0 on success, 1 on bad input (one-line message on stderr).
+
+    """
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except ValueError as err:
+        print(f'{PROG}: error: {err}', file=sys.stderr)
+        return 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())
