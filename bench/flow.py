@@ -1,0 +1,322 @@
+#!/usr/bin/env python3
+"""
+Benchmark of the motion core: flow methods, the Jacobi sweep, segmentation.
+
+Not a test. Prints a table (ms/frame per method and size, ms per Jacobi
+iteration against the memory floor, segmentation + blobs, endpoint errors on
+the synthetic cases) and writes JSON with --json. Single-threaded by default
+(numba and OpenCV threads set to 1) for the one-core targets.
+"""
+
+import argparse
+import json
+import os
+import sys
+import time
+
+# Thread counts must be fixed before numba and OpenCV start their pools.
+_THREADS = '1'
+if '--threads' in sys.argv:
+    _THREADS = sys.argv[sys.argv.index('--threads') + 1]
+os.environ.setdefault('NUMBA_NUM_THREADS', _THREADS)
+
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
+
+from vspeed_ros.core.blobs import find_blobs  # noqa: E402
+from vspeed_ros.core.flow import make_flow_estimator  # noqa: E402
+from vspeed_ros.core.flow.hs_kernels import hs_coefficients, hs_jacobi  # noqa: E402
+from vspeed_ros.core.flow.synthetic import (endpoint_error, shifted_pair,  # noqa: E402
+                                            vehicle_pair)
+from vspeed_ros.core.segmentation import MotionSegmenter  # noqa: E402
+
+SIZES = ((160, 120), (320, 240), (640, 480), (1280, 720))
+VARIANTS = (
+    ('hs', 'hs', {}),
+    ('hs_pyramid', 'hs_pyramid', {}),
+    ('hs_pyramid quality', 'hs_pyramid', {'warps': 2, 'median': 5, 'iterations': 20}),
+    ('lk', 'lk', {}),
+    ('lk_pyramid', 'lk_pyramid', {}),
+    ('farneback', 'farneback', {}),
+    ('dis medium', 'dis', {}),
+    ('dis ultrafast', 'dis', {'preset': 'ultrafast'}),
+)
+SHIFTS = ((0.5, 0.0), (2.0, 0.0), (1.3, -0.7))
+# Bytes one Jacobi sweep touches per pixel: reads ax, ay, at, u, v and
+# writes u, v, float32 each (neighbours come from cache).
+JACOBI_BYTES_PER_PIXEL = 7 * 4
+
+
+def log(message: str) -> None:
+    """
+    Print progress on stderr.
+
+    Parameters
+    ----------
+    message : str
+        Text to print.
+
+    """
+    print(message, file=sys.stderr, flush=True)
+
+
+def timed(function, repeats: int) -> float:
+    """
+    Return the best wall time of a call in ms, after one warm-up call.
+
+    The best of several calls, not the median: on a shared machine the
+    other processes only ever add time.
+
+    Parameters
+    ----------
+    function : callable
+        Called without arguments.
+    repeats : int
+        Number of timed calls.
+
+    Returns
+    -------
+    float
+        Best time in milliseconds.
+
+    """
+    function()
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        function()
+        times.append(time.perf_counter() - start)
+    return 1000.0 * min(times)
+
+
+def copy_bandwidth(megabytes: int = 128) -> float:
+    """
+    Measure the memory-copy bandwidth (bytes read + written per second).
+
+    Parameters
+    ----------
+    megabytes : int
+        Buffer size, well beyond the caches.
+
+    Returns
+    -------
+    float
+        Bandwidth in GB/s.
+
+    """
+    source = np.ones(megabytes * 2 ** 20 // 4, np.float32)
+    target = np.empty_like(source)
+    best = min(timed(lambda: np.copyto(target, source), 1) for _ in range(7))
+    return 2 * source.nbytes / (best / 1000.0) / 1e9
+
+
+def jacobi_ms(width: int, height: int, iterations: int = 50) -> float:
+    """
+    Return the time of one Jacobi sweep in ms.
+
+    Parameters
+    ----------
+    width, height : int
+        Image size.
+    iterations : int
+        Sweeps per timed call.
+
+    Returns
+    -------
+    float
+        Milliseconds per sweep.
+
+    """
+    rng = np.random.default_rng(0)
+    e1 = rng.random((height, width), dtype=np.float32)
+    e2 = rng.random((height, width), dtype=np.float32)
+    zero = np.zeros_like(e1)
+    ax, ay, at = (np.empty_like(e1) for _ in range(3))
+    hs_coefficients(e1, e2, zero, zero, 1e-3, False, ax, ay, at)
+    buffers = [np.zeros_like(e1) for _ in range(4)]
+    return timed(lambda: hs_jacobi(ax, ay, at, *buffers, iterations), 5) / iterations
+
+
+def segmentation_ms(width: int, height: int) -> float:
+    """
+    Return the time of threshold + median + morphology + blobs in ms.
+
+    Parameters
+    ----------
+    width, height : int
+        Image size.
+
+    Returns
+    -------
+    float
+        Milliseconds per frame.
+
+    """
+    prev, next_, _ = vehicle_pair((height, width), box=(
+        width // 4, height * 3 // 8, width * 3 // 10, height // 4), seed=3)
+    flow = make_flow_estimator('hs_pyramid').compute(prev, next_)
+    segmenter = MotionSegmenter()
+    return timed(lambda: find_blobs(segmenter.segment(flow), flow, min_area=50), 30)
+
+
+def accuracy(width: int, height: int) -> dict:
+    """
+    Return the mean endpoint errors of every variant on the synthetic cases.
+
+    Parameters
+    ----------
+    width, height : int
+        Size of the synthetic frames.
+
+    Returns
+    -------
+    dict
+        variant -> case -> endpoint error in px.
+
+    """
+    shape = (height, width)
+    cases = {}
+    for shift in SHIFTS:
+        prev, next_ = shifted_pair(shape, shift, seed=1)
+        truth = np.zeros(shape + (2,), np.float32)
+        truth[..., 0], truth[..., 1] = shift
+        cases[f'shift {shift[0]:g},{shift[1]:g}'] = (prev, next_, truth, None)
+    box = (width // 4, height * 3 // 8, width * 3 // 10, height // 4)
+    prev, next_, truth = vehicle_pair(shape, box=box, speed=4)
+    cases['vehicle 4px'] = (prev, next_, truth, truth[..., 0] > 0)
+    cases['road around it'] = (prev, next_, truth, truth[..., 0] == 0)
+    result = {}
+    for label, method, options in VARIANTS:
+        estimator = make_flow_estimator(method, **options)
+        errors = {}
+        for case, (first, second, truth, where) in cases.items():
+            estimator.reset()
+            errors[case] = endpoint_error(estimator.compute(first, second), truth, where)
+        result[label] = errors
+        log(f'[accuracy] {label}: ' + ', '.join(f'{v:.3f}' for v in errors.values()))
+    return result
+
+
+def speed(sizes, repeats: int) -> dict:
+    """
+    Return ms/frame of every variant at every size.
+
+    Parameters
+    ----------
+    sizes : sequence of tuple
+        ``(W, H)`` sizes.
+    repeats : int
+        Timed calls per measurement.
+
+    Returns
+    -------
+    dict
+        variant -> ``'WxH'`` -> ms/frame.
+
+    """
+    result = {label: {} for label, _, _ in VARIANTS}
+    for width, height in sizes:
+        prev, next_, _ = vehicle_pair((height, width), box=(
+            width // 4, height * 3 // 8, width * 3 // 10, height // 4))
+        frames = [np.round(f * 255).astype(np.uint8) for f in (prev, next_)]
+        for label, method, options in VARIANTS:
+            estimator = make_flow_estimator(method, **options)
+            result[label][f'{width}x{height}'] = timed(
+                lambda est=estimator: est.compute(*frames), repeats)
+        log(f'[speed] {width}x{height} done')
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    """
+    Run the benchmark.
+
+    Parameters
+    ----------
+    argv : list of str or None
+        Command-line arguments (default: sys.argv).
+
+    Returns
+    -------
+    int
+        Exit status.
+
+    """
+    parser = argparse.ArgumentParser(
+        description='Benchmark the motion core (flow, Jacobi sweep, segmentation).')
+    parser.add_argument('--json', metavar='PATH', help='also write the results as JSON')
+    parser.add_argument('--threads', default=_THREADS,
+                        help='numba and OpenCV threads (default 1: the one-core figures)')
+    parser.add_argument('--repeats', type=int, default=7, help='timed calls per figure')
+    parser.add_argument('--accuracy-size', default='640x480', metavar='WxH',
+                        help='size of the synthetic accuracy cases (default 640x480)')
+    parser.add_argument('--quick', action='store_true', help='only 160x120 and 320x240')
+    args = parser.parse_args(argv)
+    try:
+        acc_w, acc_h = (int(n) for n in args.accuracy_size.lower().split('x'))
+    except ValueError:
+        print(f'bench/flow.py: --accuracy-size {args.accuracy_size!r}: expected WxH',
+              file=sys.stderr)
+        return 2
+    cv2.setNumThreads(int(args.threads))
+    sizes = SIZES[:2] if args.quick else SIZES
+    log('[bench] memory-copy bandwidth')
+    bandwidth = copy_bandwidth()
+    jacobi = {}
+    for width, height in sizes:
+        measured = jacobi_ms(width, height)
+        floor = width * height * JACOBI_BYTES_PER_PIXEL / (bandwidth * 1e9) * 1000.0
+        jacobi[f'{width}x{height}'] = {'ms': measured, 'floor_ms': floor,
+                                       'ratio': measured / floor}
+    log('[bench] segmentation + blobs')
+    segmentation = {f'{w}x{h}': segmentation_ms(w, h) for w, h in sizes}
+    log('[bench] flow methods')
+    flow = speed(sizes, args.repeats)
+    log(f'[bench] accuracy at {acc_w}x{acc_h}')
+    errors = accuracy(acc_w, acc_h)
+    report = {'threads': int(args.threads), 'copy_bandwidth_gbps': bandwidth,
+              'jacobi_bytes_per_pixel': JACOBI_BYTES_PER_PIXEL, 'jacobi': jacobi,
+              'segmentation_ms': segmentation, 'flow_ms': flow,
+              'accuracy_size': f'{acc_w}x{acc_h}', 'endpoint_error_px': errors,
+              'hs_pyramid_options': make_flow_estimator('hs_pyramid').options}
+    print_table(report, sizes)
+    if args.json:
+        with open(args.json, 'w', encoding='utf-8') as stream:
+            json.dump(report, stream, indent=2)
+    return 0
+
+
+def print_table(report: dict, sizes) -> None:
+    """
+    Print the results as plain-text tables on stdout.
+
+    Parameters
+    ----------
+    report : dict
+        The results of :func:`main`.
+    sizes : sequence of tuple
+        ``(W, H)`` sizes measured.
+
+    """
+    keys = [f'{w}x{h}' for w, h in sizes]
+    print(f"threads: {report['threads']}, memory-copy bandwidth "
+          f"{report['copy_bandwidth_gbps']:.1f} GB/s (read + write)")
+    print(f"\n{'ms/frame (best of N)':<20}" + ''.join(f'{k:>12}' for k in keys))
+    for label, row in report['flow_ms'].items():
+        print(f'{label:<20}' + ''.join(f'{row[k]:>12.2f}' for k in keys))
+    print(f"{'segment + blobs':<20}" + ''.join(
+        f"{report['segmentation_ms'][k]:>12.2f}" for k in keys))
+    print(f"\n{'Jacobi sweep':<20}" + ''.join(
+        f'{k:>12}' for k in keys) + f"  ({report['jacobi_bytes_per_pixel']} B/px)")
+    for field, name in (('ms', 'ms/iteration'), ('floor_ms', 'memory floor ms'),
+                        ('ratio', 'ratio to floor')):
+        print(f'{name:<20}' + ''.join(f"{report['jacobi'][k][field]:>12.3f}" for k in keys))
+    cases = list(next(iter(report['endpoint_error_px'].values())))
+    print(f"\nendpoint error px at {report['accuracy_size']}")
+    print(f"{'':<20}" + ''.join(f'{c:>16}' for c in cases))
+    for label, row in report['endpoint_error_px'].items():
+        print(f'{label:<20}' + ''.join(f'{row[c]:>16.3f}' for c in cases))
+
+
+if __name__ == '__main__':
+    sys.exit(main())

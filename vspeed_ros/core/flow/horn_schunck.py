@@ -1,0 +1,170 @@
+"""
+Horn-Schunck optical flow: the classic single-scale form and the pyramid.
+
+The classic form is the dissertation's chapter 3.5 to the letter: derivatives
+over the 2x2x2 cube of the two frames, the weighted neighbour average and the
+Jacobi iteration (eq. 3.8)
+
+    u = ubar - Ix (Ix ubar + Iy vbar + It) / (alpha^2 + Ix^2 + Iy^2)
+    v = vbar - Iy (Ix ubar + Iy vbar + It) / (alpha^2 + Ix^2 + Iy^2)
+
+It underestimates any motion over about 1 px, so the pyramid form runs the
+same iteration coarse to fine, warping the second frame by the current flow
+(bicubic) at each level and solving for the total flow there.
+"""
+
+import cv2
+import numpy as np
+
+from vspeed_ros.core.flow.base import FlowEstimator, Option
+from vspeed_ros.core.flow.hs_kernels import hs_coefficients, hs_jacobi
+from vspeed_ros.core.flow.pyramid import (build_pyramid, resize_flow, resize_flow_field,
+                                          warp_image)
+
+
+def _solve_level(e1: np.ndarray, e2: np.ndarray, u: np.ndarray, v: np.ndarray,
+                 alpha: float, iterations: int,
+                 linearise: bool) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Run the Horn-Schunck iteration on one pair, starting from ``u, v``.
+
+    Parameters
+    ----------
+    e1, e2 : numpy.ndarray
+        ``(H, W)`` float32 frames (``e2`` warped by ``u, v`` if linearise).
+    u, v : numpy.ndarray
+        ``(H, W)`` float32 starting flow (overwritten).
+    alpha : float
+        Smoothness weight.
+    iterations : int
+        Jacobi sweeps.
+    linearise : bool
+        Solve for the total flow about ``u, v`` (warped frames).
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        The flow after the iterations.
+
+    """
+    shape = e1.shape
+    ax = np.empty(shape, np.float32)
+    ay = np.empty(shape, np.float32)
+    at = np.empty(shape, np.float32)
+    hs_coefficients(e1, e2, u, v, alpha * alpha, linearise, ax, ay, at)
+    return hs_jacobi(ax, ay, at, u, v, np.empty(shape, np.float32),
+                     np.empty(shape, np.float32), iterations)
+
+
+def _stack(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    # Interleave the planes into the (H, W, 2) result in one pass.
+    return cv2.merge([u, v])
+
+
+class HornSchunck(FlowEstimator):
+    """
+    Classic single-scale Horn-Schunck (chapter 3.5), as the seed's block.
+
+    Parameters
+    ----------
+    alpha : float
+        Smoothness weight (intensity on 0..1 per px); larger is smoother.
+    iterations : int
+        Jacobi iterations.
+    warm_start : bool
+        Start from the previous call's flow instead of zero.
+
+    """
+
+    name = 'hs'
+    OPTIONS = {
+        'alpha': Option(0.02, float, low=1e-6, high=10.0, doc='smoothness weight'),
+        'iterations': Option(100, int, low=1, high=100000, doc='Jacobi iterations'),
+        'warm_start': Option(False, bool, doc="start from the previous frame's flow"),
+    }
+
+    def __init__(self, **options) -> None:
+        super().__init__(**options)
+        self._warm_up()
+
+    def _compute(self, first, second, initial):
+        if initial is None:
+            u = np.zeros(first.shape, np.float32)
+            v = np.zeros(first.shape, np.float32)
+        else:
+            u = initial[:, :, 0].copy()
+            v = initial[:, :, 1].copy()
+        u, v = _solve_level(first, second, u, v, self._options['alpha'],
+                            self._options['iterations'], False)
+        return _stack(u, v)
+
+
+class HornSchunckPyramid(FlowEstimator):
+    """
+    Coarse-to-fine Horn-Schunck with bicubic warping and warm start.
+
+    Parameters
+    ----------
+    alpha : float
+        Smoothness weight (intensity on 0..1 per px).
+    iterations : int
+        Jacobi iterations per warp at the finest level.
+    coarse_iterations : int
+        Jacobi iterations per warp at every coarser level (cheap there).
+    levels : int
+        Pyramid levels, the full-size image included (fewer when the image
+        is too small for them).
+    warps : int
+        Warp-and-solve passes per level.
+    median : int
+        Median filter side applied to the flow after each warp (0, 3, 5).
+    warm_start : bool
+        Start from the previous call's flow (video).
+
+    """
+
+    name = 'hs_pyramid'
+    OPTIONS = {
+        'alpha': Option(0.04, float, low=1e-6, high=10.0, doc='smoothness weight'),
+        'iterations': Option(10, int, low=1, high=100000,
+                             doc='Jacobi iterations per warp, finest level'),
+        'coarse_iterations': Option(20, int, low=1, high=100000,
+                                    doc='Jacobi iterations per warp, coarser levels'),
+        'levels': Option(4, int, low=1, high=10, doc='pyramid levels'),
+        'warps': Option(1, int, low=1, high=20, doc='warps per level'),
+        'median': Option(3, int, low=0, high=5, doc='median filter of the flow after each '
+                         'warp, 3 or 5 px (0: off)'),
+        'warm_start': Option(True, bool, doc="start from the previous frame's flow"),
+    }
+
+    def __init__(self, **options) -> None:
+        super().__init__(**options)
+        if self._options['median'] not in (0, 3, 5):
+            raise ValueError(f"option median: expected 0, 3 or 5, got {self._options['median']}")
+        self._warm_up()
+
+    def _compute(self, first, second, initial):
+        opts = self._options
+        pyr1 = build_pyramid(first, opts['levels'])
+        pyr2 = build_pyramid(second, opts['levels'])
+        coarse_shape = pyr1[-1].shape
+        if initial is None:
+            u = np.zeros(coarse_shape, np.float32)
+            v = np.zeros(coarse_shape, np.float32)
+        else:
+            u, v = resize_flow_field(initial, coarse_shape)
+        for level in range(len(pyr1) - 1, -1, -1):
+            e1, e2 = pyr1[level], pyr2[level]
+            if u.shape != e1.shape:
+                u, v = resize_flow(u, v, e1.shape)
+            iterations = opts['iterations'] if level == 0 else opts['coarse_iterations']
+            for _ in range(opts['warps']):
+                warped = warp_image(e2, u, v)
+                u, v = _solve_level(e1, warped, u, v, opts['alpha'], iterations, True)
+                if opts['median']:
+                    # Median filtering of the flow between warps removes the
+                    # outliers the linearisation leaves at motion boundaries
+                    # (Sun, Roth and Black 2010) without blurring them.
+                    u = cv2.medianBlur(u, opts['median'])
+                    v = cv2.medianBlur(v, opts['median'])
+        return _stack(u, v)

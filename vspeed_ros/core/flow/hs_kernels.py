@@ -1,0 +1,166 @@
+"""
+Numba kernels of Horn-Schunck: the derivative cube and the Jacobi sweep.
+
+Notation of the dissertation's chapter 3.5 (Horn and Schunck, 1981): ``E`` is
+the intensity, ``i`` the row, ``j`` the column, ``k`` the frame. The kernels
+are single-threaded, float32, compiled once and cached on disk
+(``cache=True``).
+"""
+
+import numba
+import numpy as np
+
+# fastmath without 'reassoc': the loops are element-wise and vectorise without
+# it, and the cube sums stay exact (equal frames give It = 0 exactly).
+_FASTMATH = {'nnan', 'ninf', 'nsz', 'arcp', 'contract', 'afn'}
+_JIT = {'cache': True, 'fastmath': _FASTMATH, 'error_model': 'numpy', 'nogil': True}
+
+# Weights of the neighbour average (eq. 3.7): 1/6 for the four edge
+# neighbours, 1/12 for the four corner neighbours.
+SIXTH = np.float32(1.0 / 6.0)
+TWELFTH = np.float32(1.0 / 12.0)
+QUARTER = np.float32(0.25)
+
+
+@numba.njit(inline='always', **_JIT)
+def _cube(a00, a01, a10, a11, b00, b01, b10, b11, u00, v00, u11, v11, x0, y0, x1, y1,
+          xmax, ymax, alpha2, linearise):
+    # Corners E(i+r, j+c, k) = a_rc and E(i+r, j+c, k+1) = b_rc of the cube;
+    # u00, v00 the warp at (i, j) = (y0, x0), u11, v11 at (i+1, j+1) = (y1, x1).
+    # Derivative estimates over the 2x2x2 cube (eq. 3.6), borders replicated:
+    # Ix = 1/4 [E(i,j+1,k) - E(i,j,k) + E(i+1,j+1,k) - E(i+1,j,k) + same at k+1]
+    ix = QUARTER * ((a01 - a00) + (a11 - a10) + (b01 - b00) + (b11 - b10))
+    # Iy = 1/4 [E(i+1,j,k) - E(i,j,k) + E(i+1,j+1,k) - E(i,j+1,k) + same at k+1]
+    iy = QUARTER * ((a10 - a00) + (a11 - a01) + (b10 - b00) + (b11 - b01))
+    # It = 1/4 [sum of the four E(., ., k+1) - sum of the four E(., ., k)]
+    it = QUARTER * ((b00 - a00) + (b01 - a01) + (b10 - a10) + (b11 - a11))
+    keep = np.float32(1.0)
+    if linearise:
+        # I2(x + u0 + du) ~ I2w + Ix du: the constraint on the total flow
+        # u = u0 + du is Ix u + Iy v + (It - Ix u0 - Iy v0) = 0.
+        it -= ix * u00 + iy * v00
+        # Where the cube was warped from outside the image, I2w is border
+        # replication, not data: the data term is dropped (keep = 0) and the
+        # smoothness term fills the flow in.
+        xa = x0 + u00
+        ya = y0 + v00
+        xb = x1 + u11
+        yb = y1 + v11
+        inside = (xa >= 0) & (xa <= xmax) & (ya >= 0) & (ya <= ymax) \
+            & (xb >= 0) & (xb <= xmax) & (yb >= 0) & (yb <= ymax)
+        keep = np.float32(1.0) if inside else np.float32(0.0)
+    # Reciprocal denominator precomputed once per frame (eq. 3.8):
+    # Ix (Ix ubar + Iy vbar + It) / (a^2 + Ix^2 + Iy^2)
+    #   = (Ix s) ((Ix s) ubar + (Iy s) vbar + It s),  s = (a^2 + Ix^2 + Iy^2)^(-1/2)
+    s = keep / np.sqrt(alpha2 + ix * ix + iy * iy)
+    return ix * s, iy * s, it * s
+
+
+@numba.njit(**_JIT)
+def hs_coefficients(e1: np.ndarray, e2: np.ndarray, u0: np.ndarray, v0: np.ndarray,
+                    alpha2: float, linearise: bool, ax: np.ndarray, ay: np.ndarray,
+                    at: np.ndarray) -> None:
+    """
+    Compute the scaled derivatives the Jacobi sweep needs, in place.
+
+    Parameters
+    ----------
+    e1, e2 : numpy.ndarray
+        ``(H, W)`` float32 frames k and k+1 (k+1 possibly warped).
+    u0, v0 : numpy.ndarray
+        ``(H, W)`` float32 flow the frame k+1 was warped by.
+    alpha2 : float
+        Smoothness weight alpha squared.
+    linearise : bool
+        Subtract ``Ix u0 + Iy v0`` from ``It`` (warped pyramid levels) and
+        drop the data term where the warp reached outside the image.
+    ax, ay, at : numpy.ndarray
+        ``(H, W)`` float32 outputs ``Ix s``, ``Iy s``, ``It s`` with
+        ``s = 1 / sqrt(alpha^2 + Ix^2 + Iy^2)``.
+
+    """
+    height, width = e1.shape
+    a2 = np.float32(alpha2)
+    # Coordinates in float32 so that the bounds test stays in single precision.
+    xmax = np.float32(width - 1)
+    ymax = np.float32(height - 1)
+    for i in range(height):
+        ip = min(i + 1, height - 1)
+        y0 = np.float32(i)
+        y1 = np.float32(ip)
+        e1a, e1b, e2a, e2b = e1[i], e1[ip], e2[i], e2[ip]
+        u0a, v0a, u0b, v0b = u0[i], v0[i], u0[ip], v0[ip]
+        axr, ayr, atr = ax[i], ay[i], at[i]
+        for j in range(width - 1):
+            axr[j], ayr[j], atr[j] = _cube(
+                e1a[j], e1a[j + 1], e1b[j], e1b[j + 1], e2a[j], e2a[j + 1], e2b[j], e2b[j + 1],
+                u0a[j], v0a[j], u0b[j + 1], v0b[j + 1], np.float32(j), y0, np.float32(j + 1), y1,
+                xmax, ymax, a2, linearise)
+        # Last column: the cube's column j+1 is replicated.
+        j = width - 1
+        axr[j], ayr[j], atr[j] = _cube(
+            e1a[j], e1a[j], e1b[j], e1b[j], e2a[j], e2a[j], e2b[j], e2b[j],
+            u0a[j], v0a[j], u0b[j], v0b[j], xmax, y0, xmax, y1, xmax, ymax, a2, linearise)
+
+
+@numba.njit(inline='always', **_JIT)
+def _update(j, jm, jp, ua, ub, uc, va, vb, vc, axr, ayr, atr, du, dv):
+    # Neighbour averages (eq. 3.7), rows a = i-1, b = i, c = i+1.
+    ubar = (ua[j] + uc[j] + ub[jm] + ub[jp]) * SIXTH \
+        + (ua[jm] + ua[jp] + uc[jm] + uc[jp]) * TWELFTH
+    vbar = (va[j] + vc[j] + vb[jm] + vb[jp]) * SIXTH \
+        + (va[jm] + va[jp] + vc[jm] + vc[jp]) * TWELFTH
+    # Jacobi step (eq. 3.8): u = ubar - Ix (Ix ubar + Iy vbar + It) / (a^2 + Ix^2 + Iy^2)
+    p = axr[j] * ubar + ayr[j] * vbar + atr[j]
+    du[j] = ubar - axr[j] * p
+    dv[j] = vbar - ayr[j] * p
+
+
+@numba.njit(**_JIT)
+def _sweep(ax, ay, at, su, sv, du, dv):
+    height, width = ax.shape
+    for i in range(height):
+        im = max(i - 1, 0)
+        ip = min(i + 1, height - 1)
+        ua, ub, uc = su[im], su[i], su[ip]
+        va, vb, vc = sv[im], sv[i], sv[ip]
+        axr, ayr, atr = ax[i], ay[i], at[i]
+        dur, dvr = du[i], dv[i]
+        # Borders replicated: the missing neighbour is the pixel itself.
+        _update(0, 0, 1, ua, ub, uc, va, vb, vc, axr, ayr, atr, dur, dvr)
+        for j in range(1, width - 1):
+            _update(j, j - 1, j + 1, ua, ub, uc, va, vb, vc, axr, ayr, atr, dur, dvr)
+        _update(width - 1, width - 2, width - 1, ua, ub, uc, va, vb, vc, axr, ayr, atr,
+                dur, dvr)
+
+
+@numba.njit(**_JIT)
+def hs_jacobi(ax: np.ndarray, ay: np.ndarray, at: np.ndarray, u: np.ndarray, v: np.ndarray,
+              u_tmp: np.ndarray, v_tmp: np.ndarray,
+              iterations: int) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Run Jacobi iterations of eq. 3.8 with two alternating buffers.
+
+    Parameters
+    ----------
+    ax, ay, at : numpy.ndarray
+        ``(H, W)`` float32 coefficients from :func:`hs_coefficients`.
+    u, v : numpy.ndarray
+        ``(H, W)`` float32 initial flow (overwritten).
+    u_tmp, v_tmp : numpy.ndarray
+        ``(H, W)`` float32 scratch buffers (overwritten).
+    iterations : int
+        Number of sweeps.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        The buffers (``u, v`` or ``u_tmp, v_tmp``) that hold the result.
+
+    """
+    src_u, src_v, dst_u, dst_v = u, v, u_tmp, v_tmp
+    for _ in range(iterations):
+        _sweep(ax, ay, at, src_u, src_v, dst_u, dst_v)
+        src_u, dst_u = dst_u, src_u
+        src_v, dst_v = dst_v, src_v
+    return src_u, src_v

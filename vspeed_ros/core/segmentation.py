@@ -1,0 +1,196 @@
+"""
+Motion segmentation, the seed's "Thresholding and Region Filtering" block.
+
+For every frame the squared flow magnitude ``|V|^2`` is compared with a
+threshold made of the mean velocity of the frame and its running mean over
+time, as the seed computes them (a Mean block over the frame feeding a
+running Mean block)::
+
+    m_k = mean over the frame of |V|^2                   (frame mean)
+    M_k = (m_1 + ... + m_k) / k                          (running mean)
+      or M_k = (1 - w) M_(k-1) + w m_k                   (running_weight w)
+    T_k = max(factor * M_k, floor)
+    mask = |V|^2 >= T_k
+
+followed by a median filter against salt-and-pepper noise, a morphological
+closing (joins the parts of one vehicle) and opening (drops specks), and an
+optional region-of-interest polygon.
+"""
+
+import cv2
+import numpy as np
+
+
+class MotionSegmenter:
+    """
+    Turn flow fields into binary motion masks, one frame after another.
+
+    Parameters
+    ----------
+    factor : float
+        Threshold as a multiple of the running mean of ``|V|^2``; the seed
+        uses 0.5.
+    floor : float
+        Absolute lower bound of the threshold, px^2/frame^2 (keeps a static
+        scene, whose mean is noise, from turning into motion).
+    running_weight : float or None
+        ``None``: running mean over all frames since the last reset (the
+        seed's). A value ``w`` in (0, 1]: exponential running mean with
+        weight ``w`` for the newest frame (time constant ``1/w`` frames).
+    median_size : int
+        Side of the median filter, odd, 1 disables.
+    close_size, open_size : int
+        Sides of the square structuring elements of the closing and the
+        opening, 0 or 1 disables.
+    roi : array_like or None
+        ``(N, 2)`` polygon ``(u, v)`` in pixels; motion outside is ignored.
+
+    Raises
+    ------
+    ValueError
+        On an out-of-range parameter or a malformed polygon.
+
+    """
+
+    def __init__(self, *, factor: float = 0.5, floor: float = 0.25,
+                 running_weight: float | None = None, median_size: int = 5,
+                 close_size: int = 5, open_size: int = 3,
+                 roi: np.ndarray | list | None = None) -> None:
+        if not np.isfinite(factor) or factor < 0:
+            raise ValueError(f'factor must be finite and >= 0, got {factor}')
+        if not np.isfinite(floor) or floor < 0:
+            raise ValueError(f'floor must be finite and >= 0, got {floor}')
+        if running_weight is not None and not 0.0 < running_weight <= 1.0:
+            raise ValueError(f'running_weight must be in (0, 1] or None, got {running_weight}')
+        if int(median_size) != median_size or median_size < 1 or median_size % 2 == 0:
+            raise ValueError(f'median_size must be an odd integer >= 1, got {median_size}')
+        for name, size in (('close_size', close_size), ('open_size', open_size)):
+            if int(size) != size or size < 0:
+                raise ValueError(f'{name} must be an integer >= 0, got {size}')
+        self.factor = float(factor)
+        self.floor = float(floor)
+        self.running_weight = running_weight
+        self.median_size = int(median_size)
+        self._close = self._kernel(int(close_size))
+        self._open = self._kernel(int(open_size))
+        self.roi = None if roi is None else self._check_polygon(roi)
+        self._roi_cache: tuple[tuple[int, int], np.ndarray] | None = None
+        self.reset()
+
+    @staticmethod
+    def _kernel(size: int) -> np.ndarray | None:
+        if size <= 1:
+            return None
+        return cv2.getStructuringElement(cv2.MORPH_RECT, (size, size))
+
+    @staticmethod
+    def _check_polygon(roi) -> np.ndarray:
+        try:
+            polygon = np.asarray(roi, dtype=np.float64)
+        except (TypeError, ValueError) as err:
+            raise ValueError(f'roi: not a numeric (N, 2) polygon: {err}') from err
+        if polygon.ndim != 2 or polygon.shape[1] != 2 or polygon.shape[0] < 3:
+            raise ValueError(f'roi: expected an (N, 2) polygon with N >= 3, got shape '
+                             f'{polygon.shape}')
+        if not np.isfinite(polygon).all():
+            raise ValueError('roi: polygon contains NaN or infinite coordinates')
+        return polygon
+
+    def reset(self) -> None:
+        """Forget the running mean (start of a new sequence)."""
+        self._running_mean = 0.0
+        self._frames = 0
+        #: Threshold used on the last frame, px^2/frame^2 (diagnostics).
+        self.threshold = float('nan')
+
+    def roi_mask(self, shape: tuple[int, ...]) -> np.ndarray | None:
+        """
+        Return the region of interest rasterised for an image size.
+
+        Parameters
+        ----------
+        shape : tuple of int
+            ``(H, W)`` (further entries are ignored).
+
+        Returns
+        -------
+        numpy.ndarray or None
+            ``(H, W)`` uint8 mask, 255 inside the polygon, or None when no
+            ROI is set.
+
+        """
+        if self.roi is None:
+            return None
+        size = (int(shape[0]), int(shape[1]))
+        if self._roi_cache is None or self._roi_cache[0] != size:
+            mask = np.zeros(size, np.uint8)
+            cv2.fillPoly(mask, [np.round(self.roi).astype(np.int32)], 255)
+            self._roi_cache = (size, mask)
+        return self._roi_cache[1]
+
+    def segment(self, flow: np.ndarray) -> np.ndarray:
+        """
+        Segment one frame's flow into moving and static pixels.
+
+        Parameters
+        ----------
+        flow : numpy.ndarray
+            ``(H, W, 2)`` flow in px/frame, or ``(H, W)`` ``|V|^2`` directly.
+            NaN (invalid) pixels count as static.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``(H, W)`` uint8 mask, 255 where moving, 0 elsewhere.
+
+        Raises
+        ------
+        ValueError
+            If the input has the wrong shape or dtype or is empty.
+
+        """
+        magnitude = self._magnitude(flow)
+        # Frame mean m_k of |V|^2; NaN (invalid) pixels count as static.
+        frame_mean = cv2.mean(magnitude)[0]
+        if not np.isfinite(frame_mean):
+            magnitude = np.nan_to_num(magnitude, nan=0.0, posinf=0.0)
+            frame_mean = cv2.mean(magnitude)[0]
+        self._frames += 1
+        if self.running_weight is None:
+            # Cumulative mean, M_k = M_(k-1) + (m_k - M_(k-1)) / k.
+            self._running_mean += (frame_mean - self._running_mean) / self._frames
+        elif self._frames == 1:
+            self._running_mean = frame_mean
+        else:
+            self._running_mean += self.running_weight * (frame_mean - self._running_mean)
+        self.threshold = max(self.factor * self._running_mean, self.floor)
+        # mask = 255 where |V|^2 >= T_k, else 0.
+        mask = cv2.compare(magnitude, self.threshold, cv2.CMP_GE)
+        if self.median_size > 1:
+            mask = cv2.medianBlur(mask, self.median_size)
+        if self._close is not None:
+            mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, self._close)
+        if self._open is not None:
+            mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, self._open)
+        roi = self.roi_mask(mask.shape)
+        if roi is not None:
+            mask = cv2.bitwise_and(mask, roi)
+        return mask
+
+    @staticmethod
+    def _magnitude(flow: np.ndarray) -> np.ndarray:
+        if not isinstance(flow, np.ndarray):
+            raise ValueError(f'flow: expected a numpy array, got {type(flow).__name__}')
+        if flow.dtype.kind != 'f':
+            raise ValueError(f'flow: expected a float array, got dtype {flow.dtype}')
+        if flow.ndim == 3 and flow.shape[2] == 2:
+            u = flow[:, :, 0].astype(np.float32, copy=False)
+            v = flow[:, :, 1].astype(np.float32, copy=False)
+            magnitude = u * u + v * v
+        elif flow.ndim == 2:
+            magnitude = flow.astype(np.float32, copy=False)
+        else:
+            raise ValueError(f'flow: expected shape (H, W, 2) or (H, W), got {flow.shape}')
+        if magnitude.shape[0] == 0 or magnitude.shape[1] == 0:
+            raise ValueError(f'flow: empty field (shape {flow.shape})')
+        return magnitude
