@@ -18,7 +18,7 @@ from ament_index_python.packages import get_package_prefix
 
 def executable(name: str) -> str:
     """
-    Return the installed path of a vspeed_ros executable (what `ros2 run` runs).
+    Locate an installed vspeed_ros program, as `ros2 run` does.
 
     Parameters
     ----------

@@ -10,7 +10,7 @@ REPO_ROOT = Path(__file__).resolve().parents[1]
 # Every ROS Python package is made unimportable (a None entry in sys.modules
 # makes `import x` raise ImportError), then every core module is imported and
 # a small computation with a known answer is run.
-SCRIPT = r'''
+SCRIPT = r"""
 import importlib, pkgutil, sys
 for name in ('rclpy', 'rosidl_runtime_py', 'sensor_msgs', 'std_msgs', 'builtin_interfaces',
              'visualization_msgs', 'diagnostic_msgs', 'geometry_msgs', 'rosbags'):
@@ -33,7 +33,7 @@ u, v = cam.road_to_image(np.array([1.0, -2.0]), np.array([5.0, 12.0]))
 x, y = cam.image_to_road(u, v)
 assert np.allclose(x, [1.0, -2.0], atol=1e-6) and np.allclose(y, [5.0, 12.0], atol=1e-6)
 print('core modules:', len(names))
-'''
+"""
 
 
 def test_core_imports_and_works_without_rclpy():

@@ -1,0 +1,743 @@
+"""
+Frame sources (ROS-free): video files, image directories, V4L2 devices, streams.
+
+Every source yields :class:`vspeed_ros.core.frame.Frame` objects with a
+strictly increasing ``stamp`` and ``index`` and never yields the same frame
+twice. Time stamps:
+
+- video file: the presentation time of the frame (``CAP_PROP_POS_MSEC``) when
+  it is valid (finite, non-negative, increasing), else ``index / fps``; when
+  looping, each pass is shifted by the duration of the previous passes.
+- image directory or glob: ``index / fps`` (files in natural sort order).
+- V4L2 device and RTSP/HTTP stream: the capture time (``time.time()`` when
+  the read returned), since a live camera's own clock is not comparable
+  across reconnects.
+
+Live sources reconnect with exponential backoff when the stream goes down;
+while they are down, :attr:`FrameSource.connected` is False. Errors are
+:class:`SourceError` (a ``ValueError``) with a message naming the source.
+"""
+
+from collections.abc import Callable, Iterator
+import glob
+import math
+from pathlib import Path
+import re
+import threading
+import time
+from typing import Any
+
+import cv2
+import numpy as np
+
+from vspeed_ros.core.frame import Frame
+
+#: File name suffixes read as images by :class:`ImageSequenceSource`.
+IMAGE_SUFFIXES = ('.png', '.jpg', '.jpeg', '.bmp', '.tif', '.tiff', '.pgm', '.ppm', '.webp')
+#: File name suffixes of videos (used to find the video of a directory).
+VIDEO_SUFFIXES = ('.mp4', '.avi', '.mkv', '.mov', '.webm', '.mpg', '.mpeg', '.m4v', '.wmv')
+#: URL schemes opened by :class:`StreamSource` (through FFmpeg).
+STREAM_SCHEMES = ('rtsp', 'rtsps', 'rtmp', 'http', 'https', 'udp', 'tcp', 'srt')
+#: Frame rate assumed when a file does not state a usable one.
+DEFAULT_FPS = 30.0
+#: Largest frame (width * height) a source yields unless told otherwise.
+DEFAULT_MAX_PIXELS = 50_000_000
+
+
+class SourceError(ValueError):
+    """A source that cannot be opened or read; the message names the source."""
+
+
+class FrameSource:
+    """
+    Base of all sources: counters shared with diagnostics, and stopping.
+
+    Attributes
+    ----------
+    name : str
+        The source as given (path, URL, device).
+    live : bool
+        True for devices and streams (capture-time stamps, reconnects).
+    fps : float
+        Nominal frame rate (file header, or the rate given for images).
+    connected : bool
+        False while a live source is down.
+    frames_read : int
+        Frames yielded so far.
+    dropped : int
+        Frames that could not be read or decoded, or were too large.
+    reconnects : int
+        Successful re-openings of a live source after it went down.
+    resolution_changes : int
+        Times the frame size changed (after a reconnect, typically).
+    last_error : str
+        The most recent problem, '' when none.
+
+    """
+
+    live = False
+
+    def __init__(self, name: str, *, max_pixels: int = DEFAULT_MAX_PIXELS) -> None:
+        if max_pixels <= 0:
+            raise SourceError(f'source {name}: max_pixels must be positive, got {max_pixels}')
+        self.name = name
+        self.max_pixels = int(max_pixels)
+        self.fps = DEFAULT_FPS
+        self.connected = True
+        self.frames_read = 0
+        self.dropped = 0
+        self.reconnects = 0
+        self.resolution_changes = 0
+        self.last_error = ''
+        self._shape: tuple[int, ...] | None = None
+        self._stop = threading.Event()
+
+    def __iter__(self) -> Iterator[Frame]:
+        """
+        Iterate over the frames (see :meth:`frames`).
+
+        Returns
+        -------
+        Iterator[Frame]
+            The frames of this source.
+
+        """
+        return self.frames()
+
+    def frames(self) -> Iterator[Frame]:
+        """
+        Yield the frames of this source.
+
+        Returns
+        -------
+        Iterator[Frame]
+            Frames with strictly increasing stamps and indices.
+
+        """
+        raise NotImplementedError
+
+    def stop(self) -> None:
+        """Ask the iteration to end soon (thread-safe; interrupts backoff waits)."""
+        self._stop.set()
+
+    def wait(self, seconds: float) -> bool:
+        """
+        Sleep up to ``seconds``, waking early when :meth:`stop` is called.
+
+        Parameters
+        ----------
+        seconds : float
+            Longest wait.
+
+        Returns
+        -------
+        bool
+            True when stopping was requested.
+
+        """
+        return self._stop.wait(max(0.0, seconds))
+
+    @property
+    def stopped(self) -> bool:
+        """
+        Tell whether :meth:`stop` was called.
+
+        Returns
+        -------
+        bool
+            True once stopping was requested.
+
+        """
+        return self._stop.is_set()
+
+    def _accept(self, image: np.ndarray | None) -> bool:
+        """
+        Check a read image: present, non-empty and within ``max_pixels``.
+
+        Parameters
+        ----------
+        image : numpy.ndarray or None
+            What the reader returned.
+
+        Returns
+        -------
+        bool
+            True when the image may be yielded; otherwise it is counted in
+            :attr:`dropped` and :attr:`last_error` says why.
+
+        """
+        if image is None or image.size == 0:
+            self.dropped += 1
+            self.last_error = f'source {self.name}: empty or unreadable frame'
+            return False
+        if image.shape[0] * image.shape[1] > self.max_pixels:
+            self.dropped += 1
+            self.last_error = (f'source {self.name}: frame of {image.shape[1]}x{image.shape[0]} '
+                               f'pixels exceeds max_pixels={self.max_pixels}')
+            return False
+        if self._shape is not None and image.shape != self._shape:
+            self.resolution_changes += 1
+        self._shape = image.shape
+        return True
+
+
+def _check_range(name: str, start_frame: int, end_frame: int) -> None:
+    """
+    Validate a ``[start_frame, end_frame)`` selection.
+
+    Parameters
+    ----------
+    name : str
+        The source, for the message.
+    start_frame : int
+        First frame index yielded (>= 0).
+    end_frame : int
+        Index the source stops before; -1 for the end of the input.
+
+    Raises
+    ------
+    SourceError
+        Negative start, or an end that is not after the start.
+
+    """
+    if start_frame < 0:
+        raise SourceError(f'source {name}: start_frame must be >= 0, got {start_frame}')
+    if end_frame != -1 and end_frame <= start_frame:
+        raise SourceError(f'source {name}: end_frame {end_frame} must be -1 or greater than '
+                          f'start_frame {start_frame}')
+
+
+class VideoFileSource(FrameSource):
+    """
+    Frames of a video file (any format OpenCV/FFmpeg reads).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The video file.
+    loop : bool, optional
+        Start again at ``start_frame`` after the last frame.
+    start_frame : int, optional
+        Index of the first frame yielded.
+    end_frame : int, optional
+        Stop before this frame index (exclusive); -1 reads to the end.
+    fps : float, optional
+        Frame rate to use instead of the header's (0 = the header's, or
+        :data:`DEFAULT_FPS` when the header has none).
+    max_pixels : int, optional
+        Larger frames are dropped and counted.
+
+    Raises
+    ------
+    SourceError
+        Missing file, a file OpenCV cannot open or that has no frames, or a
+        bad frame range.
+
+    """
+
+    def __init__(self, path: str | Path, *, loop: bool = False, start_frame: int = 0,
+                 end_frame: int = -1, fps: float = 0.0,
+                 max_pixels: int = DEFAULT_MAX_PIXELS) -> None:
+        super().__init__(str(path), max_pixels=max_pixels)
+        _check_range(self.name, start_frame, end_frame)
+        if not Path(path).is_file():
+            raise SourceError(f'video file {path}: no such file')
+        capture = cv2.VideoCapture(str(path))
+        try:
+            if not capture.isOpened():
+                raise SourceError(f'video file {path}: OpenCV cannot open it (not a video?)')
+            header_fps = capture.get(cv2.CAP_PROP_FPS)
+            ok, _ = capture.read()
+            if not ok:
+                raise SourceError(f'video file {path}: has no readable frames')
+        finally:
+            capture.release()
+        if fps > 0:
+            self.fps = float(fps)
+        elif math.isfinite(header_fps) and 0 < header_fps <= 1000:
+            self.fps = float(header_fps)
+        self.path = Path(path)
+        self.loop = loop
+        self.start_frame = start_frame
+        self.end_frame = end_frame
+
+    def _one_pass(self) -> Iterator[tuple[np.ndarray | None, int, float]]:
+        """
+        Read the selected frames once.
+
+        Returns
+        -------
+        Iterator[tuple]
+            ``(image or None, file frame index, presentation time s)``.
+
+        Raises
+        ------
+        SourceError
+            When the file can no longer be opened or ``start_frame`` lies
+            beyond its end.
+
+        """
+        capture = cv2.VideoCapture(str(self.path))
+        if not capture.isOpened():
+            raise SourceError(f'video file {self.path}: OpenCV cannot open it')
+        try:
+            # Skip exactly start_frame frames (grab() is exact where seeking
+            # by CAP_PROP_POS_FRAMES is not for every codec).
+            for skipped in range(self.start_frame):
+                if not capture.grab():
+                    raise SourceError(f'video file {self.path}: start_frame {self.start_frame} '
+                                      f'is beyond its last frame ({skipped - 1})')
+            index = self.start_frame
+            last_time = -math.inf
+            while not self.stopped and (self.end_frame == -1 or index < self.end_frame):
+                if not capture.grab():
+                    return
+                ok, image = capture.retrieve()
+                msec = capture.get(cv2.CAP_PROP_POS_MSEC)
+                # Presentation time when valid, else the nominal t = index / fps.
+                pts = msec / 1000.0 if math.isfinite(msec) and msec >= 0 else -1.0
+                stamp = pts if pts > last_time else index / self.fps
+                if stamp <= last_time:
+                    stamp = last_time + 1.0 / self.fps
+                last_time = stamp
+                yield (image if ok else None), index, stamp
+                index += 1
+        finally:
+            capture.release()
+
+    def frames(self) -> Iterator[Frame]:
+        """
+        Yield the frames, looping when asked.
+
+        Returns
+        -------
+        Iterator[Frame]
+            ``Frame(image, stamp, index)``; ``index`` is the file's frame
+            index on the first pass and keeps counting on later passes.
+
+        """
+        offset, count = 0.0, 0
+        while not self.stopped:
+            first = last = None
+            for image, _, stamp in self._one_pass():
+                first = stamp if first is None else first
+                last = stamp
+                if self._accept(image):
+                    self.frames_read += 1
+                    yield Frame(image=image, stamp=offset + stamp,
+                                index=self.start_frame + count)
+                count += 1
+            if not self.loop or first is None:
+                return
+            # The next pass starts one frame period after this one ended.
+            offset += (last - first) + 1.0 / self.fps
+
+
+def _natural_key(path: str) -> list:
+    """
+    Sort key that orders ``img2.png`` before ``img10.png``.
+
+    Parameters
+    ----------
+    path : str
+        A file name.
+
+    Returns
+    -------
+    list
+        Alternating text and integer parts.
+
+    """
+    return [int(part) if part.isdigit() else part for part in re.split(r'(\d+)', path)]
+
+
+class ImageSequenceSource(FrameSource):
+    """
+    Frames from the images of a directory or a glob pattern.
+
+    Parameters
+    ----------
+    spec : str or pathlib.Path
+        A directory (its image files) or a glob such as ``'frames/*.png'``.
+    fps : float, optional
+        Frame rate giving the stamps ``index / fps``.
+    loop, start_frame, end_frame, max_pixels
+        As for :class:`VideoFileSource`.
+
+    Raises
+    ------
+    SourceError
+        No images match, bad fps or frame range.
+
+    """
+
+    def __init__(self, spec: str | Path, *, fps: float = DEFAULT_FPS, loop: bool = False,
+                 start_frame: int = 0, end_frame: int = -1,
+                 max_pixels: int = DEFAULT_MAX_PIXELS) -> None:
+        super().__init__(str(spec), max_pixels=max_pixels)
+        _check_range(self.name, start_frame, end_frame)
+        if not (math.isfinite(fps) and fps > 0):
+            raise SourceError(f'image source {spec}: fps must be positive, got {fps}')
+        if Path(spec).is_dir():
+            files = [str(p) for p in Path(spec).iterdir()
+                     if p.suffix.lower() in IMAGE_SUFFIXES and p.is_file()]
+        else:
+            files = [f for f in glob.glob(str(spec)) if Path(f).is_file()]
+        self.files = sorted(files, key=_natural_key)
+        if not self.files:
+            raise SourceError(f'image source {spec}: no image files found')
+        stop = len(self.files) if end_frame == -1 else min(end_frame, len(self.files))
+        if start_frame >= len(self.files):
+            raise SourceError(f'image source {spec}: start_frame {start_frame} is beyond its '
+                              f'{len(self.files)} images')
+        self.fps = float(fps)
+        self.loop = loop
+        self.start_frame = start_frame
+        self._stop_index = stop
+
+    def frames(self) -> Iterator[Frame]:
+        """
+        Yield the images in natural order; unreadable files are counted and skipped.
+
+        Returns
+        -------
+        Iterator[Frame]
+            ``Frame(image, index / fps, index)``; indices keep counting
+            across loops.
+
+        """
+        index = self.start_frame
+        while not self.stopped:
+            for path in self.files[self.start_frame:self._stop_index]:
+                if self.stopped:
+                    return
+                image = cv2.imread(path, cv2.IMREAD_UNCHANGED)
+                if image is not None and image.ndim == 3 and image.shape[2] == 4:
+                    image = cv2.cvtColor(image, cv2.COLOR_BGRA2BGR)
+                if self._accept(image):
+                    self.frames_read += 1
+                    yield Frame(image=image, stamp=index / self.fps, index=index)
+                else:
+                    self.last_error = f'image source {self.name}: cannot read {path}'
+                index += 1
+            if not self.loop:
+                return
+
+
+CaptureFactory = Callable[[Any, int, list[int]], Any]
+
+
+def _opencv_capture(target: Any, api: int, params: list[int]) -> Any:
+    """
+    Open an OpenCV capture (the default factory of :class:`LiveSource`).
+
+    Parameters
+    ----------
+    target : int or str
+        Device index or URL.
+    api : int
+        OpenCV backend (``cv2.CAP_V4L2``, ``cv2.CAP_FFMPEG``).
+    params : list of int
+        ``[property, value, ...]`` open parameters (timeouts).
+
+    Returns
+    -------
+    cv2.VideoCapture
+        The capture, opened or not.
+
+    """
+    return cv2.VideoCapture(target, api, params)
+
+
+class LiveSource(FrameSource):
+    """
+    A device or a stream: capture-time stamps, reconnects with backoff.
+
+    Parameters
+    ----------
+    target : int or str
+        Device index, device path or URL.
+    api : int
+        OpenCV backend.
+    open_timeout_s, read_timeout_s : float, optional
+        Timeouts passed to the backend (honoured by FFmpeg streams).
+    backoff_initial_s, backoff_max_s : float, optional
+        The k-th consecutive reconnect attempt waits
+        ``min(backoff_initial_s * 2**k, backoff_max_s)``.
+    max_attempts : int, optional
+        Consecutive failed opens before giving up with :class:`SourceError`;
+        -1 retries for ever.
+    max_pixels : int, optional
+        Larger frames are dropped and counted.
+    capture_factory : callable, optional
+        ``(target, api, params) -> capture`` (tests pass fakes).
+    clock : callable, optional
+        Returns the capture time in seconds (default ``time.time``).
+
+    """
+
+    live = True
+
+    def __init__(self, target: Any, *, api: int, open_timeout_s: float = 5.0,
+                 read_timeout_s: float = 5.0, backoff_initial_s: float = 0.5,
+                 backoff_max_s: float = 30.0, max_attempts: int = -1,
+                 max_pixels: int = DEFAULT_MAX_PIXELS,
+                 capture_factory: CaptureFactory | None = None,
+                 clock: Callable[[], float] = time.time) -> None:
+        super().__init__(str(target), max_pixels=max_pixels)
+        for label, value in (('open_timeout_s', open_timeout_s),
+                             ('read_timeout_s', read_timeout_s),
+                             ('backoff_initial_s', backoff_initial_s),
+                             ('backoff_max_s', backoff_max_s)):
+            if not (math.isfinite(value) and value > 0):
+                raise SourceError(f'source {target}: {label} must be positive, got {value}')
+        self.target = target
+        self.api = api
+        self.open_timeout_s = open_timeout_s
+        self.read_timeout_s = read_timeout_s
+        self.backoff_initial_s = backoff_initial_s
+        self.backoff_max_s = backoff_max_s
+        self.max_attempts = max_attempts
+        self.connected = False
+        self._factory = capture_factory or _opencv_capture
+        self._clock = clock
+
+    def backoff_delay(self, attempt: int) -> float:
+        """
+        Return the wait before reconnect attempt ``attempt`` (0-based).
+
+        Parameters
+        ----------
+        attempt : int
+            Consecutive failed attempts so far.
+
+        Returns
+        -------
+        float
+            ``min(backoff_initial_s * 2**attempt, backoff_max_s)`` seconds.
+
+        """
+        return min(self.backoff_initial_s * 2.0 ** min(attempt, 60), self.backoff_max_s)
+
+    def _open(self) -> Any:
+        """
+        Open the capture, retrying with backoff until it opens or we stop.
+
+        Returns
+        -------
+        capture or None
+            An opened capture, or None when stopped.
+
+        Raises
+        ------
+        SourceError
+            After ``max_attempts`` consecutive failures.
+
+        """
+        params = [cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, int(self.open_timeout_s * 1000),
+                  cv2.CAP_PROP_READ_TIMEOUT_MSEC, int(self.read_timeout_s * 1000)]
+        attempt = 0
+        while not self.stopped:
+            capture = self._factory(self.target, self.api, params)
+            if capture is not None and capture.isOpened():
+                return capture
+            if capture is not None:
+                capture.release()
+            self.last_error = f'source {self.name}: cannot open (attempt {attempt + 1})'
+            attempt += 1
+            if 0 <= self.max_attempts <= attempt:
+                raise SourceError(f'source {self.name}: cannot open after {attempt} attempt(s)')
+            self.wait(self.backoff_delay(attempt - 1))
+        return None
+
+    def frames(self) -> Iterator[Frame]:
+        """
+        Yield frames as they are captured; reconnect when the source goes down.
+
+        Returns
+        -------
+        Iterator[Frame]
+            ``Frame(image, capture time, index)``, stamps strictly
+            increasing; a frame whose stream time repeats the previous one
+            is not yielded again.
+
+        Raises
+        ------
+        SourceError
+            When the source cannot be (re)opened within ``max_attempts``.
+
+        """
+        index, last_stamp, ever_opened = 0, -math.inf, False
+        while not self.stopped:
+            capture = self._open()
+            if capture is None:
+                return
+            if ever_opened:
+                self.reconnects += 1
+            ever_opened, self.connected = True, True
+            last_pts = None
+            try:
+                while not self.stopped:
+                    ok, image = capture.read()
+                    if not ok:
+                        self.last_error = f'source {self.name}: read failed, reconnecting'
+                        break
+                    msec = capture.get(cv2.CAP_PROP_POS_MSEC)
+                    if last_pts is not None and msec > 0 and msec == last_pts:
+                        continue  # the backend handed back the previous frame
+                    last_pts = msec
+                    if not self._accept(image):
+                        continue
+                    # Capture time, kept strictly increasing.
+                    stamp = max(self._clock(), last_stamp + 1e-6)
+                    last_stamp = stamp
+                    self.frames_read += 1
+                    yield Frame(image=image, stamp=stamp, index=index)
+                    index += 1
+            finally:
+                self.connected = False
+                capture.release()
+            if not self.stopped:
+                self.wait(self.backoff_delay(0))
+
+
+class DeviceSource(LiveSource):
+    """
+    A V4L2 camera: ``0``, ``'2'`` or ``'/dev/video2'``.
+
+    Parameters
+    ----------
+    device : int or str
+        Device index or ``/dev/videoN`` path.
+    **kwargs
+        As for :class:`LiveSource` (``api`` is V4L2).
+
+    """
+
+    def __init__(self, device: int | str, **kwargs: Any) -> None:
+        target: int | str = int(device) if str(device).isdigit() else str(device)
+        super().__init__(target, api=cv2.CAP_V4L2, **kwargs)
+
+
+class StreamSource(LiveSource):
+    """
+    An RTSP/HTTP/... stream read through FFmpeg with open and read timeouts.
+
+    Parameters
+    ----------
+    url : str
+        Stream URL; the scheme must be one of :data:`STREAM_SCHEMES`.
+    **kwargs
+        As for :class:`LiveSource` (``api`` is FFmpeg).
+
+    Raises
+    ------
+    SourceError
+        Unsupported scheme.
+
+    """
+
+    def __init__(self, url: str, **kwargs: Any) -> None:
+        scheme = url.split('://', 1)[0].lower()
+        if scheme not in STREAM_SCHEMES:
+            raise SourceError(f'stream {url}: unsupported scheme {scheme!r} '
+                              f'(supported: {", ".join(STREAM_SCHEMES)})')
+        super().__init__(url, api=cv2.CAP_FFMPEG, **kwargs)
+
+
+def open_source(spec: str, *, loop: bool = False, start_frame: int = 0, end_frame: int = -1,
+                fps: float = 0.0, open_timeout_s: float = 5.0, read_timeout_s: float = 5.0,
+                max_pixels: int = DEFAULT_MAX_PIXELS) -> FrameSource:
+    """
+    Open a source from its description.
+
+    Parameters
+    ----------
+    spec : str
+        A video file; a directory of images or a glob; a device index or
+        ``/dev/videoN``; an ``rtsp://`` / ``http://`` ... URL.
+    loop, start_frame, end_frame : optional
+        For files and images (see :class:`VideoFileSource`).
+    fps : float, optional
+        Frame rate for images (default :data:`DEFAULT_FPS`) or to override a
+        video header (0 = the header's).
+    open_timeout_s, read_timeout_s : float, optional
+        For live sources.
+    max_pixels : int, optional
+        Larger frames are dropped and counted.
+
+    Returns
+    -------
+    FrameSource
+        The matching source.
+
+    Raises
+    ------
+    SourceError
+        Empty description, a path that does not exist, or a source that
+        cannot be opened.
+
+    """
+    spec = str(spec).strip()
+    if not spec:
+        raise SourceError('source is empty: give a file, directory, device or URL')
+    if '://' in spec:
+        return StreamSource(spec, open_timeout_s=open_timeout_s,
+                            read_timeout_s=read_timeout_s, max_pixels=max_pixels)
+    if spec.isdigit() or re.fullmatch(r'/dev/video\d+', spec):
+        return DeviceSource(spec, open_timeout_s=open_timeout_s,
+                            read_timeout_s=read_timeout_s, max_pixels=max_pixels)
+    path = Path(spec)
+    image_fps = fps if fps > 0 else DEFAULT_FPS
+    if path.is_dir() or any(ch in spec for ch in '*?['):
+        return ImageSequenceSource(spec, fps=image_fps, loop=loop, start_frame=start_frame,
+                                   end_frame=end_frame, max_pixels=max_pixels)
+    if not path.exists():
+        raise SourceError(f'source {spec}: no such file or directory')
+    if path.suffix.lower() in IMAGE_SUFFIXES:
+        return ImageSequenceSource(spec, fps=image_fps, loop=loop, start_frame=start_frame,
+                                   end_frame=end_frame, max_pixels=max_pixels)
+    return VideoFileSource(spec, loop=loop, start_frame=start_frame, end_frame=end_frame,
+                           fps=fps, max_pixels=max_pixels)
+
+
+def prepare_image(image: np.ndarray, *, width: int = 0, height: int = 0,
+                  grayscale: bool = False) -> np.ndarray:
+    """
+    Resize and/or convert an image to gray, as intake's options ask.
+
+    Parameters
+    ----------
+    image : numpy.ndarray
+        ``(H, W)`` mono or ``(H, W, 3)`` BGR uint8 image.
+    width, height : int, optional
+        Target size; 0 keeps that side, or follows the other side's scale
+        when only one is given (aspect ratio kept).
+    grayscale : bool, optional
+        Convert BGR to mono (``cv2.COLOR_BGR2GRAY``).
+
+    Returns
+    -------
+    numpy.ndarray
+        The prepared image (the input itself when nothing is asked).
+
+    Raises
+    ------
+    ValueError
+        Negative sizes.
+
+    """
+    if width < 0 or height < 0:
+        raise ValueError(f'resize size must be >= 0, got {width}x{height}')
+    if grayscale and image.ndim == 3:
+        image = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+    rows, cols = image.shape[:2]
+    if width or height:
+        # One side given: scale the other by the same factor.
+        new_w = width or max(1, round(cols * height / rows))
+        new_h = height or max(1, round(rows * width / cols))
+        if (new_w, new_h) != (cols, rows):
+            shrinking = new_w * new_h < cols * rows
+            image = cv2.resize(image, (new_w, new_h),
+                               interpolation=cv2.INTER_AREA if shrinking else cv2.INTER_LINEAR)
+    return image
