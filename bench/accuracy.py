@@ -1,0 +1,307 @@
+"""
+Benchmark: speed accuracy of ``estimate`` on the simulate presets.
+
+    python bench/accuracy.py [--out DIR] [--frames N] [--variants ...] [PRESET ...]
+
+For every preset (default: all the issue's scenes) and calibration variant
+(default: ``extrinsics`` and ``points``), renders the scene with ``simulate``,
+runs ``estimate VIDEO --calibration CAL --report REPORT`` and matches its
+tracks to the ground truth: a track and a vehicle match when they overlap in
+time and the track's road positions are near the vehicle's (median distance
+under one vehicle length plus one lane width), one-to-one by the Hungarian
+method (``scipy.optimize.linear_sum_assignment``) on that median distance.
+
+Per scene it prints the dissertation's table (measured = true speed,
+computed = estimated, |error|, % error per vehicle) and a summary row:
+recall (measurable true vehicles found), false tracks (tracks matched to
+none, as a share of all tracks), mean and max absolute error (km/h; cm/s
+for the replicas), mean % error, and the targets: replicas, every vehicle
+found, mean <= 0.5 %, none over 1.5 %; the others, recall >= 95 %, false
+tracks <= 5 %, mean |error| <= 1.0 km/h, max <= 3 km/h. The dissertation's
+own errors are printed beside the replicas (single vehicle: mean 0.986 %;
+two vehicles: 1.34 % and 0.57 %). A vehicle is *measurable* when it is fully
+inside the image, at least 8 px tall, for 10 frames or more. Results are
+also written to ``DIR/accuracy.json``.
+"""
+
+import argparse
+import json
+import os
+from pathlib import Path
+import subprocess
+import sys
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+from vspeed_ros.cli.simulate import simulate
+from vspeed_ros.core.render import load_preset
+
+SCENES = ('replica_single', 'replica_pair', 'highway', 'urban', 'hd')
+SEED_ERRORS = {'replica_single': 'dissertation: mean 0.986 %',
+               'replica_pair': 'dissertation: 1.34 % and 0.57 %'}
+MIN_FULL_FRAMES = 10
+MIN_HEIGHT_PX = 8.0
+
+
+def measurable(vehicle: dict) -> bool:
+    """
+    Tell whether a true vehicle can be asked of the estimator.
+
+    Parameters
+    ----------
+    vehicle : dict
+        A vehicle of ``truth.json``.
+
+    Returns
+    -------
+    bool
+        True when it is fully inside the image and at least 8 px tall in
+        10 frames or more.
+
+    """
+    frames = [f for f in vehicle['frames'] if f['fully_visible'] and f['bbox'][3] >= MIN_HEIGHT_PX]
+    return len(frames) >= MIN_FULL_FRAMES
+
+
+def match(truth: dict, report: dict, lane_width: float) -> list:
+    """
+    Match estimated tracks to true vehicles, one to one.
+
+    Parameters
+    ----------
+    truth : dict
+        ``truth.json``.
+    report : dict
+        The estimate report.
+    lane_width : float
+        Lane width of the scene (metres), part of the gate.
+
+    Returns
+    -------
+    list of tuple
+        ``(truth_index, track_index)`` pairs.
+
+    """
+    vehicles, tracks = truth['vehicles'], report['vehicles']
+    cost = np.full((len(vehicles), len(tracks)), np.inf)
+    for i, vehicle in enumerate(vehicles):
+        where = {f['frame']: (f['x'], f['y']) for f in vehicle['frames']}
+        gate = vehicle['size_m'][0] + lane_width
+        for j, track in enumerate(tracks):
+            d = [np.hypot(p['x'] - where[p['frame']][0], p['y'] - where[p['frame']][1])
+                 for p in track['trajectory'] if p['frame'] in where]
+            if len(d) >= 3 and np.median(d) < gate:
+                cost[i, j] = float(np.median(d))
+    if not np.isfinite(cost).any():
+        return []
+    rows, cols = linear_sum_assignment(np.where(np.isfinite(cost), cost, 1e9))
+    return [(int(r), int(c)) for r, c in zip(rows, cols) if np.isfinite(cost[r, c])]
+
+
+def evaluate(name: str, variant: str, truth: dict, report: dict, lane_width: float) -> dict:
+    """
+    Score one estimate run against the truth.
+
+    Parameters
+    ----------
+    name : str
+        Preset name.
+    variant : str
+        Calibration variant.
+    truth : dict
+        ``truth.json``.
+    report : dict
+        Estimate report.
+    lane_width : float
+        Lane width, metres.
+
+    Returns
+    -------
+    dict
+        ``rows`` (per matched vehicle) and the summary numbers.
+
+    """
+    replica = name.startswith('replica')
+    unit, factor = ('cm/s', 100.0) if replica else ('km/h', 3.6)
+    pairs = match(truth, report, lane_width)
+    rows = []
+    for i, j in pairs:
+        vehicle, track = truth['vehicles'][i], report['vehicles'][j]
+        if vehicle['speed_mps'] is None or track.get('speed_mps') is None:
+            continue
+        true, est = vehicle['speed_mps'] * factor, track['speed_mps'] * factor
+        rows.append({'id': vehicle['id'], 'track': track['id'], 'measured': true,
+                     'computed': est, 'abs_error': abs(est - true),
+                     'pct_error': 100.0 * abs(est - true) / true if true else float('nan'),
+                     'measurable': measurable(vehicle)})
+    wanted = [v['id'] for v in truth['vehicles'] if measurable(v)]
+    found = {r['id'] for r in rows if r['measurable']}
+    matched_tracks = {j for _, j in pairs}
+    scored = [r for r in rows if r['measurable']]
+    errors = np.array([r['abs_error'] for r in scored])
+    pct = np.array([r['pct_error'] for r in scored])
+    summary = {
+        'scene': name, 'variant': variant, 'unit': unit, 'rows': rows,
+        'recall': len(found) / len(wanted) if wanted else float('nan'),
+        'n_true': len(wanted), 'n_found': len(found), 'n_tracks': len(report['vehicles']),
+        'false_tracks': len(report['vehicles']) - len(matched_tracks),
+        'mean_abs': float(errors.mean()) if errors.size else float('nan'),
+        'max_abs': float(errors.max()) if errors.size else float('nan'),
+        'mean_pct': float(pct.mean()) if pct.size else float('nan'),
+        'max_pct': float(pct.max()) if pct.size else float('nan'),
+    }
+    summary['false_rate'] = (summary['false_tracks'] / summary['n_tracks']
+                             if summary['n_tracks'] else 0.0)
+    if replica:
+        checks = {'every vehicle found': summary['recall'] == 1.0,
+                  'mean <= 0.5 %': summary['mean_pct'] <= 0.5,
+                  'none over 1.5 %': summary['max_pct'] <= 1.5}
+    else:
+        checks = {'recall >= 95 %': summary['recall'] >= 0.95,
+                  'false tracks <= 5 %': summary['false_rate'] <= 0.05,
+                  'mean <= 1.0 km/h': summary['mean_abs'] <= 1.0,
+                  'max <= 3 km/h': summary['max_abs'] <= 3.0}
+    summary['targets'] = checks
+    return summary
+
+
+def print_table(result: dict) -> None:
+    """
+    Print the per-vehicle table and the summary of one run.
+
+    Parameters
+    ----------
+    result : dict
+        From :func:`evaluate`.
+
+    """
+    unit = result['unit']
+    print(f'\n== {result["scene"]} ({result["variant"]} calibration)')
+    print(f'{"id":>4} {"track":>5} {"measured " + unit:>15} {"computed " + unit:>15} '
+          f'{"|error|":>9} {"% error":>8}')
+    for row in result['rows']:
+        mark = '' if row['measurable'] else '  (not measurable: excluded)'
+        print(f'{row["id"]:>4} {row["track"]:>5} {row["measured"]:15.3f} '
+              f'{row["computed"]:15.3f} {row["abs_error"]:9.3f} {row["pct_error"]:8.2f}{mark}')
+    missed = result['targets']
+    print(f'recall {result["n_found"]}/{result["n_true"]} ({100 * result["recall"]:.0f} %), '
+          f'false tracks {result["false_tracks"]}/{result["n_tracks"]}, '
+          f'mean |error| {result["mean_abs"]:.3f} {unit}, max {result["max_abs"]:.3f} {unit}, '
+          f'mean {result["mean_pct"]:.2f} %  '
+          f'{SEED_ERRORS.get(result["scene"], "")}')
+    print('targets: ' + ', '.join(f'{k}: {"ok" if v else "MISSED"}' for k, v in missed.items()))
+
+
+def write_scale_params(scene: object, path: Path) -> Path | None:
+    """
+    Write estimate parameters for a toy-scale scene (the replicas).
+
+    ``tracking.point_height_m`` (the height of a blob centroid above the
+    road, 0.7 m by default for cars) is set to half the toy car's height, as
+    a user measuring toy cars would set it.
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene.
+    path : pathlib.Path
+        Parameter file to write.
+
+    Returns
+    -------
+    pathlib.Path or None
+        The file, or None for full-size scenes (defaults are used).
+
+    """
+    heights = [v.size[2] for v in scene.vehicles]
+    if max(heights) > 0.5:
+        return None
+    height = 0.5 * float(np.median(heights))
+    path.write_text(f'/**:\n  ros__parameters:\n    tracking:\n'
+                    f'      point_height_m: {height:.4f}\n')
+    return path
+
+
+def run_estimate(video: Path, calibration: Path, report: Path,
+                 params: Path | None = None) -> None:
+    """
+    Run the ``estimate`` command on a video.
+
+    Parameters
+    ----------
+    video : pathlib.Path
+        Input video.
+    calibration : pathlib.Path
+        Calibration file.
+    report : pathlib.Path
+        Report JSON to write.
+    params : pathlib.Path, optional
+        Parameter file (``--params``).
+
+    Raises
+    ------
+    RuntimeError
+        If ``estimate`` fails; the message holds its last stderr line.
+
+    """
+    command = [sys.executable, '-m', 'vspeed_ros.cli.estimate', str(video), '--calibration',
+               str(calibration), '--report', str(report), '--force', '--quiet']
+    if params is not None:
+        command += ['--params', str(params)]
+    result = subprocess.run(command, capture_output=True, text=True, env=dict(os.environ))
+    if result.returncode != 0:
+        last = (result.stderr.strip().splitlines() or ['(no output)'])[-1]
+        raise RuntimeError(f'estimate failed on {video}: {last}')
+
+
+def main() -> int:
+    """
+    Run the benchmark.
+
+    Returns
+    -------
+    int
+        0 when every run completed (targets missed or not), 1 otherwise.
+
+    """
+    parser = argparse.ArgumentParser(description='Speed accuracy of estimate on the '
+                                                 'simulate presets.')
+    parser.add_argument('presets', nargs='*', default=SCENES)
+    parser.add_argument('--out', type=Path, default=Path('out/accuracy'),
+                        help='work directory (default out/accuracy)')
+    parser.add_argument('--frames', type=int, default=None,
+                        help='render only the first N frames of each preset')
+    parser.add_argument('--variants', nargs='+', default=['extrinsics', 'points'],
+                        choices=['extrinsics', 'points', 'homography'])
+    args = parser.parse_args()
+    results, failures = [], 0
+    for name in args.presets:
+        scene = load_preset(name)
+        if args.frames is not None:
+            scene = scene.with_overrides(frames=min(args.frames, scene.frames))
+        directory = args.out / name
+        print(f'accuracy: rendering {name} ({scene.frames} frames)', file=sys.stderr)
+        simulate(scene, directory, progress=False)
+        truth = json.loads((directory / 'truth.json').read_text())
+        params = write_scale_params(scene, directory / 'params.yaml')
+        for variant in args.variants:
+            report_path = directory / f'report_{variant}.json'
+            print(f'accuracy: estimate {name} with {variant} calibration', file=sys.stderr)
+            try:
+                run_estimate(directory / 'video.avi', directory / f'calibration_{variant}.yaml',
+                             report_path, params)
+            except RuntimeError as err:
+                print(f'accuracy: {err}', file=sys.stderr)
+                failures += 1
+                continue
+            report = json.loads(report_path.read_text())
+            result = evaluate(name, variant, truth, report, scene.road.lane_width)
+            print_table(result)
+            results.append(result)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / 'accuracy.json').write_text(json.dumps(results, indent=1))
+    return 1 if failures else 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,36 @@
+"""A short Table 1 replica run rendered by simulate and measured by estimate."""
+
+import json
+from pathlib import Path
+
+import pytest
+from vspeed_ros.cli.estimate import main as estimate_main
+from vspeed_ros.cli.simulate import main as simulate_main
+
+# Run 3 of Table 1: 25.82 cm/s, the shortest run (95 frames of 160x120).
+RUN = 'replica_single_3'
+TRUE_MPS = 0.2582
+
+
+@pytest.fixture(scope='module')
+def estimated(tmp_path_factory: pytest.TempPathFactory) -> dict:
+    """Render the run and return the estimate report of its extrinsics calibration."""
+    out = tmp_path_factory.mktemp('replica_estimate')
+    assert simulate_main([RUN, '-o', str(out)]) == 0
+    report = out / 'report.json'
+    # The measured point is the centroid at half the toy's height (0.065 m).
+    params = out / 'params.yaml'
+    params.write_text('/**:\n  ros__parameters:\n    tracking: {point_height_m: 0.0325}\n')
+    assert estimate_main([str(out / 'video.avi'), '--calibration',
+                          str(out / 'calibration_extrinsics.yaml'), '--report', str(report),
+                          '--params', str(params), '--quiet']) == 0
+    return json.loads(Path(report).read_text())
+
+
+def test_replica_run_meets_the_issue_target(estimated: dict) -> None:
+    vehicles = [v for v in estimated['vehicles'] if v['speed_mps'] is not None]
+    assert len(vehicles) == 1
+    vehicle, = vehicles
+    assert abs((vehicle['heading_deg'] + 180.0) % 360.0 - 180.0) < 5.0
+    # Issue 6 target for a replica vehicle: no error over 1.5 %.
+    assert vehicle['speed_mps'] == pytest.approx(TRUE_MPS, rel=0.015)

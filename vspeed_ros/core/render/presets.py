@@ -1,0 +1,366 @@
+"""
+Ready-made scenes, including replicas of the dissertation's experiments.
+
+Presets are plain dicts in the scene-file schema (what a YAML scene file
+holds), so ``simulate --dump-scene`` shows a user a starting point:
+
+* ``replica_single`` (160x120, 15 fps): a toy car on a small track seen from
+  above at an angle, one run per speed of the dissertation's Table 1 (18.90,
+  18.71, 25.82, 26.69, 24.62 cm/s), the runs one after another;
+  ``replica_single_1`` .. ``_5`` hold one run each.
+* ``replica_pair``: two toy cars at once, one per half of the frame, in
+  opposite directions, at the pairs of Table 2; ``replica_pair_1`` .. ``_5``.
+* ``highway`` (640x480, 30 fps): 2 + 2 lanes, 60-130 km/h, both directions,
+  a truck, one overtaking with partial occlusion.
+* ``urban`` (640x360, 25 fps): a two-lane street, lens distortion, sensor
+  noise and brightness drift, 30-60 km/h.
+* ``hd`` (1280x720, 30 fps): 3 + 3 lanes seen from a gantry.
+* ``demo`` (640x480, 30 fps, 10 s): a few vehicles in both directions.
+
+A vehicle's ``x0`` is its centre's road x at time ``t0``: ``_enter`` places
+it at the entry point of its direction at its entry time.
+"""
+
+import copy
+
+from vspeed_ros.core.render.scene import Scene, scene_from_dict
+
+#: Table 1 of the dissertation: one toy car, measured speeds in cm/s.
+TABLE1_CMPS = (18.90, 18.71, 25.82, 26.69, 24.62)
+#: Table 2 of the dissertation: two toy cars at once, measured speeds in cm/s.
+TABLE2_CMPS = ((5.625, 38.50), (9.4158, 41.81), (11.705, 28.70), (10.896, 33.94),
+               (9.7839, 44.424))
+
+# The toy track: the car's centre enters at -x_in, leaves at +x_in (metres).
+_TRACK_ENTRY_X = 0.75
+_TRACK_GAP_S = 1.0
+
+
+def _enter(vid: int, speed_mps: float, direction: str, t_enter: float, x_entry: float,
+           **extra: object) -> dict:
+    """
+    Make a vehicle dict whose centre is at ``x_entry`` at time ``t_enter``.
+
+    Parameters
+    ----------
+    vid : int
+        Vehicle id.
+    speed_mps : float
+        Speed in m/s.
+    direction : str
+        ``'forward'`` or ``'backward'``.
+    t_enter : float
+        Time at which the centre is at ``x_entry``.
+    x_entry : float
+        Road x of the centre then.
+    **extra
+        Other vehicle keys (``lane``, ``kind``, ``color``, ...).
+
+    Returns
+    -------
+    dict
+        Vehicle block of a scene.
+
+    """
+    return dict(id=vid, speed_mps=float(speed_mps), direction=direction, x0=float(x_entry),
+                t0=float(t_enter), **extra)
+
+
+def _replica_base(name: str, lanes_backward: int, frames: int) -> dict:
+    """
+    Build the replica set-up: 160x120, 15 fps, a toy track seen from above at an angle.
+
+    Parameters
+    ----------
+    name : str
+        Scene name.
+    lanes_backward : int
+        0 for the single-car track, 1 for the two-car track.
+    frames : int
+        Number of frames.
+
+    Returns
+    -------
+    dict
+        Scene dict without vehicles.
+
+    """
+    return {
+        'name': name, 'width': 160, 'height': 120, 'fps': 15.0, 'frames': frames, 'seed': 1,
+        'supersample': 4,
+        'camera': {'position': [0.0, -0.85, 1.05], 'target': [0.0, 0.0, 0.0],
+                   'focal_px': 150.0},
+        'road': {'lanes_forward': 1, 'lanes_backward': lanes_backward, 'lane_width': 0.22,
+                 'median': 0.0, 'shoulder': 0.04, 'roadside': 1.6, 'x_range': [-2.5, 2.5],
+                 'texel': 0.002, 'marking_width': 0.01, 'dash_length': 0.05,
+                 'dash_gap': 0.05, 'asphalt': [70, 72, 76], 'verge': [150, 160, 170],
+                 'marking': [240, 240, 240]},
+        'sun': {'azimuth_deg': 100.0, 'elevation_deg': 70.0, 'ambient': 0.5, 'shadow': 0.35},
+    }
+
+
+def replica_single(run: int | None = None) -> dict:
+    """
+    Table 1 replica: one toy car per run, runs in sequence (or one run).
+
+    Parameters
+    ----------
+    run : int, optional
+        1..5 for that run alone; None for all five in sequence.
+
+    Returns
+    -------
+    dict
+        Scene dict.
+
+    """
+    speeds = TABLE1_CMPS if run is None else (TABLE1_CMPS[run - 1],)
+    vehicles, t = [], 0.0
+    for k, cmps in enumerate(speeds):
+        v = cmps / 100.0
+        vid = k + 1 if run is None else run
+        vehicles.append(_enter(vid, v, 'forward', t, -_TRACK_ENTRY_X, kind='toy',
+                               color=[40, 40, 210]))
+        t += 2.0 * _TRACK_ENTRY_X / v + _TRACK_GAP_S
+    name = 'replica_single' if run is None else f'replica_single_{run}'
+    scene = _replica_base(name, 0, int(round((t - _TRACK_GAP_S + 0.5) * 15.0)))
+    scene['vehicles'] = vehicles
+    return scene
+
+
+def replica_pair(run: int | None = None) -> dict:
+    """
+    Table 2 replica: two toy cars at once, opposite directions, pairs in sequence.
+
+    Parameters
+    ----------
+    run : int, optional
+        1..5 for that pair alone; None for all five in sequence.
+
+    Returns
+    -------
+    dict
+        Scene dict.
+
+    """
+    pairs = TABLE2_CMPS if run is None else (TABLE2_CMPS[run - 1],)
+    vehicles, t = [], 0.0
+    for k, (slow, fast) in enumerate(pairs):
+        base = 2 * (k if run is None else run - 1)
+        vehicles.append(_enter(base + 1, slow / 100.0, 'forward', t, -_TRACK_ENTRY_X,
+                               kind='toy', color=[40, 40, 210]))
+        vehicles.append(_enter(base + 2, fast / 100.0, 'backward', t, _TRACK_ENTRY_X,
+                               kind='toy', color=[200, 120, 30]))
+        t += 2.0 * _TRACK_ENTRY_X / (min(slow, fast) / 100.0) + _TRACK_GAP_S
+    name = 'replica_pair' if run is None else f'replica_pair_{run}'
+    scene = _replica_base(name, 1, int(round((t - _TRACK_GAP_S + 0.5) * 15.0)))
+    # A strip between the two lanes keeps each car in its half of the frame.
+    scene['road']['median'] = 0.16
+    scene['vehicles'] = vehicles
+    return scene
+
+
+def highway() -> dict:
+    """
+    Multi-lane highway, 640x480 at 30 fps, 60-130 km/h both ways, one overtaking.
+
+    Returns
+    -------
+    dict
+        Scene dict.
+
+    """
+    f_in, b_in = -30.0, 150.0
+    kmh = 1.0 / 3.6
+    vehicles = [
+        # Car 2 overtakes car 1 at t = 2 s, x = 20 m, in mid view, hiding part of it.
+        _enter(1, 90 * kmh, 'forward', 0.0, f_in, lane=0),
+        _enter(2, 120 * kmh, 'forward', 0.5, f_in, lane=1),
+        _enter(3, 80 * kmh, 'forward', 3.2, f_in, lane=0, kind='truck'),
+        # Car 4 passes the truck near the camera: the truck hides part of it.
+        _enter(4, 130 * kmh, 'forward', 3.5, f_in, lane=1),
+        _enter(5, 60 * kmh, 'forward', 7.0, f_in, lane=0, kind='van'),
+        _enter(6, 100 * kmh, 'backward', 0.0, b_in - 40.0, lane=0),
+        _enter(7, 110 * kmh, 'backward', 2.5, b_in, lane=1),
+        _enter(8, 70 * kmh, 'backward', 4.0, b_in, lane=0, kind='van'),
+        _enter(9, 125 * kmh, 'backward', 6.5, b_in, lane=1),
+    ]
+    return {
+        'name': 'highway', 'width': 640, 'height': 480, 'fps': 30.0, 'frames': 300,
+        'seed': 2, 'supersample': 3,
+        'camera': {'position': [-8.0, -14.0, 11.0], 'target': [28.0, 0.0, 0.0],
+                   'focal_px': 560.0},
+        'road': {'lanes_forward': 2, 'lanes_backward': 2, 'lane_width': 3.5, 'median': 2.0,
+                 'shoulder': 2.0, 'roadside': 25.0, 'x_range': [-60.0, 240.0], 'texel': 0.04},
+        'sun': {'azimuth_deg': 120.0, 'elevation_deg': 60.0},
+        'vehicles': vehicles,
+    }
+
+
+def urban() -> dict:
+    """
+    Urban street, 640x360 at 25 fps, lens distortion, noise and brightness drift.
+
+    Returns
+    -------
+    dict
+        Scene dict.
+
+    """
+    f_in, b_in = -25.0, 90.0
+    kmh = 1.0 / 3.6
+    vehicles = [
+        _enter(1, 40 * kmh, 'forward', 0.0, f_in + 10.0),
+        _enter(2, 55 * kmh, 'forward', 3.5, f_in, kind='van'),
+        _enter(3, 30 * kmh, 'forward', 6.0, f_in),
+        _enter(4, 50 * kmh, 'backward', 1.0, b_in),
+        _enter(5, 60 * kmh, 'backward', 5.0, b_in),
+        _enter(6, 35 * kmh, 'backward', 8.0, b_in - 20.0),
+    ]
+    return {
+        'name': 'urban', 'width': 640, 'height': 360, 'fps': 25.0, 'frames': 300,
+        'seed': 3, 'supersample': 3,
+        'camera': {'position': [-4.0, -10.0, 6.5], 'target': [16.0, 0.0, 0.0],
+                   'focal_px': 380.0, 'dist_coeffs': [-0.28, 0.08, 0.0, 0.0, 0.0]},
+        'road': {'lanes_forward': 1, 'lanes_backward': 1, 'lane_width': 3.3, 'median': 0.0,
+                 'shoulder': 2.5, 'roadside': 15.0, 'x_range': [-50.0, 150.0], 'texel': 0.03,
+                 'verge': [150, 150, 155]},
+        'sun': {'azimuth_deg': 60.0, 'elevation_deg': 45.0},
+        'effects': {'noise_std': 3.0, 'brightness_drift': 0.08, 'drift_period_s': 7.0},
+        'vehicles': vehicles,
+    }
+
+
+def hd() -> dict:
+    """
+    HD motorway, 1280x720 at 30 fps, 3 + 3 lanes seen from a gantry.
+
+    Returns
+    -------
+    dict
+        Scene dict.
+
+    """
+    f_in, b_in = -5.0, 170.0
+    kmh = 1.0 / 3.6
+    vehicles = [
+        _enter(1, 100 * kmh, 'forward', 0.0, f_in + 30.0, lane=0),
+        _enter(2, 120 * kmh, 'forward', 1.5, f_in, lane=1),
+        _enter(3, 85 * kmh, 'forward', 3.0, f_in, lane=0, kind='truck'),
+        _enter(4, 130 * kmh, 'forward', 4.5, f_in, lane=2),
+        _enter(5, 95 * kmh, 'backward', 0.0, b_in - 60.0, lane=1),
+        _enter(6, 110 * kmh, 'backward', 2.0, b_in, lane=2),
+        _enter(7, 80 * kmh, 'backward', 3.5, b_in, lane=0, kind='van'),
+        _enter(8, 125 * kmh, 'backward', 5.0, b_in, lane=1),
+    ]
+    return {
+        'name': 'hd', 'width': 1280, 'height': 720, 'fps': 30.0, 'frames': 240, 'seed': 4,
+        'supersample': 2,
+        'camera': {'position': [-12.0, -6.0, 12.0], 'target': [35.0, 0.0, 0.0],
+                   'focal_px': 1100.0},
+        'road': {'lanes_forward': 3, 'lanes_backward': 3, 'lane_width': 3.6, 'median': 3.0,
+                 'shoulder': 2.5, 'roadside': 25.0, 'x_range': [-40.0, 260.0], 'texel': 0.04},
+        'sun': {'azimuth_deg': 200.0, 'elevation_deg': 50.0},
+        'vehicles': vehicles,
+    }
+
+
+def demo() -> dict:
+    """
+    Build the demo scene: 640x480 at 30 fps, 10 s, vehicles in both directions.
+
+    Returns
+    -------
+    dict
+        Scene dict.
+
+    """
+    f_in, b_in = -25.0, 110.0
+    kmh = 1.0 / 3.6
+    vehicles = [
+        _enter(1, 72 * kmh, 'forward', 0.0, f_in + 15.0),
+        _enter(2, 54 * kmh, 'backward', 0.5, b_in - 30.0, kind='van'),
+        _enter(3, 90 * kmh, 'forward', 4.0, f_in),
+        _enter(4, 80 * kmh, 'backward', 5.5, b_in),
+    ]
+    return {
+        'name': 'demo', 'width': 640, 'height': 480, 'fps': 30.0, 'frames': 300, 'seed': 5,
+        'supersample': 3,
+        'camera': {'position': [-6.0, -12.0, 9.0], 'target': [22.0, 0.0, 0.0],
+                   'focal_px': 520.0},
+        'road': {'lanes_forward': 1, 'lanes_backward': 1, 'lane_width': 3.5, 'median': 0.0,
+                 'shoulder': 1.5, 'roadside': 20.0, 'x_range': [-50.0, 200.0], 'texel': 0.04},
+        'vehicles': vehicles,
+    }
+
+
+def _builders() -> dict:
+    """
+    Preset name -> function returning its scene dict.
+
+    Returns
+    -------
+    dict
+        Name to zero-argument builder.
+
+    """
+    names = {'replica_single': replica_single, 'replica_pair': replica_pair,
+             'highway': highway, 'urban': urban, 'hd': hd, 'demo': demo}
+    for run in range(1, 6):
+        names[f'replica_single_{run}'] = (lambda r=run: replica_single(r))
+    for run in range(1, 6):
+        names[f'replica_pair_{run}'] = (lambda r=run: replica_pair(r))
+    return names
+
+
+#: Names accepted by :func:`load_preset`.
+PRESETS = tuple(_builders())
+
+
+def preset_dict(name: str) -> dict:
+    """
+    Return the scene dict (YAML schema) of a preset.
+
+    Parameters
+    ----------
+    name : str
+        A name in :data:`PRESETS`.
+
+    Returns
+    -------
+    dict
+        A fresh copy, safe to modify.
+
+    Raises
+    ------
+    ValueError
+        If there is no such preset.
+
+    """
+    builders = _builders()
+    if name not in builders:
+        raise ValueError(f'unknown preset {name!r}; presets: {", ".join(PRESETS)}')
+    return copy.deepcopy(builders[name]())
+
+
+def load_preset(name: str) -> Scene:
+    """
+    Load a preset scene, validated.
+
+    Parameters
+    ----------
+    name : str
+        A name in :data:`PRESETS`.
+
+    Returns
+    -------
+    Scene
+        The scene.
+
+    Raises
+    ------
+    ValueError
+        If there is no such preset.
+
+    """
+    return scene_from_dict(preset_dict(name))
