@@ -1,0 +1,230 @@
+# vspeed_ros: every parameter of every node with its default (ros__parameters layout).
+#
+#   ros2 run vspeed_ros flow_node --ros-args --params-file config/vspeed.yaml
+#   estimate clip.mp4 --params config/vspeed.yaml   (reads the pipeline groups)
+#
+# "/**" applies to every node, "/**/flow_node" to flow_node in any namespace, so the
+# file serves one camera or many (multi_camera.launch.py). Floats must keep their
+# decimal point (1.0, not 1): ROS refuses an integer for a double parameter.
+# Offline replay: set qos.reliability to reliable and qos.depth to tens of frames.
+# Precedence (rcl): a section naming the node beats "/**"; among equals the later
+# file or -p wins. Override pipeline parameters in a copy of this file, or with
+# -p NODE:name:=value (NODE = flow_node, ...; without a namespace).
+
+# Shared by every node, and the inputs and outputs a launch file sets (source,
+# calibration, report): a node ignores the parameters it does not declare.
+/**:
+  ros__parameters:
+    qos:
+      # Reliability of camera-rate topics: best_effort (sensor data, the default for live cameras)
+      # or reliable (offline replay: no frame lost). One of: best_effort, reliable. Read-only.
+      reliability: best_effort
+      # History depth (keep last) of camera-rate topics; use tens of frames with reliable replay.
+      # Range [1, 10000]. Read-only.
+      depth: 5
+    diagnostics:
+      # Period of the /diagnostics status, in seconds. Range [0.05, 3600]. Read-only.
+      period_s: 1.0
+    # What to read: a video file; an image directory or glob; a V4L2 device (0 or /dev/video0); an
+    # rtsp:// or http:// URL; or topic:NAME to republish a sensor_msgs/Image topic (CompressedImage
+    # when NAME ends in "compressed"). Read-only.
+    source: ''
+    # Calibration YAML (DESIGN.md format): intake_node publishes camera_info from it, speed_node
+    # maps the image to the road with it; empty: no camera_info, speeds in pixels (px/s).
+    # Read-only.
+    calibration_path: ''
+    report:
+      # JSON report rewritten on each finished vehicle and on shutdown; empty: no report file.
+      # Read-only.
+      path: ''
+      # Also write the per-vehicle CSV beside the JSON (same name, .csv). Read-only.
+      csv: true
+      # The "source" recorded in the report; empty: the blobs topic name. Read-only.
+      source: ''
+
+/**/intake_node:
+  ros__parameters:
+    # Playback rate of files and folders: 1.0 = the file's own rate, 2.0 = twice as fast, 0 = as
+    # fast as the subscribers take frames (reliable QoS). Range [0, 1000].
+    rate: 1.0
+    # Start a file or folder again after its last frame. Read-only.
+    loop: false
+    # Index of the first frame of a file or folder. Range [0, 2147483647]. Read-only.
+    start_frame: 0
+    # Stop before this frame index (exclusive); -1 = to the end. Range [-1, 2147483647]. Read-only.
+    end_frame: -1
+    # Frame rate of an image folder (0 = 30), or to override a video header (0 = the header's).
+    # Range [0, 1000]. Read-only.
+    fps: 0.0
+    # Resize to this width in pixels (0 = keep, or follow height). Range [0, 16384].
+    width: 0
+    # Resize to this height in pixels (0 = keep, or follow width). Range [0, 16384].
+    height: 0
+    # Publish mono8 instead of bgr8.
+    grayscale: false
+    # header.frame_id of image_raw and camera_info.
+    frame_id: camera
+    # Exit (status 0) after the last frame of a file. Read-only.
+    exit_when_done: false
+    # Stream open timeout in seconds. Range [0.1, 600]. Read-only.
+    open_timeout_s: 5.0
+    # Stream read timeout in seconds; a stream that stays silent longer is reconnected (with
+    # exponential backoff). Range [0.1, 600]. Read-only.
+    read_timeout_s: 5.0
+    # Frames with more pixels (width*height) are dropped and counted. Range [1, 1099511627776].
+    # Read-only.
+    max_pixels: 50000000
+
+/**/flow_node:
+  ros__parameters:
+    flow:
+      # Optical flow method between consecutive frames; its options are flow.<method>.<option>. One
+      # of: hs, hs_pyramid, lk, lk_pyramid, farneback, dis.
+      method: hs_pyramid
+      hs:
+        # hs flow: smoothness weight. Range [1e-06, 10].
+        alpha: 0.02
+        # hs flow: Jacobi iterations. Range [1, 100000].
+        iterations: 100
+        # hs flow: start from the previous frame's flow.
+        warm_start: false
+      hs_pyramid:
+        # hs_pyramid flow: smoothness weight. Range [1e-06, 10].
+        alpha: 0.04
+        # hs_pyramid flow: Jacobi iterations per warp, finest level. Range [1, 100000].
+        iterations: 10
+        # hs_pyramid flow: Jacobi iterations per warp, coarser levels. Range [1, 100000].
+        coarse_iterations: 20
+        # hs_pyramid flow: pyramid levels. Range [1, 10].
+        levels: 4
+        # hs_pyramid flow: warps per level. Range [1, 20].
+        warps: 1
+        # hs_pyramid flow: median filter of the flow after each warp, 3 or 5 px (0: off). Range [0,
+        # 5].
+        median: 3
+        # hs_pyramid flow: start from the previous frame's flow.
+        warm_start: true
+      lk:
+        # lk flow: window side m, px (odd). Range [3, 101].
+        window: 15
+        # lk flow: Gaussian weight sigma, px. Range [0.3, 50].
+        sigma: 3.0
+        # lk flow: structure-tensor conditioning threshold. Range [0, 1].
+        min_eigenvalue: 0.0001
+        # lk flow: refinements per level. Range [1, 20].
+        warps: 3
+        # lk flow: start from the previous frame's flow.
+        warm_start: false
+      lk_pyramid:
+        # lk_pyramid flow: window side m, px (odd). Range [3, 101].
+        window: 15
+        # lk_pyramid flow: Gaussian weight sigma, px. Range [0.3, 50].
+        sigma: 3.0
+        # lk_pyramid flow: structure-tensor conditioning threshold. Range [0, 1].
+        min_eigenvalue: 0.0001
+        # lk_pyramid flow: refinements per level. Range [1, 20].
+        warps: 3
+        # lk_pyramid flow: start from the previous frame's flow.
+        warm_start: true
+        # lk_pyramid flow: pyramid levels. Range [1, 10].
+        levels: 4
+      farneback:
+        # farneback flow: pyramid scale. Range [0.1, 0.9].
+        pyr_scale: 0.5
+        # farneback flow: pyramid levels. Range [1, 10].
+        levels: 4
+        # farneback flow: averaging window, px. Range [3, 101].
+        winsize: 15
+        # farneback flow: iterations per level. Range [1, 50].
+        iterations: 3
+        # farneback flow: polynomial neighbourhood (odd). Range [5, 7].
+        poly_n: 5
+        # farneback flow: polynomial Gaussian sigma. Range [0.5, 3].
+        poly_sigma: 1.1
+        # farneback flow: start from the previous frame's flow.
+        warm_start: false
+      dis:
+        # dis flow: OpenCV DIS preset. One of: ultrafast, fast, medium.
+        preset: medium
+        # dis flow: start from the previous frame's flow.
+        warm_start: false
+    flow_viz:
+      # Flow magnitude (px/frame) drawn at full brightness in flow_viz. Range [0.001, 10000].
+      # Read-only.
+      max_px: 4.0
+
+/**/blob_node:
+  ros__parameters:
+    segmentation:
+      # Threshold on |V|^2 as a multiple of its running mean (the seed: 0.5). Range [0, 1000].
+      factor: 0.5
+      # Lowest threshold on |V|^2, in (px/frame)^2 (keeps a static scene, whose mean is noise, from
+      # turning into motion). Range [0, 1e+06].
+      floor: 0.25
+      # Weight of the newest frame in an exponential running mean of |V|^2 (0: the mean over all
+      # frames so far, as the seed). Range [0, 1].
+      running_weight: 0.0
+      # Median filter side applied to the motion mask, pixels (odd; 1: off). Range [1, 31].
+      median_size: 5
+      # Closing structuring element side, pixels (0 or 1: off). Range [0, 51].
+      close_size: 5
+      # Opening structuring element side, pixels (0 or 1: off). Range [0, 51].
+      open_size: 3
+    blobs:
+      # Smallest blob kept, in pixels. Range [1, 10000000].
+      min_area: 40
+      # Largest blob kept, in pixels. Range [1, 100000000].
+      max_area: 1000000
+      # Region of interest polygon in pixels as u1, v1, u2, v2, ... (at least 3 points; empty: the
+      # whole image). Blobs cut by it are tracked but not measured. Range [-100000, 100000].
+      roi: []
+
+/**/speed_node:
+  ros__parameters:
+    tracking:
+      # Image point of a blob mapped to the road: centroid_at_height (the centroid on the plane z =
+      # point_height_m, the default), bottom_centre (ground contact of the box) or centroid (the
+      # seed, on z = 0). One of: bottom_centre, centroid, centroid_at_height.
+      measure_point: centroid_at_height
+      # Height above the road of a vehicle centroid, for centroid_at_height, in metres (about half
+      # the height of a car). Range [0, 10].
+      point_height_m: 0.7
+      # Consecutive associated frames before a track is born (gets an id). Range [1, 100].
+      min_hits: 3
+      # A track without a blob for longer than this dies, in seconds. Range [0, 60].
+      max_coast_s: 0.5
+      # Largest distance from the predicted position a blob may be associated at, in road units
+      # (metres, or pixels without calibration). Range [0.001, 1e+06].
+      gate: 5.0
+      # A blob whose box overlaps the predicted box of a track at least this much (intersection
+      # over union) may be associated beyond the gate. Range [0, 1].
+      min_iou: 0.3
+      # Kalman process noise: white acceleration spectral density, in road units per s^2. Range
+      # [0.0001, 10000].
+      accel_noise: 3.0
+      # Kalman measurement noise (standard deviation) of a road position, in road units. Range
+      # [1e-05, 10000].
+      meas_noise: 0.2
+      # Weight of (1 - box overlap) in the assignment cost beside the normalised distance. Range
+      # [0, 100].
+      iou_weight: 1.0
+      # A stamp this many seconds before the last one is a jump back (a bag restarted): every track
+      # is ended and tracking restarts. Smaller backward steps and duplicates are dropped and
+      # counted. Range [0, 1e+06].
+      backward_reset_s: 1.0
+    speed:
+      # Per-vehicle speed: fit (robust Theil-Sen line of position against time), path (the seed:
+      # distance / time) or auto (fit unless the track is not straight). One of: auto, fit, path.
+      method: auto
+      # Fewest well-measured frames a vehicle needs for a speed. Range [2, 10000].
+      min_measured_frames: 5
+      # Shortest well-measured time span a vehicle needs for a speed, in seconds. Range [0, 10000].
+      min_duration_s: 0.2
+    overlay:
+      # image_raw frames kept to match the overlay to blobs by stamp. Range [1, 1000]. Read-only.
+      buffer: 30
+    markers:
+      # Longest trajectory strip per vehicle in markers. Range [2, 100000]. Read-only.
+      trajectory_points: 200
+    # frame_id of vehicles and markers (the road frame); empty: the image's. Read-only.
+    road_frame_id: ''

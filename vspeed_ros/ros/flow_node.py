@@ -1,0 +1,205 @@
+"""
+flow_node: image_raw -> flow (32FC2, px/frame), flow_magnitude (32FC1, |V|^2), flow_viz (bgr8).
+
+The flow of a frame is the optical flow from the previous frame to it
+(:class:`vspeed_ros.core.frame_pipeline.FlowStep`), in pixels per frame;
+the first frame (and the first after a size change or a parameter update)
+has none and publishes nothing. ``flow_magnitude`` is ``|V|^2 = u^2 + v^2``,
+the quantity the segmentation thresholds; ``flow_viz`` is the usual HSV
+rendering (hue = direction, value = speed) and is only computed while
+someone subscribes. Every output carries the header of its image. The
+``flow.*`` parameters (method and options) can be changed at run time.
+"""
+
+import sys
+from typing import Any
+
+import cv2
+import numpy as np
+from rclpy.node import Node
+from sensor_msgs.msg import Image
+
+from vspeed_ros.core.frame_pipeline import FlowStep
+from vspeed_ros.core.params import ParamSpec
+from vspeed_ros.ros.codec import image_to_numpy, ImageDecodeError, numpy_to_image
+from vspeed_ros.ros.node_common import core_specs, CoreParameters, declare_specs, \
+    Diagnostics, DIAGNOSTICS_SPECS, Fanout, qos_from_values, QOS_SPECS, run_nodes
+
+#: flow_node's own parameters.
+FLOW_NODE_SPECS: tuple[ParamSpec, ...] = (
+    ParamSpec('flow_viz.max_px', 4.0,
+              'Flow magnitude (px/frame) drawn at full brightness in flow_viz.',
+              min=1e-3, max=1e4, read_only=True),
+)
+LOCAL_SPECS = FLOW_NODE_SPECS + QOS_SPECS + DIAGNOSTICS_SPECS
+CORE_SPECS = core_specs(('flow',))
+ALL_SPECS = CORE_SPECS + LOCAL_SPECS
+DESCRIPTION = ('Optical flow of each image_raw frame against the previous one: publishes flow '
+               '(32FC2, px/frame), flow_magnitude (32FC1, |V|^2) and flow_viz (bgr8, only '
+               'while subscribed).')
+
+
+def flow_to_bgr(flow: np.ndarray, max_px: float) -> np.ndarray:
+    """
+    Render a flow field in colour: hue is the direction, brightness the speed.
+
+    Parameters
+    ----------
+    flow : numpy.ndarray
+        ``(H, W, 2)`` float32 flow in px/frame.
+    max_px : float
+        Magnitude shown at full brightness (larger ones saturate).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(H, W, 3)`` uint8 BGR image.
+
+    """
+    magnitude, angle = cv2.cartToPolar(flow[..., 0], flow[..., 1], angleInDegrees=True)
+    hsv = np.empty(flow.shape[:2] + (3,), np.uint8)
+    # OpenCV hue runs 0..180 for 0..360 degrees.
+    hsv[..., 0] = (angle / 2.0).astype(np.uint8)
+    hsv[..., 1] = 255
+    hsv[..., 2] = np.clip(magnitude * (255.0 / max_px), 0, 255).astype(np.uint8)
+    return cv2.cvtColor(hsv, cv2.COLOR_HSV2BGR)
+
+
+def squared_magnitude(flow: np.ndarray) -> np.ndarray:
+    """
+    Return ``|V|^2 = u^2 + v^2`` of a flow field.
+
+    Parameters
+    ----------
+    flow : numpy.ndarray
+        ``(H, W, 2)`` float32 flow.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(H, W)`` float32.
+
+    """
+    u, v = flow[..., 0], flow[..., 1]
+    return u * u + v * v
+
+
+class FlowNode(Node):
+    """
+    Optical flow between consecutive frames of ``image_raw``.
+
+    Parameters
+    ----------
+    node_name : str
+        Name of the node.
+    subscribe : bool
+        Subscribe to ``image_raw``; the ``pipeline`` passes False and calls
+        :meth:`process_image` directly.
+    **kwargs
+        Passed to :class:`rclpy.node.Node` (``context``,
+        ``parameter_overrides``, ...).
+
+    Raises
+    ------
+    ValueError
+        When a parameter is invalid (the message names it).
+
+    """
+
+    def __init__(self, node_name: str = 'flow_node', *, subscribe: bool = True,
+                 **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        local = declare_specs(self, LOCAL_SPECS)
+        self.local = local
+        self._viz_max = float(local['flow_viz.max_px'])
+        self.step: FlowStep | None = None
+        self.parameters = CoreParameters(self, CORE_SPECS, self._configure)
+        qos = qos_from_values(local)
+        self.diagnostics = Diagnostics(self, local['diagnostics.period_s'])
+        self.flow_out = Fanout(self.create_publisher(Image, 'flow', qos))
+        self.magnitude_out = Fanout(self.create_publisher(Image, 'flow_magnitude', qos))
+        self.viz_out = Fanout(self.create_publisher(Image, 'flow_viz', qos))
+        if subscribe:
+            self.create_subscription(Image, 'image_raw', self.on_image, qos)
+
+    def _configure(self, values: dict[str, Any]) -> None:
+        """
+        Build the flow step for a validated parameter set (start or update).
+
+        Parameters
+        ----------
+        values : dict
+            Every core parameter.
+
+        """
+        self.step = FlowStep(values)
+
+    def on_image(self, msg: Image) -> None:
+        """
+        Decode an ``image_raw`` message and process it.
+
+        Parameters
+        ----------
+        msg : sensor_msgs.msg.Image
+            The frame.
+
+        """
+        try:
+            image = image_to_numpy(msg)
+        except ImageDecodeError as err:
+            self.diagnostics.drops.drop('decode', str(err))
+            return
+        self.process_image(image, msg.header)
+
+    def process_image(self, image: np.ndarray, header: Any, index: int | None = None) -> None:
+        """
+        Compute and publish the flow of one frame.
+
+        Parameters
+        ----------
+        image : numpy.ndarray
+            ``(H, W)`` or ``(H, W, 3)`` frame.
+        header : std_msgs.msg.Header
+            Its header, copied to every output.
+        index : int, optional
+            Its frame index, passed on to in-process listeners.
+
+        """
+        try:
+            flow = self.step.process(image)
+        except ValueError as err:
+            self.diagnostics.drops.drop('image', str(err))
+            return
+        if flow is None:
+            return
+        self.flow_out.publish(lambda: numpy_to_image(flow, '32FC2', header), flow, header, index)
+        if self.magnitude_out.wanted():
+            magnitude = squared_magnitude(flow)
+            self.magnitude_out.publish(lambda: numpy_to_image(magnitude, '32FC1', header),
+                                       magnitude, header)
+        if self.viz_out.wanted():
+            viz = flow_to_bgr(flow, self._viz_max)
+            self.viz_out.publish(lambda: numpy_to_image(viz, 'bgr8', header), viz, header)
+        self.diagnostics.frame_done(header.stamp)
+
+
+def main(args: list[str] | None = None) -> int:
+    """
+    Run flow_node until Ctrl-C.
+
+    Parameters
+    ----------
+    args : list of str, optional
+        Command line (default ``sys.argv``).
+
+    Returns
+    -------
+    int
+        Exit status: 0, or 1 for a bad parameter.
+
+    """
+    return run_nodes(lambda: [FlowNode()], args, 'flow_node', DESCRIPTION, ALL_SPECS)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,421 @@
+"""
+speed_node: blobs (+ image_raw) -> vehicles, markers, overlay, /diagnostics, the report.
+
+Each ``blobs`` table is tracked by the core
+(:class:`vspeed_ros.core.frame_pipeline.TrackingStep`: stamp checks, Kalman
+tracking on the road through the calibration, speed over the well-measured
+span) at its ``header.stamp``. Published per frame, with the header of the
+image: ``vehicles`` (PointCloud2, one point per live track, fields of
+:data:`vspeed_ros.core.tables.VEHICLE_DTYPE`), ``markers`` (RViz boxes,
+trajectories and speed labels) and ``overlay`` (the image_raw frame of the
+same stamp with boxes, ids, speeds and trajectories; drawn only while
+subscribed). Each finished vehicle is logged in one line and the report (the
+JSON of DESIGN.md, plus CSV) is rewritten with it; on shutdown every live
+track is ended and written too.
+"""
+
+from collections import OrderedDict
+import math
+from pathlib import Path
+import sys
+from typing import Any
+
+import numpy as np
+from rclpy.node import Node
+from sensor_msgs.msg import Image, PointCloud2
+from std_msgs.msg import Header
+from visualization_msgs.msg import MarkerArray
+
+from vspeed_ros.core.calibration import load_calibration
+from vspeed_ros.core.frame_pipeline import TrackingStep
+from vspeed_ros.core.params import ParamSpec
+from vspeed_ros.core.report import build_report, write_report_json, write_vehicles_csv
+from vspeed_ros.core.tables import BLOB_DTYPE
+from vspeed_ros.core.tracking import TrackHistory
+from vspeed_ros.ros.codec import cloud_to_table, image_to_numpy, ImageDecodeError, \
+    numpy_to_image, stamp_to_seconds, table_to_cloud, to_bgr
+from vspeed_ros.ros.markers import VehicleMarkers
+from vspeed_ros.ros.node_common import core_specs, CoreParameters, declare_specs, \
+    Diagnostics, DIAGNOSTICS_SPECS, Fanout, qos_from_values, QOS_SPECS, reliable_qos, \
+    run_nodes
+
+#: speed_node's own parameters (all fixed at start).
+SPEED_NODE_SPECS: tuple[ParamSpec, ...] = (
+    ParamSpec('calibration_path', '',
+              'Calibration YAML (DESIGN.md format) mapping the image to the road; empty: '
+              'track in image space (pixels, px/s).', read_only=True),
+    ParamSpec('report.path', '',
+              'JSON report rewritten on each finished vehicle and on shutdown; empty: no '
+              'report file.', read_only=True),
+    ParamSpec('report.csv', True,
+              'Also write the per-vehicle CSV beside the JSON (same name, .csv).',
+              read_only=True),
+    ParamSpec('report.source', '',
+              'The "source" recorded in the report; empty: the blobs topic name.',
+              read_only=True),
+    ParamSpec('overlay.buffer', 30,
+              'image_raw frames kept to match the overlay to blobs by stamp.',
+              min=1, max=1000, read_only=True),
+    ParamSpec('markers.trajectory_points', 200,
+              'Longest trajectory strip per vehicle in markers.', min=2, max=100000,
+              read_only=True),
+    ParamSpec('road_frame_id', '',
+              "frame_id of vehicles and markers (the road frame); empty: the image's.",
+              read_only=True),
+)
+LOCAL_SPECS = SPEED_NODE_SPECS + QOS_SPECS + DIAGNOSTICS_SPECS
+CORE_SPECS = core_specs(('tracking', 'speed'))
+ALL_SPECS = CORE_SPECS + LOCAL_SPECS
+DESCRIPTION = ("Track the blobs of each frame on the road and measure every vehicle's "
+               'speed: publishes vehicles (PointCloud2), markers (MarkerArray), overlay '
+               '(bgr8) and /diagnostics, and writes the per-vehicle report (JSON + CSV).')
+# Frame indices remembered per image stamp (for the report's "frame").
+_INDEX_MEMORY = 10_000
+
+
+class SpeedNode(Node):
+    """
+    Vehicles and their speeds from per-frame blob tables.
+
+    Parameters
+    ----------
+    node_name : str
+        Name of the node.
+    subscribe : bool
+        Subscribe to ``blobs`` and ``image_raw``; the ``pipeline`` passes
+        False and calls :meth:`process_blobs` and :meth:`remember_image`.
+    **kwargs
+        Passed to :class:`rclpy.node.Node`.
+
+    Raises
+    ------
+    ValueError
+        When a parameter or the calibration file is invalid.
+
+    """
+
+    def __init__(self, node_name: str = 'speed_node', *, subscribe: bool = True,
+                 **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        local = declare_specs(self, LOCAL_SPECS)
+        self.local = local
+        self.calibration = None
+        if local['calibration_path']:
+            try:
+                self.calibration = load_calibration(local['calibration_path'])
+            except ValueError as err:
+                raise ValueError(f'parameter calibration_path: {err}') from err
+        self.vehicles_done: list[dict[str, Any]] = []
+        self.frames = 0
+        self._last_index = -1
+        self._first_stamp: float | None = None
+        self._last_stamp: float | None = None
+        self._stamp_drops: dict[str, int] = {}
+        self._report_path = Path(local['report.path']) if local['report.path'] else None
+        if self._report_path is not None and self._report_path.exists():
+            self.get_logger().warning(f'report {self._report_path} exists: it will be replaced')
+        self.step: TrackingStep | None = None
+        self.parameters = CoreParameters(self, CORE_SPECS, self._configure)
+        qos = qos_from_values(local)
+        table_qos = reliable_qos(max(int(local['qos.depth']), 10))
+        self.diagnostics = Diagnostics(self, local['diagnostics.period_s'], self._extra)
+        self.markers = VehicleMarkers(local['markers.trajectory_points'],
+                                      kmh=self.calibration is not None)
+        self.vehicles_out = Fanout(self.create_publisher(PointCloud2, 'vehicles', table_qos))
+        self.markers_out = Fanout(self.create_publisher(MarkerArray, 'markers', table_qos))
+        self.overlay_out = Fanout(self.create_publisher(Image, 'overlay', qos))
+        self._images: OrderedDict[int, np.ndarray] = OrderedDict()
+        self._indices: OrderedDict[int, int] = OrderedDict()
+        self._image_count = 0
+        self.source = local['report.source'] or self.resolve_topic_name('blobs')
+        # Overlays whose image had not arrived yet: stamp -> (vehicles, blobs, header).
+        self._pending: OrderedDict[int, tuple[np.ndarray, np.ndarray, Any]] = OrderedDict()
+        if subscribe:
+            # Images first: an executor serves ready subscriptions in creation order.
+            self.create_subscription(Image, 'image_raw', self.on_image, qos)
+            self.create_subscription(PointCloud2, 'blobs', self.on_blobs, table_qos)
+
+    # -- parameters and report ------------------------------------------------------
+
+    def _configure(self, values: dict[str, Any]) -> None:
+        """
+        Build the tracking step for a validated parameter set.
+
+        On an update the running tracks are ended and reported first (the
+        new step starts with no tracks).
+
+        Parameters
+        ----------
+        values : dict
+            Every core parameter.
+
+        """
+        mapping = None if self.calibration is None else self.calibration.mapping
+        step = TrackingStep(values, mapping)
+        if self.step is not None:
+            self._report(self.step.finish())
+        self.step = step
+
+    def _extra(self) -> dict[str, Any]:
+        """Return speed_node's own diagnostics values."""
+        live = len(self.step.tracker.live_histories) if self.step is not None else 0
+        return {'live_tracks': live, 'vehicles_reported': len(self.vehicles_done)}
+
+    def _report(self, finished: list[TrackHistory]) -> None:
+        """
+        Log and record finished vehicles, then rewrite the report files.
+
+        Parameters
+        ----------
+        finished : list of TrackHistory
+            Vehicles whose tracks ended.
+
+        """
+        if not finished:
+            return
+        for history in finished:
+            entry = self.step.vehicle_entry(history)
+            self.vehicles_done.append(entry)
+            self.get_logger().info(vehicle_line(entry, self.step.units))
+        self.write_report()
+
+    def report(self) -> dict[str, Any]:
+        """
+        Return the report of every vehicle finished so far.
+
+        Returns
+        -------
+        dict
+            The DESIGN.md report (see :func:`vspeed_ros.core.report.build_report`).
+
+        """
+        fps = None
+        if self._first_stamp is not None and self._last_stamp > self._first_stamp \
+                and self.frames > 1:
+            # Mean frame rate of stamp time over the frames tracked.
+            fps = (self.frames - 1) / (self._last_stamp - self._first_stamp)
+        calibration = None
+        if self.calibration is not None:
+            calibration = {'mode': self.calibration.mode,
+                           'reprojection_error_px': (
+                               math.nan if self.calibration.reprojection_error_px is None
+                               else self.calibration.reprojection_error_px)}
+        stamps = None if self.step is None else vars(self.step.timebase.counts)
+        return build_report(self.source, fps, self._last_index + 1, calibration,
+                            self.vehicles_done, units=self.step.units, stamps=stamps)
+
+    def write_report(self) -> None:
+        """Rewrite the JSON (and CSV) report, when a path is set."""
+        if self._report_path is None:
+            return
+        report = self.report()
+        try:
+            write_report_json(self._report_path, report, overwrite=True)
+            if self.local['report.csv']:
+                write_vehicles_csv(self._report_path.with_suffix('.csv'), report,
+                                   overwrite=True)
+        except OSError as err:
+            self.get_logger().error(f'report {self._report_path}: cannot write ({err})')
+
+    def destroy_node(self) -> None:
+        """End every live track, write the report, then destroy the node."""
+        if self.step is not None:
+            self._report(self.step.finish())
+            self.write_report()
+        super().destroy_node()
+
+    # -- frames --------------------------------------------------------------------
+
+    def on_image(self, msg: Image) -> None:
+        """
+        Remember an ``image_raw`` frame: its index, and its pixels for the overlay.
+
+        Parameters
+        ----------
+        msg : sensor_msgs.msg.Image
+            The frame.
+
+        """
+        image = None
+        if self.overlay_out.wanted():
+            try:
+                image = to_bgr(image_to_numpy(msg), msg.encoding)
+            except (ImageDecodeError, ValueError) as err:
+                self.diagnostics.drops.drop('overlay_image', str(err))
+        self.remember_image(image, msg.header)
+
+    def remember_image(self, image: np.ndarray | None, header: Any,
+                       index: int | None = None) -> None:
+        """
+        Record the index of an image (by stamp) and keep it for the overlay.
+
+        Parameters
+        ----------
+        image : numpy.ndarray or None
+            BGR or mono uint8 frame, or None when no overlay is drawn.
+        header : std_msgs.msg.Header
+            Its header.
+        index : int, optional
+            Its frame index; by default the count of images seen.
+
+        """
+        key = _stamp_key(header.stamp)
+        self._indices[key] = self._image_count if index is None else index
+        self._image_count += 1
+        while len(self._indices) > _INDEX_MEMORY:
+            self._indices.popitem(last=False)
+        if image is not None:
+            self._images[key] = image
+            while len(self._images) > self.local['overlay.buffer']:
+                self._images.popitem(last=False)
+            pending = self._pending.pop(key, None)
+            if pending is not None:
+                self._publish_overlay(image, *pending)
+
+    def _publish_overlay(self, image: np.ndarray, vehicles: np.ndarray, blobs: np.ndarray,
+                         header: Any) -> None:
+        """
+        Draw the tracks on a frame and publish it on ``overlay``.
+
+        Parameters
+        ----------
+        image : numpy.ndarray
+            The frame (BGR or mono uint8).
+        vehicles : numpy.ndarray
+            Its vehicle table.
+        blobs : numpy.ndarray
+            Its blob table.
+        header : std_msgs.msg.Header
+            Its header.
+
+        """
+        try:
+            overlay = self.step.draw(image, vehicles, blobs)
+        except ValueError as err:
+            self.diagnostics.drops.drop('overlay_image', str(err))
+            return
+        self.overlay_out.publish(lambda: numpy_to_image(overlay, 'bgr8', header), overlay,
+                                 header)
+
+    def on_blobs(self, msg: PointCloud2) -> None:
+        """
+        Decode a ``blobs`` table and process it.
+
+        Parameters
+        ----------
+        msg : sensor_msgs.msg.PointCloud2
+            The frame's blobs.
+
+        """
+        try:
+            blobs = cloud_to_table(msg, BLOB_DTYPE)
+        except ValueError as err:
+            self.diagnostics.drops.drop('blobs', str(err))
+            return
+        self.process_blobs(blobs, msg.header)
+
+    def process_blobs(self, blobs: np.ndarray, header: Any, index: int | None = None) -> None:
+        """
+        Track one frame and publish its vehicles, markers and overlay.
+
+        Parameters
+        ----------
+        blobs : numpy.ndarray
+            The frame's blob table (:data:`BLOB_DTYPE`).
+        header : std_msgs.msg.Header
+            Header of the frame's image.
+        index : int, optional
+            The frame's index in its input; by default the index of the
+            image_raw frame of the same stamp, else the next one.
+
+        """
+        key = _stamp_key(header.stamp)
+        if index is None:
+            index = self._indices.get(key, self._last_index + 1)
+        stamp = stamp_to_seconds(header.stamp)
+        vehicles = self.step.process(blobs, stamp, index)
+        if vehicles is None:
+            verdict = self.step.last_verdict.value
+            self.diagnostics.drops.drop(f'stamp_{verdict}', f'stamp {stamp:.6f} s is {verdict}')
+            return
+        self.frames += 1
+        self._last_index = max(self._last_index, index)
+        if self._first_stamp is None:
+            self._first_stamp = stamp
+        self._last_stamp = stamp
+        out_header = header
+        if self.local['road_frame_id']:
+            out_header = Header(stamp=header.stamp, frame_id=self.local['road_frame_id'])
+        self.vehicles_out.publish(lambda: table_to_cloud(vehicles, out_header), vehicles,
+                                  header, index)
+        if self.markers_out.wanted():
+            self.markers_out.publish(self.markers.build(vehicles, out_header))
+        if self.overlay_out.wanted():
+            image = self._images.get(key)
+            if image is not None:
+                self._publish_overlay(image, vehicles, blobs, header)
+            else:
+                # The image of this stamp is still on its way: draw when it comes.
+                self._pending[key] = (vehicles, blobs, header)
+                while len(self._pending) > self.local['overlay.buffer']:
+                    self._pending.popitem(last=False)
+        self._report(self.step.pop_finished())
+        self.diagnostics.frame_done(header.stamp)
+
+
+def _stamp_key(stamp: Any) -> int:
+    """Return a stamp as integer nanoseconds (a dictionary key)."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def vehicle_line(entry: dict[str, Any], units: str) -> str:
+    """
+    Return the one log line of a finished vehicle.
+
+    Parameters
+    ----------
+    entry : dict
+        Its report entry.
+    units : str
+        ``'m'`` or ``'px'``.
+
+    Returns
+    -------
+    str
+        Id, speed, heading, distance, duration and frames.
+
+    """
+    def num(value: Any, spec: str) -> str:
+        return '-' if value is None else format(value, spec)
+
+    if units == 'm':
+        speed = f'{num(entry["speed_kmh"], ".1f")} km/h ({num(entry["speed_mps"], ".2f")} m/s)'
+        distance = f'{num(entry["distance_m"], ".1f")} m'
+    else:
+        speed = f'{num(entry["speed_mps"], ".1f")} px/s'
+        distance = f'{num(entry["distance_m"], ".1f")} px'
+    return (f'vehicle {entry["id"]}: {speed}, heading {num(entry["heading_deg"], ".1f")} deg, '
+            f'{distance} in {num(entry["duration_s"], ".2f")} s, frames '
+            f'{entry["first_frame"]}-{entry["last_frame"]}')
+
+
+def main(args: list[str] | None = None) -> int:
+    """
+    Run speed_node until Ctrl-C; the report is complete on exit.
+
+    Parameters
+    ----------
+    args : list of str, optional
+        Command line (default ``sys.argv``).
+
+    Returns
+    -------
+    int
+        Exit status: 0, or 1 for a bad parameter or calibration file.
+
+    """
+    return run_nodes(lambda: [SpeedNode()], args, 'speed_node', DESCRIPTION, ALL_SPECS)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
