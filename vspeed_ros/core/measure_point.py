@@ -1,0 +1,103 @@
+"""
+The image point of a blob that is mapped to the road.
+
+The seed maps the blob centroid onto the road plane. A centroid lies above
+the road (at about half the vehicle's height ``h``), so mapping it onto
+z = 0 puts it beyond the vehicle by a factor ``H / (H - h)`` (camera height
+``H``): every speed reads high by that factor. Three points are offered:
+
+* ``centroid``: the seed's, mapped onto z = 0;
+* ``bottom_centre``: the middle of the box's lower edge, where the nearest
+  lower edge of the vehicle meets the road, mapped onto z = 0;
+* ``centroid_at_height``: the centroid mapped onto the plane z = h, with h
+  the vehicles' assumed centre height (``tracking.point_height_m``).
+
+Measured (``docs/estimate.md``): on exact boxes (no flow) the bottom centre
+is best (0.2-0.3 % error, centroid +10 %). Through the real flow pipeline
+the motion mask spills beyond the vehicle by an amount that grows with its
+image motion, so the box's bottom edge drifts with distance; the centroid is
+the mask's middle and that spill cancels. On the simulator's scenes the
+centroid at height gives 2 % mean error (``demo``), against 10-11 % for the
+bottom centre and the centroid on the road, so it is the default.
+"""
+
+from typing import Any
+
+import numpy as np
+
+#: The methods of :func:`measure_points`.
+MEASURE_POINTS = ('bottom_centre', 'centroid', 'centroid_at_height')
+
+#: The default: the centroid on the plane of the vehicles' centre height.
+DEFAULT_MEASURE_POINT = 'centroid_at_height'
+
+
+def measure_points(blobs: np.ndarray, method: str = DEFAULT_MEASURE_POINT
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Return the image point of each blob that stands for the vehicle.
+
+    Parameters
+    ----------
+    blobs : numpy.ndarray
+        Blob table of dtype :data:`vspeed_ros.core.tables.BLOB_DTYPE`.
+    method : str
+        ``'bottom_centre'``: the middle of the box's lower edge,
+        ``(x0 + (w - 1) / 2, y0 + h - 1/2)`` (the lower boundary of the
+        lowest pixel row); ``'centroid'`` and ``'centroid_at_height'``: the
+        blob centroid ``(u, v)``.
+
+    Returns
+    -------
+    u, v : numpy.ndarray
+        ``(N,)`` float64 pixel coordinates.
+
+    Raises
+    ------
+    ValueError
+        On an unknown method.
+
+    """
+    if method not in MEASURE_POINTS:
+        raise ValueError(f'measure point {method!r} is not one of {", ".join(MEASURE_POINTS)}')
+    if method == 'bottom_centre':
+        u = blobs['x0'].astype(np.float64) + (blobs['w'].astype(np.float64) - 1.0) / 2.0
+        v = blobs['y0'].astype(np.float64) + blobs['h'].astype(np.float64) - 0.5
+        return u, v
+    return blobs['u'].astype(np.float64), blobs['v'].astype(np.float64)
+
+
+def map_points(mapping: Any, u: np.ndarray, v: np.ndarray, method: str = DEFAULT_MEASURE_POINT,
+               height: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Map measured image points to road coordinates.
+
+    Parameters
+    ----------
+    mapping : object or None
+        Anything with ``image_to_road(u, v, height=0.0) -> (x, y)`` (NaN
+        where the ray misses the plane), or None for image space (the road
+        position is the pixel position).
+    u, v : numpy.ndarray
+        Pixel coordinates from :func:`measure_points`.
+    method : str
+        The measure point; ``'centroid_at_height'`` maps onto z = ``height``.
+    height : float
+        Height of the point above the road in metres, for
+        ``'centroid_at_height'``.
+
+    Returns
+    -------
+    x, y : numpy.ndarray
+        ``(N,)`` float64 road coordinates (metres, or pixels without a
+        mapping).
+
+    """
+    if mapping is None:
+        return np.asarray(u, np.float64).copy(), np.asarray(v, np.float64).copy()
+    z = height if method == 'centroid_at_height' else 0.0
+    if len(u) == 0:
+        return np.zeros(0), np.zeros(0)
+    x, y = mapping.image_to_road(np.asarray(u, np.float64), np.asarray(v, np.float64),
+                                 height=z)
+    return np.asarray(x, np.float64).reshape(-1), np.asarray(y, np.float64).reshape(-1)

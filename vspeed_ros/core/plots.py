@@ -1,0 +1,162 @@
+"""
+Trajectory and speed plots of a report, as PNG files.
+
+Matplotlib figures are made without pyplot (no GUI backend; Agg renders the
+PNGs), so plotting works headless and in threads.
+
+* ``trajectory_3d_id<N>.png``: a vehicle's image-space trajectory against the
+  frame number in 3D (the seed's figures 17 and 25: u, v and frame);
+* ``road_trajectories.png``: every trajectory on the road plane, top-down, in
+  metres (pixels without calibration), coloured by speed;
+* ``speed_over_time.png``: filtered speed against time, one line per vehicle.
+"""
+
+from pathlib import Path
+from typing import Any, Mapping
+
+from matplotlib.collections import LineCollection
+from matplotlib.figure import Figure
+import numpy as np
+
+
+def _points(vehicle: Mapping[str, Any], *keys: str) -> list[np.ndarray]:
+    traj = vehicle['trajectory']
+    return [np.array([np.nan if p[k] is None else p[k] for p in traj], np.float64)
+            for k in keys]
+
+
+def _save(fig: Figure, path: Path) -> Path:
+    fig.savefig(path, dpi=100)
+    return path
+
+
+def plot_trajectory_3d(vehicle: Mapping[str, Any], path: str | Path) -> Path:
+    """
+    Plot one vehicle's image trajectory against the frame number in 3D.
+
+    Parameters
+    ----------
+    vehicle : mapping
+        A report vehicle.
+    path : str or pathlib.Path
+        PNG to write.
+
+    Returns
+    -------
+    pathlib.Path
+        The file written.
+
+    """
+    frame, u, v = _points(vehicle, 'frame', 'u', 'v')
+    fig = Figure(figsize=(6, 5))
+    ax = fig.add_subplot(projection='3d')
+    ax.plot(u, frame, v, marker='.', markersize=3)
+    ax.set_xlabel('u [px]')
+    ax.set_ylabel('frame')
+    ax.set_zlabel('v [px]')
+    ax.invert_zaxis()   # image v grows downwards
+    ax.set_title(f'vehicle {vehicle["id"]}: image trajectory')
+    return _save(fig, Path(path))
+
+
+def plot_road_trajectories(report: Mapping[str, Any], path: str | Path) -> Path:
+    """
+    Plot every trajectory on the road plane, top-down, coloured by speed.
+
+    Parameters
+    ----------
+    report : mapping
+        A report.
+    path : str or pathlib.Path
+        PNG to write.
+
+    Returns
+    -------
+    pathlib.Path
+        The file written.
+
+    """
+    px = report.get('units') == 'px'
+    factor, unit = (1.0, 'px/s') if px else (3.6, 'km/h')
+    fig = Figure(figsize=(7, 6))
+    ax = fig.add_subplot()
+    segments, speeds = [], []
+    for vehicle in report['vehicles']:
+        x, y, s = _points(vehicle, 'x', 'y', 'speed_mps')
+        pts = np.stack([x, y], axis=1)
+        segments.extend(np.stack([pts[:-1], pts[1:]], axis=1))
+        speeds.extend(s[1:] * factor)
+        if len(x):
+            ax.annotate(str(vehicle['id']), (x[-1], y[-1]), fontsize=8)
+    if segments:
+        lines = LineCollection(segments, cmap='viridis', linewidths=2)
+        lines.set_array(np.nan_to_num(np.asarray(speeds)))
+        ax.add_collection(lines)
+        fig.colorbar(lines, ax=ax, label=f'speed [{unit}]')
+        ax.autoscale()
+    ax.set_aspect('equal', adjustable='datalim')
+    if px:
+        ax.invert_yaxis()
+    length = 'px' if px else 'm'
+    ax.set_xlabel(f'x [{length}]')
+    ax.set_ylabel(f'y [{length}]')
+    ax.set_title('trajectories on the road' + (' (image space)' if px else ''))
+    return _save(fig, Path(path))
+
+
+def plot_speed_over_time(report: Mapping[str, Any], path: str | Path) -> Path:
+    """
+    Plot each vehicle's filtered speed against time.
+
+    Parameters
+    ----------
+    report : mapping
+        A report.
+    path : str or pathlib.Path
+        PNG to write.
+
+    Returns
+    -------
+    pathlib.Path
+        The file written.
+
+    """
+    px = report.get('units') == 'px'
+    factor, unit = (1.0, 'px/s') if px else (3.6, 'km/h')
+    fig = Figure(figsize=(7, 4))
+    ax = fig.add_subplot()
+    for vehicle in report['vehicles']:
+        t, s = _points(vehicle, 't', 'speed_mps')
+        ax.plot(t, s * factor, label=f'id {vehicle["id"]}')
+    if report['vehicles']:
+        ax.legend(fontsize=7, ncol=2)
+    ax.set_xlabel('time [s]')
+    ax.set_ylabel(f'speed [{unit}]')
+    ax.grid(True, alpha=0.3)
+    return _save(fig, Path(path))
+
+
+def write_plots(report: Mapping[str, Any], folder: str | Path) -> list[Path]:
+    """
+    Write every plot of a report into a folder.
+
+    Parameters
+    ----------
+    report : mapping
+        A report.
+    folder : str or pathlib.Path
+        Output folder; created when missing.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The PNG files written.
+
+    """
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = [plot_road_trajectories(report, folder / 'road_trajectories.png'),
+             plot_speed_over_time(report, folder / 'speed_over_time.png')]
+    for vehicle in report['vehicles']:
+        paths.append(plot_trajectory_3d(vehicle, folder / f'trajectory_3d_id{vehicle["id"]}.png'))
+    return paths

@@ -1,0 +1,532 @@
+"""
+Multi-vehicle tracking: Kalman filters on the road, Hungarian assignment.
+
+One constant-velocity Kalman filter per vehicle on the road plane, and
+blobs assigned to tracks with the Hungarian method.
+
+Each frame:
+
+1. every track predicts its road state ``s = [x, y, vx, vy]`` to the frame's
+   stamp, ``s' = F s``, ``P' = F P F^T + Q`` (white-acceleration model);
+2. blobs that lie inside one track's predicted box are merged into one (a
+   vehicle's blob split in two); a blob that covers the predicted points of
+   two or more tracks is a merge of vehicles: those tracks coast through it;
+3. the rest are assigned with :func:`scipy.optimize.linear_sum_assignment`
+   on ``cost = d / gate + w (1 - IoU)`` (``d`` the road distance between
+   predicted and measured position, IoU of the predicted and measured image
+   boxes), a pair allowed when ``d <= gate`` or ``IoU >= min_iou``;
+4. assigned tracks update, ``K = P' H^T (H P' H^T + R)^-1``,
+   ``s = s' + K (z - H s')``; unassigned tracks coast and die after
+   ``max_coast_s``; unassigned blobs start tentative tracks, which get an id
+   (are born) after ``min_hits`` consecutive frames.
+
+Road coordinates are metres when a mapping is given, else the image's own
+pixels (``x = u, y = v``; headings then turn from +u toward +v).
+"""
+
+from dataclasses import dataclass, field
+import math
+from typing import Any
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from vspeed_ros.core.measure_point import DEFAULT_MEASURE_POINT, map_points, measure_points
+from vspeed_ros.core.tables import BLOB_DTYPE, VEHICLE_DTYPE
+
+# Cost of a forbidden pairing in the assignment matrix.
+_FORBIDDEN = 1e9
+# A blob belongs to a track's predicted box when this share of it lies inside.
+_INSIDE_SHARE = 0.6
+# A clipped blob's position is this many times less certain (variance).
+_CLIPPED_NOISE_FACTOR = 25.0
+
+
+@dataclass
+class TrackHistory:
+    """
+    Everything recorded about one track, one entry per frame it lived.
+
+    Attributes
+    ----------
+    track_id : int
+        Stable track id (0 while tentative).
+    frame, t : list
+        Frame index and stamp in seconds.
+    u, v : list
+        Tracked image point (measured, or predicted while coasting).
+    x, y : list
+        Measured road position (predicted while coasting).
+    fx, fy, vx, vy : list
+        Filtered road position and velocity.
+    speed, heading : list
+        Filtered speed and heading (radians, counter-clockwise from +x).
+    measured : list of bool
+        True where the frame counts for the vehicle's speed: a whole blob,
+        not clipped, not merged with another vehicle, not coasting.
+    boxes : list of tuple
+        Image box ``(x0, y0, w, h)`` of the frame (predicted while coasting).
+
+    """
+
+    track_id: int = 0
+    frame: list = field(default_factory=list)
+    t: list = field(default_factory=list)
+    u: list = field(default_factory=list)
+    v: list = field(default_factory=list)
+    x: list = field(default_factory=list)
+    y: list = field(default_factory=list)
+    fx: list = field(default_factory=list)
+    fy: list = field(default_factory=list)
+    vx: list = field(default_factory=list)
+    vy: list = field(default_factory=list)
+    speed: list = field(default_factory=list)
+    heading: list = field(default_factory=list)
+    measured: list = field(default_factory=list)
+    boxes: list = field(default_factory=list)
+
+    def __len__(self) -> int:
+        """
+        Return the number of frames recorded.
+
+        Returns
+        -------
+        int
+            Length of every list.
+
+        """
+        return len(self.frame)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """
+        Return the history as numpy arrays.
+
+        Returns
+        -------
+        dict
+            ``{name: (N,) array}`` for every list attribute but ``boxes``,
+            which becomes ``(N, 4)``.
+
+        """
+        names = ('frame', 't', 'u', 'v', 'x', 'y', 'fx', 'fy', 'vx', 'vy',
+                 'speed', 'heading', 'measured')
+        out = {name: np.asarray(getattr(self, name)) for name in names}
+        out['measured'] = out['measured'].astype(bool)
+        out['boxes'] = np.asarray(self.boxes, np.float64).reshape(-1, 4)
+        return out
+
+
+class _Track:
+    """One live track: Kalman state, image box and its history."""
+
+    def __init__(self, z: np.ndarray, uv: tuple[float, float], box: np.ndarray,
+                 stamp: float, meas_var: float, vel_var: float) -> None:
+        self.s = np.array([z[0], z[1], 0.0, 0.0])
+        self.P = np.diag([meas_var, meas_var, vel_var, vel_var])
+        self.uv = np.array(uv, np.float64)
+        self.last_uv = self.uv.copy()      # last measured image point
+        self.uv_vel = np.zeros(2)           # image velocity, px/s
+        self.box = np.asarray(box, np.float64)
+        self.hits = 1
+        self.last_stamp = stamp             # stamp of the last update
+        self.birth_stamp = stamp
+        self.stamp = stamp                  # stamp of the current state
+        self.last_z = np.asarray(z, np.float64)
+        self.distance = 0.0
+        self.history = TrackHistory()
+
+    @property
+    def confirmed(self) -> bool:
+        return self.history.track_id > 0
+
+    def predict(self, stamp: float, accel_noise: float) -> None:
+        # Constant velocity: x' = x + vx dt; white acceleration of spectral
+        # density q gives Q = q [[dt^3/3, dt^2/2], [dt^2/2, dt]] per axis.
+        dt = stamp - self.stamp
+        if dt <= 0.0:
+            return
+        f = np.eye(4)
+        f[0, 2] = f[1, 3] = dt
+        q = accel_noise * np.array([[dt ** 3 / 3.0, dt ** 2 / 2.0], [dt ** 2 / 2.0, dt]])
+        big_q = np.zeros((4, 4))
+        big_q[np.ix_([0, 2], [0, 2])] = q
+        big_q[np.ix_([1, 3], [1, 3])] = q
+        self.s = f @ self.s
+        self.P = f @ self.P @ f.T + big_q
+        self.uv = self.uv + self.uv_vel * dt
+        self.box = self.box + np.array([self.uv_vel[0] * dt, self.uv_vel[1] * dt, 0.0, 0.0])
+        self.stamp = stamp
+
+    def update(self, z: np.ndarray, uv: np.ndarray, box: np.ndarray, stamp: float,
+               meas_var: float) -> None:
+        dt = stamp - self.last_stamp
+        if self.hits == 1 and dt > 0.0:
+            # Two-point start: the velocity is the first difference, and its
+            # variance that of a difference of two positions over dt.
+            vel = (z - self.last_z) / dt
+            self.s = np.array([z[0], z[1], vel[0], vel[1]])
+            self.P = np.diag([meas_var, meas_var, 2 * meas_var / dt ** 2,
+                              2 * meas_var / dt ** 2])
+        else:
+            # Kalman update with H = [I 0]: K = P H^T (H P H^T + R)^-1.
+            h = np.zeros((2, 4))
+            h[0, 0] = h[1, 1] = 1.0
+            innovation_cov = h @ self.P @ h.T + meas_var * np.eye(2)
+            gain = self.P @ h.T @ np.linalg.inv(innovation_cov)
+            self.s = self.s + gain @ (z - h @ self.s)
+            self.P = (np.eye(4) - gain @ h) @ self.P
+        if dt > 0.0:
+            # Image velocity for the box prediction (smoothed first difference).
+            new_vel = (np.asarray(uv, np.float64) - self.last_uv) / dt
+            self.uv_vel = new_vel if self.hits == 1 else 0.5 * self.uv_vel + 0.5 * new_vel
+        self.uv = np.asarray(uv, np.float64)
+        self.last_uv = self.uv.copy()
+        self.box = np.asarray(box, np.float64)
+        self.last_z = np.asarray(z, np.float64)
+        self.last_stamp = stamp
+        self.hits += 1
+
+    def record(self, frame: int, stamp: float, z: np.ndarray, measured: bool) -> None:
+        hist = self.history
+        if len(hist):
+            self.distance += math.hypot(self.s[0] - hist.fx[-1], self.s[1] - hist.fy[-1])
+        speed = math.hypot(self.s[2], self.s[3])
+        hist.frame.append(int(frame))
+        hist.t.append(float(stamp))
+        hist.u.append(float(self.uv[0]))
+        hist.v.append(float(self.uv[1]))
+        hist.x.append(float(z[0]))
+        hist.y.append(float(z[1]))
+        hist.fx.append(float(self.s[0]))
+        hist.fy.append(float(self.s[1]))
+        hist.vx.append(float(self.s[2]))
+        hist.vy.append(float(self.s[3]))
+        hist.speed.append(speed)
+        hist.heading.append(math.atan2(self.s[3], self.s[2]))
+        hist.measured.append(bool(measured))
+        hist.boxes.append(tuple(float(b) for b in self.box))
+
+
+def _boxes(blobs: np.ndarray) -> np.ndarray:
+    """Return ``(N, 4)`` boxes ``x0, y0, x1, y1`` (exclusive ends) of blobs."""
+    x0 = blobs['x0'].astype(np.float64)
+    y0 = blobs['y0'].astype(np.float64)
+    return np.stack([x0, y0, x0 + blobs['w'], y0 + blobs['h']], axis=1)
+
+
+def _xyxy(box: np.ndarray) -> np.ndarray:
+    return np.array([box[0], box[1], box[0] + box[2], box[1] + box[3]])
+
+
+def _intersection(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Return intersection areas of ``(N, 4)`` boxes ``a`` with ``(M, 4)`` ``b``."""
+    w = np.minimum(a[:, None, 2], b[None, :, 2]) - np.maximum(a[:, None, 0], b[None, :, 0])
+    h = np.minimum(a[:, None, 3], b[None, :, 3]) - np.maximum(a[:, None, 1], b[None, :, 1])
+    return np.clip(w, 0.0, None) * np.clip(h, 0.0, None)
+
+
+def _area(a: np.ndarray) -> np.ndarray:
+    return (a[:, 2] - a[:, 0]) * (a[:, 3] - a[:, 1])
+
+
+def merge_blobs(blobs: np.ndarray) -> np.ndarray:
+    """
+    Merge blobs into one: union box, area-weighted centroid and flow.
+
+    Parameters
+    ----------
+    blobs : numpy.ndarray
+        Non-empty blob table (:data:`BLOB_DTYPE`).
+
+    Returns
+    -------
+    numpy.ndarray
+        A blob table of length 1; ``clipped`` when any part is clipped.
+
+    """
+    out = np.zeros(1, dtype=BLOB_DTYPE)
+    area = blobs['area'].astype(np.float64)
+    weight = area / area.sum()
+    for name in ('u', 'v', 'flow_u', 'flow_v'):
+        out[name] = np.sum(weight * blobs[name])
+    boxes = _boxes(blobs)
+    x0, y0 = boxes[:, 0].min(), boxes[:, 1].min()
+    out['x0'], out['y0'] = x0, y0
+    out['w'], out['h'] = boxes[:, 2].max() - x0, boxes[:, 3].max() - y0
+    out['area'] = area.sum()
+    out['clipped'] = int(blobs['clipped'].any())
+    return out
+
+
+class Tracker:
+    """
+    Track vehicles from per-frame blob tables.
+
+    Parameters
+    ----------
+    mapping : object or None
+        ``image_to_road(u, v, height=0.0) -> (x, y)`` (a calibration's
+        mapping), or None to track in image space (pixels).
+    measure_point : str
+        Image point of a blob mapped to the road, see
+        :func:`vspeed_ros.core.measure_point.measure_points`.
+    point_height_m : float
+        Height of the point for ``'centroid_at_height'``.
+    min_hits : int
+        Consecutive associated frames before a track gets an id.
+    max_coast_s : float
+        Seconds a track lives without a blob.
+    gate : float
+        Largest road distance from the prediction for an association.
+    min_iou : float
+        Box overlap that allows an association beyond the gate.
+    accel_noise : float
+        Process noise, white acceleration spectral density (units^2 / s^3).
+    meas_noise : float
+        Standard deviation of a measured road position.
+    iou_weight : float
+        Weight of ``1 - IoU`` in the assignment cost.
+
+    """
+
+    def __init__(self, mapping: Any = None, *, measure_point: str = DEFAULT_MEASURE_POINT,
+                 point_height_m: float = 0.7, min_hits: int = 3, max_coast_s: float = 0.5,
+                 gate: float = 5.0, min_iou: float = 0.3, accel_noise: float = 3.0,
+                 meas_noise: float = 0.2, iou_weight: float = 1.0) -> None:
+        if min_hits < 1 or max_coast_s < 0 or gate <= 0 or meas_noise <= 0 or accel_noise <= 0:
+            raise ValueError('Tracker: min_hits >= 1, max_coast_s >= 0 and gate, meas_noise, '
+                             'accel_noise > 0 are required')
+        measure_points(np.zeros(0, BLOB_DTYPE), measure_point)   # checks the name
+        self.mapping = mapping
+        self.measure_point = measure_point
+        self.point_height_m = float(point_height_m)
+        self.min_hits = int(min_hits)
+        self.max_coast_s = float(max_coast_s)
+        self.gate = float(gate)
+        self.min_iou = float(min_iou)
+        self.accel_noise = float(accel_noise)
+        self.meas_var = float(meas_noise) ** 2
+        self.iou_weight = float(iou_weight)
+        # Initial velocity variance: any plausible speed (60 m/s, or the gate
+        # per 1/10 s in image space).
+        self.vel_var = (10.0 * self.gate) ** 2
+        self._tracks: list[_Track] = []
+        self._finished: list[TrackHistory] = []
+        self._next_id = 1
+        self.n_merged_frames = 0
+        self.n_split_frames = 0
+
+    # -- public -----------------------------------------------------------------------
+
+    @property
+    def live_histories(self) -> list[TrackHistory]:
+        """
+        Return the histories of the live tracks that have an id.
+
+        Returns
+        -------
+        list of TrackHistory
+            Confirmed tracks only, oldest first.
+
+        """
+        return [trk.history for trk in self._tracks if trk.confirmed]
+
+    def pop_finished(self) -> list[TrackHistory]:
+        """
+        Return the histories of the vehicles whose tracks ended since the last call.
+
+        Returns
+        -------
+        list of TrackHistory
+            Confirmed tracks that died (tentative ones are forgotten).
+
+        """
+        done, self._finished = self._finished, []
+        return done
+
+    def finish(self) -> list[TrackHistory]:
+        """
+        End every live track (end of input or a time reset).
+
+        Returns
+        -------
+        list of TrackHistory
+            Every ended vehicle not yet returned by :meth:`pop_finished`.
+
+        """
+        for trk in self._tracks:
+            self._end(trk)
+        self._tracks = []
+        return self.pop_finished()
+
+    def update(self, blobs: np.ndarray, stamp: float, frame_index: int) -> np.ndarray:
+        """
+        Advance every track to a frame and associate its blobs.
+
+        Parameters
+        ----------
+        blobs : numpy.ndarray
+            The frame's blobs (:data:`BLOB_DTYPE`).
+        stamp : float
+            The frame's stamp in seconds, later than the previous call's
+            (see :class:`vspeed_ros.core.timebase.Timebase`).
+        frame_index : int
+            The frame's index in its input.
+
+        Returns
+        -------
+        numpy.ndarray
+            One row per live track with an id (:data:`VEHICLE_DTYPE`),
+            coasting ones included with ``measured = 0``.
+
+        """
+        blobs = np.asarray(blobs)
+        if blobs.dtype != BLOB_DTYPE:
+            raise ValueError(f'Tracker.update: blobs must have BLOB_DTYPE, got {blobs.dtype}')
+        for trk in self._tracks:
+            trk.predict(stamp, self.accel_noise)
+        blobs, coast_only, consumed = self._split_merge(blobs)
+        u, v = measure_points(blobs, self.measure_point)
+        x, y = map_points(self.mapping, u, v, self.measure_point, self.point_height_m)
+        on_road = np.isfinite(x) & np.isfinite(y)
+        pairs = self._associate(blobs, x, y, on_road, coast_only)
+        assigned_blobs = set()
+        for ti, bi in pairs:
+            trk = self._tracks[ti]
+            assigned_blobs.add(bi)
+            z = np.array([x[bi], y[bi]])
+            clipped = bool(blobs['clipped'][bi])
+            var = self.meas_var * (_CLIPPED_NOISE_FACTOR if clipped else 1.0)
+            box = np.array([blobs['x0'][bi], blobs['y0'][bi], blobs['w'][bi], blobs['h'][bi]],
+                           np.float64)
+            trk.update(z, np.array([u[bi], v[bi]]), box, stamp, var)
+            if not trk.confirmed and trk.hits >= self.min_hits:
+                trk.history.track_id = self._next_id
+                self._next_id += 1
+            trk.record(frame_index, stamp, z, measured=not clipped)
+        survivors = []
+        assigned_tracks = {ti for ti, _ in pairs}
+        for ti, trk in enumerate(self._tracks):
+            if ti in assigned_tracks:
+                survivors.append(trk)
+            elif trk.confirmed and stamp - trk.last_stamp <= self.max_coast_s:
+                trk.record(frame_index, stamp, trk.s[:2], measured=False)
+                survivors.append(trk)
+            else:
+                self._end(trk)
+        self._tracks = survivors
+        for bi in range(len(blobs)):
+            if bi in assigned_blobs or bi in consumed or not on_road[bi]:
+                continue
+            if self._inside_track(blobs[bi:bi + 1]):
+                continue
+            box = np.array([blobs['x0'][bi], blobs['y0'][bi], blobs['w'][bi], blobs['h'][bi]],
+                           np.float64)
+            trk = _Track(np.array([x[bi], y[bi]]), (u[bi], v[bi]), box, stamp,
+                         self.meas_var, self.vel_var)
+            if self.min_hits <= 1:
+                trk.history.track_id = self._next_id
+                self._next_id += 1
+            trk.record(frame_index, stamp, np.array([x[bi], y[bi]]),
+                       measured=not bool(blobs['clipped'][bi]))
+            self._tracks.append(trk)
+        return self._vehicle_table()
+
+    # -- steps ------------------------------------------------------------------------
+
+    def _end(self, trk: _Track) -> None:
+        if trk.confirmed:
+            self._finished.append(trk.history)
+
+    def _predicted_boxes(self, tracks: list[_Track]) -> np.ndarray:
+        return np.array([_xyxy(trk.box) for trk in tracks], np.float64).reshape(-1, 4)
+
+    def _split_merge(self, blobs: np.ndarray) -> tuple[np.ndarray, set, set]:
+        """
+        Merge a vehicle's split blob; find blobs that cover several vehicles.
+
+        Returns the new blob table, the indices of tracks that coast through
+        a merged blob, and the indices of blobs consumed by such merges.
+        """
+        tracks = [trk for trk in self._tracks if trk.hits >= 2]
+        if not tracks or len(blobs) == 0:
+            return blobs, set(), set()
+        index_of = {id(trk): i for i, trk in enumerate(self._tracks)}
+        pred = self._predicted_boxes(tracks)
+        boxes = _boxes(blobs)
+        share = _intersection(boxes, pred) / np.maximum(_area(boxes), 1e-9)[:, None]
+        inside = share >= _INSIDE_SHARE                       # (blobs, tracks)
+        # Split: several blobs inside one track's box and no other's.
+        owners = inside.sum(axis=1)
+        keep = np.ones(len(blobs), bool)
+        merged = []
+        for ti in range(len(tracks)):
+            members = np.flatnonzero(inside[:, ti] & (owners == 1))
+            if len(members) >= 2:
+                merged.append(merge_blobs(blobs[members]))
+                keep[members] = False
+                self.n_split_frames += 1
+        if merged:
+            blobs = np.concatenate([blobs[keep]] + merged)
+            boxes = _boxes(blobs)
+        # Merge: one blob holding the predicted points of two or more
+        # confirmed tracks (vehicles passing or side by side).
+        coast_only: set = set()
+        consumed: set = set()
+        confirmed = [trk for trk in tracks if trk.confirmed]
+        for bi in range(len(blobs)):
+            b = boxes[bi]
+            holders = [trk for trk in confirmed
+                       if b[0] <= trk.box[0] + trk.box[2] / 2 <= b[2]
+                       and b[1] <= trk.box[1] + trk.box[3] / 2 <= b[3]]
+            if len(holders) >= 2:
+                consumed.add(bi)
+                coast_only.update(index_of[id(trk)] for trk in holders)
+                self.n_merged_frames += 1
+        return blobs, coast_only, consumed
+
+    def _associate(self, blobs: np.ndarray, x: np.ndarray, y: np.ndarray, on_road: np.ndarray,
+                   coast_only: set) -> list[tuple[int, int]]:
+        """Return (track index, blob index) pairs of the Hungarian assignment."""
+        if not self._tracks or len(blobs) == 0:
+            return []
+        pred_xy = np.array([trk.s[:2] for trk in self._tracks])
+        dist = np.hypot(pred_xy[:, None, 0] - x[None, :], pred_xy[:, None, 1] - y[None, :])
+        pred = self._predicted_boxes(self._tracks)
+        boxes = _boxes(blobs)
+        inter = _intersection(pred, boxes)
+        iou = inter / np.maximum(_area(pred)[:, None] + _area(boxes)[None, :] - inter, 1e-9)
+        dist = np.where(on_road[None, :], dist, np.inf)
+        allowed = (dist <= self.gate) | (iou >= max(self.min_iou, 1e-9))
+        allowed &= on_road[None, :]
+        for ti in coast_only:
+            allowed[ti, :] = False
+        cost = np.where(allowed, np.minimum(dist, self.gate) / self.gate
+                        + self.iou_weight * (1.0 - iou), _FORBIDDEN)
+        rows, cols = linear_sum_assignment(cost)
+        return [(int(r), int(c)) for r, c in zip(rows, cols) if allowed[r, c]]
+
+    def _inside_track(self, blob: np.ndarray) -> bool:
+        """Return True when a blob lies mostly inside a confirmed track's box."""
+        tracks = [trk for trk in self._tracks if trk.confirmed]
+        if not tracks:
+            return False
+        box = _boxes(blob)
+        share = _intersection(box, self._predicted_boxes(tracks))[0] / max(_area(box)[0], 1e-9)
+        return bool(np.any(share >= _INSIDE_SHARE))
+
+    def _vehicle_table(self) -> np.ndarray:
+        live = [trk for trk in self._tracks if trk.confirmed]
+        table = np.zeros(len(live), dtype=VEHICLE_DTYPE)
+        for row, trk in zip(table, live):
+            hist = trk.history
+            row['x'], row['y'], row['z'] = trk.s[0], trk.s[1], 0.0
+            row['vx'], row['vy'] = trk.s[2], trk.s[3]
+            row['speed'] = hist.speed[-1]
+            row['heading'] = hist.heading[-1]
+            row['id'] = hist.track_id
+            row['u'], row['v'] = hist.u[-1], hist.v[-1]
+            row['age'] = hist.t[-1] - trk.birth_stamp
+            row['distance'] = trk.distance
+            row['measured'] = int(hist.measured[-1])
+        return table
