@@ -41,6 +41,9 @@ SEED_ERRORS = {'replica_single': 'dissertation: mean 0.986 %',
                'replica_pair': 'dissertation: 1.34 % and 0.57 %'}
 MIN_FULL_FRAMES = 10
 MIN_HEIGHT_PX = 8.0
+# Segmentation of the toy-scale (sub-pixel to 3 px/frame) replicas.
+TOY_FLOOR = 0.1
+TOY_REFINE = 0.3
 
 
 def measurable(vehicle: dict) -> bool:
@@ -198,7 +201,12 @@ def write_scale_params(scene: object, path: Path) -> Path | None:
 
     ``tracking.point_height_m`` (the height of a blob centroid above the
     road, 0.7 m by default for cars) is set to half the toy car's height, as
-    a user measuring toy cars would set it.
+    a user measuring toy cars would set it. The toy cars move 0.4-3 px per
+    frame, so the absolute floor of the threshold is lowered to
+    ``segmentation.floor: 0.1`` ((0.32 px/frame)^2; the default 0.25 loses
+    the 5.6 cm/s car) and each blob is tightened at 0.3 of its peak flow
+    (``segmentation.refine_fraction``), which removes the spill that a lower
+    floor lets in around the fast cars.
 
     Parameters
     ----------
@@ -218,7 +226,9 @@ def write_scale_params(scene: object, path: Path) -> Path | None:
         return None
     height = 0.5 * float(np.median(heights))
     path.write_text(f'/**:\n  ros__parameters:\n    tracking:\n'
-                    f'      point_height_m: {height:.4f}\n')
+                    f'      point_height_m: {height:.4f}\n'
+                    f'    segmentation:\n      floor: {TOY_FLOOR}\n'
+                    f'      refine_fraction: {TOY_REFINE}\n')
     return path
 
 

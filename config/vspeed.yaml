@@ -25,6 +25,9 @@
     diagnostics:
       # Period of the /diagnostics status, in seconds. Range [0.05, 3600]. Read-only.
       period_s: 1.0
+    # Input images (frames) declaring more pixels (width*height) are dropped and counted before
+    # any allocation. Range [1, 1099511627776]. Read-only.
+    max_pixels: 50000000
     # What to read: a video file; an image directory or glob; a V4L2 device (0 or /dev/video0); an
     # rtsp:// or http:// URL; or topic:NAME to republish a sensor_msgs/Image topic (CompressedImage
     # when NAME ends in "compressed"). Read-only.
@@ -37,6 +40,9 @@
       # JSON report rewritten on each finished vehicle and on shutdown; empty: no report file.
       # Read-only.
       path: ''
+      # Replace report files (JSON, CSV) that exist and were not written by this node; false:
+      # refuse to start. Read-only.
+      overwrite: false
       # Also write the per-vehicle CSV beside the JSON (same name, .csv). Read-only.
       csv: true
       # The "source" recorded in the report; empty: the blobs topic name. Read-only.
@@ -71,9 +77,6 @@
     # Stream read timeout in seconds; a stream that stays silent longer is reconnected (with
     # exponential backoff). Range [0.1, 600]. Read-only.
     read_timeout_s: 5.0
-    # Frames with more pixels (width*height) are dropped and counted. Range [1, 1099511627776].
-    # Read-only.
-    max_pixels: 50000000
 
 /**/flow_node:
   ros__parameters:
@@ -170,6 +173,12 @@
       close_size: 5
       # Opening structuring element side, pixels (0 or 1: off). Range [0, 51].
       open_size: 3
+      # Half-maximum refinement: within each moving region keep the pixels whose |V| is at least
+      # this share of the region peak |V| (0.5: the half maximum, where the smoothed flow
+      # crosses the vehicle outline; 0: off). Range [0, 0.99].
+      refine_fraction: 0.0
+      # Percentile of |V| within a region taken as its peak for the refinement. Range [1, 100].
+      refine_percentile: 90.0
     blobs:
       # Smallest blob kept, in pixels. Range [1, 10000000].
       min_area: 40

@@ -19,7 +19,7 @@ from vspeed_ros.core.flow.estimator import FLOW_METHODS
 from vspeed_ros.core.flow.horn_schunck import HornSchunck, HornSchunckPyramid
 from vspeed_ros.core.flow.lucas_kanade import LucasKanade, LucasKanadePyramid
 from vspeed_ros.core.flow.opencv_methods import Dis, Farneback
-import yaml
+from vspeed_ros.core.text_files import load_yaml_file
 
 #: The flow method used when none is chosen.
 DEFAULT_FLOW_METHOD = 'hs_pyramid'
@@ -135,6 +135,14 @@ PARAMS: tuple[ParamSpec, ...] = (
               'Closing structuring element side, pixels (0 or 1: off).', min=0, max=51),
     ParamSpec('segmentation.open_size', 3,
               'Opening structuring element side, pixels (0 or 1: off).', min=0, max=51),
+    ParamSpec('segmentation.refine_fraction', 0.0,
+              'Half-maximum refinement: within each moving region keep the pixels whose '
+              '|V| is at least this share of the region peak |V| (0.5: the half '
+              'maximum, where the smoothed flow crosses the vehicle outline; 0: off).',
+              min=0.0, max=0.99),
+    ParamSpec('segmentation.refine_percentile', 90.0,
+              'Percentile of |V| within a region taken as its peak for the refinement.',
+              min=1.0, max=100.0),
     # Blob analysis.
     ParamSpec('blobs.min_area', 40,
               'Smallest blob kept, in pixels.', min=1, max=10_000_000),
@@ -407,14 +415,7 @@ def load_params_yaml(path: str | Path) -> dict[str, Any]:
 
     """
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as err:
-        raise ValueError(f'{path}: cannot read parameter file ({err.strerror})') from err
-    try:
-        document = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        raise ValueError(f'{path}: not valid YAML ({err})') from err
+    document = load_yaml_file(path, 'parameter file')
     return params_from_ros_yaml(document, str(path))
 
 

@@ -15,6 +15,13 @@ running Mean block)::
 followed by a median filter against salt-and-pepper noise, a morphological
 closing (joins the parts of one vehicle) and opening (drops specks), and an
 optional region-of-interest polygon.
+
+Horn-Schunck's smoothness term spreads a vehicle's flow beyond its outline,
+so the thresholded region grows with the vehicle's image speed. Each region
+is then tightened to its half maximum (:func:`refine_half_max`): a step of
+height ``P`` blurred by a symmetric kernel crosses ``P / 2`` at the step's
+edge, so within each region only pixels with ``|V| >= fraction * P`` stay,
+``P`` a robust peak (a high percentile) of ``|V|`` in the region.
 """
 
 import cv2
@@ -44,6 +51,12 @@ class MotionSegmenter:
         opening, 0 or 1 disables.
     roi : array_like or None
         ``(N, 2)`` polygon ``(u, v)`` in pixels; motion outside is ignored.
+    refine_fraction : float
+        Half-maximum refinement of each region (:func:`refine_half_max`):
+        keep pixels with ``|V| >= refine_fraction * peak``; 0 disables, 0.5
+        is the half maximum.
+    refine_percentile : float
+        Percentile of ``|V|`` in a region taken as its peak.
 
     Raises
     ------
@@ -55,7 +68,8 @@ class MotionSegmenter:
     def __init__(self, *, factor: float = 0.5, floor: float = 0.25,
                  running_weight: float | None = None, median_size: int = 5,
                  close_size: int = 5, open_size: int = 3,
-                 roi: np.ndarray | list | None = None) -> None:
+                 roi: np.ndarray | list | None = None, refine_fraction: float = 0.0,
+                 refine_percentile: float = 90.0) -> None:
         if not np.isfinite(factor) or factor < 0:
             raise ValueError(f'factor must be finite and >= 0, got {factor}')
         if not np.isfinite(floor) or floor < 0:
@@ -67,8 +81,14 @@ class MotionSegmenter:
         for name, size in (('close_size', close_size), ('open_size', open_size)):
             if int(size) != size or size < 0:
                 raise ValueError(f'{name} must be an integer >= 0, got {size}')
+        if not 0.0 <= refine_fraction < 1.0:
+            raise ValueError(f'refine_fraction must be in [0, 1), got {refine_fraction}')
+        if not 0.0 < refine_percentile <= 100.0:
+            raise ValueError(f'refine_percentile must be in (0, 100], got {refine_percentile}')
         self.factor = float(factor)
         self.floor = float(floor)
+        self.refine_fraction = float(refine_fraction)
+        self.refine_percentile = float(refine_percentile)
         self.running_weight = running_weight
         self.median_size = int(median_size)
         self._close = self._kernel(int(close_size))
@@ -172,6 +192,11 @@ class MotionSegmenter:
             mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, self._close)
         if self._open is not None:
             mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, self._open)
+        if self.refine_fraction > 0.0:
+            mask = refine_half_max(mask, magnitude, fraction=self.refine_fraction,
+                                   percentile=self.refine_percentile)
+            if self.median_size > 1:
+                mask = cv2.medianBlur(mask, self.median_size)
         roi = self.roi_mask(mask.shape)
         if roi is not None:
             mask = cv2.bitwise_and(mask, roi)
@@ -194,3 +219,62 @@ class MotionSegmenter:
         if magnitude.shape[0] == 0 or magnitude.shape[1] == 0:
             raise ValueError(f'flow: empty field (shape {flow.shape})')
         return magnitude
+
+
+def refine_half_max(mask: np.ndarray, magnitude: np.ndarray, *, fraction: float = 0.5,
+                    percentile: float = 90.0) -> np.ndarray:
+    """
+    Tighten every connected region of a motion mask to its half maximum.
+
+    Parameters
+    ----------
+    mask : numpy.ndarray
+        ``(H, W)`` uint8 motion mask, non-zero where moving.
+    magnitude : numpy.ndarray
+        ``(H, W)`` float32 squared flow magnitude ``|V|^2`` (NaN as static).
+    fraction : float
+        Share of the region's peak ``|V|`` a pixel needs to stay, in (0, 1);
+        0.5 is the half maximum, where a blurred step crosses its edge.
+    percentile : float
+        Percentile of ``|V|`` over the region used as its peak ``P`` (robust
+        to a few outliers), in (0, 100].
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(H, W)`` uint8 mask, 255 where ``mask`` is set and
+        ``|V|^2 >= fraction^2 P^2`` of the pixel's region, else 0.
+
+    Raises
+    ------
+    ValueError
+        On shapes that differ or a fraction / percentile out of range.
+
+    """
+    if mask.shape != magnitude.shape[:2] or magnitude.ndim != 2:
+        raise ValueError(f'refine_half_max: mask {mask.shape} and magnitude '
+                         f'{magnitude.shape} must be (H, W) of one size')
+    if not 0.0 < fraction < 1.0 or not 0.0 < percentile <= 100.0:
+        raise ValueError(f'refine_half_max: need 0 < fraction < 1 and 0 < percentile <= 100, '
+                         f'got {fraction}, {percentile}')
+    count, labels = cv2.connectedComponents(mask, connectivity=8, ltype=cv2.CV_32S)
+    if count <= 1:
+        return mask
+    inside = labels > 0
+    label_of = labels[inside]
+    values = np.nan_to_num(magnitude[inside], nan=0.0)
+    # Per-region percentile of |V|^2 (= the percentile of |V| squared, the
+    # map being monotone): sort by region, then by value, and index each
+    # region's run at q (n - 1).
+    order = np.lexsort((values, label_of))
+    n = np.bincount(label_of, minlength=count)
+    start = np.concatenate(([0], np.cumsum(n)[:-1]))
+    q = np.floor(percentile / 100.0 * np.maximum(n - 1, 0)).astype(np.int64)
+    peak = np.zeros(count, np.float64)
+    has = n > 0
+    peak[has] = values[order][start[has] + q[has]]
+    # Keep |V| >= fraction * P, i.e. |V|^2 >= fraction^2 * P^2.
+    keep = values >= (fraction * fraction) * peak[label_of]
+    out = np.zeros_like(mask)
+    out[inside] = np.where(keep, np.uint8(255), np.uint8(0))
+    return out

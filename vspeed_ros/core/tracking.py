@@ -17,8 +17,13 @@ Each frame:
    boxes), a pair allowed when ``d <= gate`` or ``IoU >= min_iou``;
 4. assigned tracks update, ``K = P' H^T (H P' H^T + R)^-1``,
    ``s = s' + K (z - H s')``; unassigned tracks coast and die after
-   ``max_coast_s``; unassigned blobs start tentative tracks, which get an id
-   (are born) after ``min_hits`` consecutive frames.
+   ``max_coast_s`` without a blob (a track hidden in a merged blob that holds
+   its predicted point is still seen, so it outlives a long passing);
+   unassigned blobs start tentative tracks, which get an id (are born) after
+   ``min_hits`` consecutive frames;
+5. a clipped blob after :data:`_LEAVING_AFTER` measured frames means the
+   vehicle is leaving the view: no later frame is measured (the part left
+   inside the image no longer moves with the vehicle).
 
 Road coordinates are metres when a mapping is given, else the image's own
 pixels (``x = u, y = v``; headings then turn from +u toward +v).
@@ -40,6 +45,8 @@ _FORBIDDEN = 1e9
 _INSIDE_SHARE = 0.6
 # A clipped blob's position is this many times less certain (variance).
 _CLIPPED_NOISE_FACTOR = 25.0
+# A clipped blob after this many measured frames means the vehicle is leaving.
+_LEAVING_AFTER = 5
 
 
 @dataclass
@@ -129,11 +136,15 @@ class _Track:
         self.box = np.asarray(box, np.float64)
         self.hits = 1
         self.last_stamp = stamp             # stamp of the last update
+        self.seen_stamp = stamp             # last update or merged blob holding it
         self.birth_stamp = stamp
         self.stamp = stamp                  # stamp of the current state
         self.last_z = np.asarray(z, np.float64)
         self.distance = 0.0
         self.history = TrackHistory()
+        # Set once a clipped blob follows whole ones: the vehicle is leaving
+        # the view, and the blob left inside (its rear) no longer moves with it.
+        self.leaving = False
 
     @property
     def confirmed(self) -> bool:
@@ -403,13 +414,19 @@ class Tracker:
             if not trk.confirmed and trk.hits >= self.min_hits:
                 trk.history.track_id = self._next_id
                 self._next_id += 1
-            trk.record(frame_index, stamp, z, measured=not clipped)
+            if clipped and sum(trk.history.measured) >= _LEAVING_AFTER:
+                trk.leaving = True
+            trk.record(frame_index, stamp, z, measured=not (clipped or trk.leaving))
         survivors = []
         assigned_tracks = {ti for ti, _ in pairs}
+        for ti in coast_only:
+            # Hidden in a merged blob that holds its predicted point: still seen.
+            self._tracks[ti].seen_stamp = stamp
         for ti, trk in enumerate(self._tracks):
             if ti in assigned_tracks:
+                trk.seen_stamp = stamp
                 survivors.append(trk)
-            elif trk.confirmed and stamp - trk.last_stamp <= self.max_coast_s:
+            elif trk.confirmed and stamp - trk.seen_stamp <= self.max_coast_s:
                 trk.record(frame_index, stamp, trk.s[:2], measured=False)
                 survivors.append(trk)
             else:
