@@ -1,7 +1,8 @@
 """
 Benchmark: speed accuracy of ``estimate`` on the simulate presets.
 
-    python bench/accuracy.py [--out DIR] [--frames N] [--variants ...] [PRESET ...]
+    python bench/accuracy.py [--out DIR] [--frames N] [--variants ...]
+                             [--set NAME=VALUE ...] [PRESET ...]
 
 For every preset (default: all the issue's scenes) and calibration variant
 (default: ``extrinsics`` and ``points``), renders the scene with ``simulate``,
@@ -34,7 +35,9 @@ import sys
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 from vspeed_ros.cli.simulate import simulate
+from vspeed_ros.core.params import default_params, load_params_yaml, validate_params
 from vspeed_ros.core.render import load_preset
+import yaml
 
 SCENES = ('replica_single', 'replica_pair', 'highway', 'urban', 'hd')
 SEED_ERRORS = {'replica_single': 'dissertation: mean 0.986 %',
@@ -232,6 +235,67 @@ def write_scale_params(scene: object, path: Path) -> Path | None:
     return path
 
 
+def add_params(path: Path | None, extra: dict, out: Path) -> Path | None:
+    """
+    Add ``--set`` parameters to a scene's parameter file.
+
+    Parameters
+    ----------
+    path : pathlib.Path or None
+        The scene's parameter file (:func:`write_scale_params`), or None.
+    extra : dict
+        ``{dotted name: value}`` given with ``--set``; they win.
+    out : pathlib.Path
+        File to write when ``extra`` is not empty.
+
+    Returns
+    -------
+    pathlib.Path or None
+        The file to pass to ``estimate``.
+
+    """
+    if not extra:
+        return path
+    values = {}
+    if path is not None:
+        values = load_params_yaml(path)
+        values = {k: v for k, v in values.items() if v != default_params()[k]}
+    values.update(extra)
+    document = {'/**': {'ros__parameters': {k: list(v) if isinstance(v, tuple) else v
+                                            for k, v in values.items()}}}
+    out.write_text(yaml.safe_dump(document))
+    return out
+
+
+def parse_set(text: str) -> tuple[str, object]:
+    """
+    Parse one ``--set NAME=VALUE`` (the value as YAML).
+
+    Parameters
+    ----------
+    text : str
+        ``name=value``.
+
+    Returns
+    -------
+    tuple
+        ``(name, value)``.
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        Without ``=``, or for a value that is not YAML.
+
+    """
+    name, sep, value = text.partition('=')
+    if not sep or not name:
+        raise argparse.ArgumentTypeError(f'expected NAME=VALUE, got {text!r}')
+    try:
+        return name.strip(), yaml.safe_load(value)
+    except yaml.YAMLError as err:
+        raise argparse.ArgumentTypeError(f'{text!r}: value is not YAML ({err})') from err
+
+
 def run_estimate(video: Path, calibration: Path, report: Path,
                  params: Path | None = None) -> None:
     """
@@ -283,7 +347,16 @@ def main() -> int:
                         help='render only the first N frames of each preset')
     parser.add_argument('--variants', nargs='+', default=['extrinsics', 'points'],
                         choices=['extrinsics', 'points', 'homography'])
+    parser.add_argument('--set', dest='overrides', type=parse_set, action='append',
+                        default=[], metavar='NAME=VALUE',
+                        help='estimate parameter for every scene, e.g. '
+                             'segmentation.low_factor=0.5 (repeatable)')
     args = parser.parse_args()
+    extra = dict(args.overrides)
+    try:
+        validate_params(extra)
+    except ValueError as err:
+        parser.error(f'--set: {err}')
     results, failures = [], 0
     for name in args.presets:
         scene = load_preset(name)
@@ -293,7 +366,8 @@ def main() -> int:
         print(f'accuracy: rendering {name} ({scene.frames} frames)', file=sys.stderr)
         simulate(scene, directory, progress=False)
         truth = json.loads((directory / 'truth.json').read_text())
-        params = write_scale_params(scene, directory / 'params.yaml')
+        params = add_params(write_scale_params(scene, directory / 'params.yaml'), extra,
+                            directory / 'params_set.yaml')
         for variant in args.variants:
             report_path = directory / f'report_{variant}.json'
             print(f'accuracy: estimate {name} with {variant} calibration', file=sys.stderr)

@@ -164,6 +164,9 @@
       # Lowest threshold on |V|^2, in (px/frame)^2 (keeps a static scene, whose mean is noise, from
       # turning into motion). Range [0, 1e+06].
       floor: 0.25
+      # Hysteresis: a moving region extends over the connected pixels whose |V|^2 is at least
+      # this share of the threshold (above the floor); 1: off. Range [0.01, 1].
+      low_factor: 1.0
       # Weight of the newest frame in an exponential running mean of |V|^2 (0: the mean over all
       # frames so far, as the seed). Range [0, 1].
       running_weight: 0.0

@@ -95,7 +95,7 @@ def read_points_csv(path: str) -> tuple:
     """
     rows = []
     try:
-        with open(path, newline='') as stream:
+        with open(path, newline='', encoding='utf-8') as stream:
             for number, row in enumerate(csv.reader(stream), start=1):
                 cells = [c.strip() for c in row]
                 if not cells or not any(cells) or cells[0].startswith('#'):
@@ -110,6 +110,8 @@ def read_points_csv(path: str) -> tuple:
                     raise ValueError(f'{path}: line {number}: expected 4 values u,v,x,y, '
                                      f'got {len(values)}')
                 rows.append(values)
+    except UnicodeDecodeError as err:
+        raise ValueError(f'{path}: cannot read (not UTF-8 text: byte {err.start})') from err
     except OSError as err:
         raise ValueError(f'{path}: cannot read ({err.strerror})') from err
     data = np.array(rows, dtype=np.float64).reshape(-1, 4)

@@ -10,6 +10,7 @@ writes the report JSON, CSV, plots and overlay video on request.
 import argparse
 import math
 from pathlib import Path
+import signal
 import sys
 import time
 from typing import Any, Iterable
@@ -326,6 +327,9 @@ def main(argv: list[str] | None = None) -> int:
 
     """
     args = build_parser().parse_args(argv)
+    # SIGTERM (a service manager, `timeout`) ends the run like Ctrl-C: the report so far
+    # is written.
+    previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         return run(args)
     except EstimateError as err:
@@ -334,6 +338,13 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print('estimate: interrupted', file=sys.stderr)
         return EXIT_INTERRUPTED
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _terminate(signum: int, frame: Any) -> None:
+    """Turn SIGTERM into KeyboardInterrupt (handled like Ctrl-C)."""
+    raise KeyboardInterrupt
 
 
 if __name__ == '__main__':

@@ -25,6 +25,7 @@ import numpy as np
 from vspeed_ros.core.camera import (CameraModel, HomographyMapping, ScaledMapping,
                                     validate_camera_matrix, validate_distortion)
 from vspeed_ros.core.road_fit import fit_homography, solve_pose
+from vspeed_ros.core.text_files import load_yaml_file
 import yaml
 
 MODES = ('extrinsics', 'pose_from_points', 'homography')
@@ -689,14 +690,7 @@ def _read_yaml(path: str | Path) -> dict:
         If the file cannot be read or parsed.
 
     """
-    try:
-        text = Path(path).read_text()
-    except OSError as err:
-        raise ValueError(f'{path}: cannot read ({err.strerror})') from err
-    try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        raise ValueError(f'{path}: not valid YAML ({err})') from err
+    return load_yaml_file(path, 'calibration file')
 
 
 def load_calibration(path: str | Path) -> Calibration:

@@ -169,7 +169,11 @@ def calibrate_chessboard(paths: Sequence[str | Path], board: tuple, square: floa
         if progress is not None:
             progress(f'{name}: {rejected.get(name, "corners found")}')
     if len(used) < 3:
-        raise ValueError(f'images: the chessboard was found in {len(used)} image(s); at '
+        # Name the first files refused, so a one-line error points at them.
+        shown = '; '.join(f'{n}: {r}' for n, r in list(rejected.items())[:3])
+        more = f' and {len(rejected) - 3} more' if len(rejected) > 3 else ''
+        why = f' (rejected {shown}{more})' if rejected else ''
+        raise ValueError(f'images: the chessboard was found in {len(used)} image(s){why}; at '
                          f'least 3 views are needed')
     flags = cv2.CALIB_RATIONAL_MODEL if rational else 0
     rms, K, dist, _, _, _, _, per_view = cv2.calibrateCameraExtended(

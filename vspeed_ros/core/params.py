@@ -125,6 +125,10 @@ PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('segmentation.floor', 0.25,
               'Lowest threshold on |V|^2, in (px/frame)^2 (keeps a static scene, '
               'whose mean is noise, from turning into motion).', min=0.0, max=1e6),
+    ParamSpec('segmentation.low_factor', 1.0,
+              'Hysteresis: a moving region extends over the connected pixels whose |V|^2 is '
+              'at least this share of the threshold (above the floor); 1: off.',
+              min=0.01, max=1.0),
     ParamSpec('segmentation.running_weight', 0.0,
               'Weight of the newest frame in an exponential running mean of |V|^2 '
               '(0: the mean over all frames so far, as the seed).', min=0.0, max=1.0),

@@ -40,6 +40,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from vspeed_ros.core.speed import heading_degrees, SpeedEstimate
+from vspeed_ros.core.text_files import read_text_file
 from vspeed_ros.core.tracking import TrackHistory
 
 MPS_TO_KMH = 3.6
@@ -385,10 +386,7 @@ def read_truth_csv(path: str | Path) -> list[dict[str, float]]:
 
     """
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as err:
-        raise ValueError(f'{path}: cannot read truth file ({err.strerror})') from err
+    text = read_text_file(path, 'truth file')
     reader = csv.DictReader(io.StringIO(text))
     header = [h.strip() for h in (reader.fieldnames or [])]
     reader.fieldnames = header

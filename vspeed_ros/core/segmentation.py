@@ -11,6 +11,8 @@ running Mean block)::
       or M_k = (1 - w) M_(k-1) + w m_k                   (running_weight w)
     T_k = max(factor * M_k, floor)
     mask = |V|^2 >= T_k
+      or, with hysteresis (low_factor l < 1), every connected region of
+      |V|^2 >= max(l T_k, floor) that holds a pixel of |V|^2 >= T_k
 
 followed by a median filter against salt-and-pepper noise, a morphological
 closing (joins the parts of one vehicle) and opening (drops specks), and an
@@ -22,6 +24,13 @@ is then tightened to its half maximum (:func:`refine_half_max`): a step of
 height ``P`` blurred by a symmetric kernel crosses ``P / 2`` at the step's
 edge, so within each region only pixels with ``|V| >= fraction * P`` stay,
 ``P`` a robust peak (a high percentile) of ``|V|`` in the region.
+
+One threshold for the whole frame cuts slow vehicles short: the running mean
+is raised by the fast, near ones, and a far vehicle's flow (or the middle of
+a large, textureless truck side) lies partly below it, so its blob keeps
+only a fragment that wanders over the vehicle. Hysteresis
+(:func:`hysteresis_mask`, as in Canny's edge detector) keeps the whole
+region above a lower threshold wherever it holds a pixel above ``T_k``.
 """
 
 import cv2
@@ -57,6 +66,9 @@ class MotionSegmenter:
         is the half maximum.
     refine_percentile : float
         Percentile of ``|V|`` in a region taken as its peak.
+    low_factor : float
+        Hysteresis: regions of ``|V|^2 >= max(low_factor * T_k, floor)``
+        that hold a pixel of ``|V|^2 >= T_k`` are kept whole; 1 disables.
 
     Raises
     ------
@@ -69,7 +81,7 @@ class MotionSegmenter:
                  running_weight: float | None = None, median_size: int = 5,
                  close_size: int = 5, open_size: int = 3,
                  roi: np.ndarray | list | None = None, refine_fraction: float = 0.0,
-                 refine_percentile: float = 90.0) -> None:
+                 refine_percentile: float = 90.0, low_factor: float = 1.0) -> None:
         if not np.isfinite(factor) or factor < 0:
             raise ValueError(f'factor must be finite and >= 0, got {factor}')
         if not np.isfinite(floor) or floor < 0:
@@ -85,7 +97,10 @@ class MotionSegmenter:
             raise ValueError(f'refine_fraction must be in [0, 1), got {refine_fraction}')
         if not 0.0 < refine_percentile <= 100.0:
             raise ValueError(f'refine_percentile must be in (0, 100], got {refine_percentile}')
+        if not 0.0 < low_factor <= 1.0:
+            raise ValueError(f'low_factor must be in (0, 1], got {low_factor}')
         self.factor = float(factor)
+        self.low_factor = float(low_factor)
         self.floor = float(floor)
         self.refine_fraction = float(refine_fraction)
         self.refine_percentile = float(refine_percentile)
@@ -186,6 +201,9 @@ class MotionSegmenter:
         self.threshold = max(self.factor * self._running_mean, self.floor)
         # mask = 255 where |V|^2 >= T_k, else 0.
         mask = cv2.compare(magnitude, self.threshold, cv2.CMP_GE)
+        if self.low_factor < 1.0:
+            low = max(self.low_factor * self.threshold, self.floor)
+            mask = hysteresis_mask(mask, cv2.compare(magnitude, low, cv2.CMP_GE))
         if self.median_size > 1:
             mask = cv2.medianBlur(mask, self.median_size)
         if self._close is not None:
@@ -219,6 +237,42 @@ class MotionSegmenter:
         if magnitude.shape[0] == 0 or magnitude.shape[1] == 0:
             raise ValueError(f'flow: empty field (shape {flow.shape})')
         return magnitude
+
+
+def hysteresis_mask(strong: np.ndarray, weak: np.ndarray) -> np.ndarray:
+    """
+    Keep the connected regions of a weak mask that hold a strong pixel.
+
+    Parameters
+    ----------
+    strong : numpy.ndarray
+        ``(H, W)`` uint8 mask of ``|V|^2 >= T_high`` (non-zero set).
+    weak : numpy.ndarray
+        ``(H, W)`` uint8 mask of ``|V|^2 >= T_low``, ``T_low <= T_high``.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(H, W)`` uint8 mask, 255 on every 8-connected region of ``weak``
+        that contains a non-zero pixel of ``strong``, else 0.
+
+    Raises
+    ------
+    ValueError
+        On masks of different shapes.
+
+    """
+    if strong.shape != weak.shape or strong.ndim != 2:
+        raise ValueError(f'hysteresis_mask: masks {strong.shape} and {weak.shape} must be '
+                         f'(H, W) of one size')
+    # A strong pixel outside the weak mask (T_low > T_high) still counts.
+    weak = cv2.bitwise_or(weak, strong)
+    count, labels = cv2.connectedComponents(weak, connectivity=8, ltype=cv2.CV_32S)
+    if count <= 1:
+        return weak
+    seeded = np.bincount(labels[strong > 0], minlength=count) > 0
+    seeded[0] = False
+    return np.where(seeded[labels], np.uint8(255), np.uint8(0))
 
 
 def refine_half_max(mask: np.ndarray, magnitude: np.ndarray, *, fraction: float = 0.5,

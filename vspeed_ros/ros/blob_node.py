@@ -19,13 +19,12 @@ from rclpy.node import Node
 from sensor_msgs.msg import Image, PointCloud2
 
 from vspeed_ros.core.frame_pipeline import BlobStep
-from vspeed_ros.ros.codec import image_to_numpy, ImageDecodeError, numpy_to_image, \
-    table_to_cloud
+from vspeed_ros.ros.codec import numpy_to_image, table_to_cloud
 from vspeed_ros.ros.node_common import core_specs, CoreParameters, declare_specs, \
-    Diagnostics, DIAGNOSTICS_SPECS, Fanout, qos_from_values, QOS_SPECS, reliable_qos, \
-    run_nodes
+    decode_image, Diagnostics, DIAGNOSTICS_SPECS, Fanout, INPUT_SPECS, qos_from_values, \
+    QOS_SPECS, reliable_qos, run_nodes, subscription_events
 
-LOCAL_SPECS = QOS_SPECS + DIAGNOSTICS_SPECS
+LOCAL_SPECS = INPUT_SPECS + QOS_SPECS + DIAGNOSTICS_SPECS
 CORE_SPECS = core_specs(('segmentation', 'blobs'))
 ALL_SPECS = CORE_SPECS + LOCAL_SPECS
 DESCRIPTION = ('Motion segmentation and blob analysis of each flow image: publishes '
@@ -67,7 +66,9 @@ class BlobNode(Node):
         self.blobs_out = Fanout(self.create_publisher(
             PointCloud2, 'blobs', reliable_qos(max(int(local['qos.depth']), 10))))
         if subscribe:
-            self.create_subscription(Image, 'flow', self.on_flow, qos)
+            self.create_subscription(Image, 'flow', self.on_flow, qos,
+                                     event_callbacks=subscription_events(
+                                         self, 'flow', self.diagnostics.drops))
 
     def _configure(self, values: dict[str, Any]) -> None:
         """
@@ -91,16 +92,10 @@ class BlobNode(Node):
             32FC2 flow in px/frame.
 
         """
-        if msg.encoding != '32FC2':
-            self.diagnostics.drops.drop('encoding', f'flow has encoding {msg.encoding!r}, '
-                                                    f'expected 32FC2')
-            return
-        try:
-            flow = image_to_numpy(msg)
-        except ImageDecodeError as err:
-            self.diagnostics.drops.drop('decode', str(err))
-            return
-        self.process_flow(flow, msg.header)
+        flow = decode_image(msg, self.diagnostics.drops, max_pixels=self.local['max_pixels'],
+                            encodings=('32FC2',))
+        if flow is not None:
+            self.process_flow(flow, msg.header)
 
     def process_flow(self, flow: np.ndarray, header: Any, index: int | None = None) -> None:
         """

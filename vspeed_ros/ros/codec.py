@@ -21,7 +21,8 @@ from typing import Any
 
 import cv2
 import numpy as np
-import yaml
+
+from vspeed_ros.core.text_files import load_yaml_file
 
 #: Largest image (width * height) a decoder accepts unless told otherwise.
 DEFAULT_MAX_PIXELS = 50_000_000
@@ -35,6 +36,8 @@ ENCODINGS: dict[str, tuple[np.dtype, int]] = {
     '32FC1': (np.dtype(np.float32), 1),
     '32FC2': (np.dtype(np.float32), 2),
 }
+#: Encodings of camera frames (``image_raw``): the ones a flow can be computed on.
+CAMERA_ENCODINGS: tuple[str, ...] = ('mono8', 'bgr8', 'rgb8', 'mono16')
 
 # sensor_msgs/PointField datatype constants <-> numpy element types.
 _POINTFIELD_TYPES: dict[int, np.dtype] = {
@@ -69,7 +72,8 @@ def _bytes_per_pixel(encoding: str) -> int:
     return dtype.itemsize * channels
 
 
-def image_to_numpy(msg: Any, *, max_pixels: int = DEFAULT_MAX_PIXELS) -> np.ndarray:
+def image_to_numpy(msg: Any, *, max_pixels: int = DEFAULT_MAX_PIXELS,
+                   encodings: tuple[str, ...] | None = None) -> np.ndarray:
     """
     Decode a ``sensor_msgs/Image`` into a numpy array.
 
@@ -79,6 +83,9 @@ def image_to_numpy(msg: Any, *, max_pixels: int = DEFAULT_MAX_PIXELS) -> np.ndar
         Or any object with the same attributes (a rosbags message).
     max_pixels : int, optional
         Largest ``width * height`` accepted, checked before any allocation.
+    encodings : tuple of str, optional
+        The encodings this input accepts (default: all of :data:`ENCODINGS`);
+        :data:`CAMERA_ENCODINGS` for camera frames.
 
     Returns
     -------
@@ -91,14 +98,15 @@ def image_to_numpy(msg: Any, *, max_pixels: int = DEFAULT_MAX_PIXELS) -> np.ndar
     Raises
     ------
     ImageDecodeError
-        Unknown encoding, zero size, too many pixels, ``step`` shorter than a
-        row, or ``len(data) != step * height``.
+        Unknown or not accepted encoding, zero size, too many pixels,
+        ``step`` shorter than a row, or ``len(data) != step * height``.
 
     """
     encoding = str(msg.encoding)
-    if encoding not in ENCODINGS:
+    accepted = ENCODINGS if encodings is None else encodings
+    if encoding not in ENCODINGS or encoding not in accepted:
         raise ImageDecodeError(
-            f'unsupported image encoding {encoding!r} (supported: {", ".join(ENCODINGS)})')
+            f'unsupported image encoding {encoding!r} (supported: {", ".join(accepted)})')
     height, width, step = int(msg.height), int(msg.width), int(msg.step)
     if height <= 0 or width <= 0:
         raise ImageDecodeError(f'image has zero size ({width}x{height})')
@@ -436,10 +444,7 @@ def _load_calibration_mapping(cal: Any) -> Mapping:
 
     """
     if isinstance(cal, (str, Path)):
-        try:
-            cal = yaml.safe_load(Path(cal).read_text())
-        except (OSError, yaml.YAMLError) as err:
-            raise ValueError(f'cannot read calibration file {cal}: {err}') from err
+        cal = load_yaml_file(cal, 'calibration file')
     elif not isinstance(cal, Mapping) and hasattr(cal, 'to_dict'):
         cal = cal.to_dict()
     if not isinstance(cal, Mapping):

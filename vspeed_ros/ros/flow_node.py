@@ -21,9 +21,10 @@ from sensor_msgs.msg import Image
 
 from vspeed_ros.core.frame_pipeline import FlowStep
 from vspeed_ros.core.params import ParamSpec
-from vspeed_ros.ros.codec import image_to_numpy, ImageDecodeError, numpy_to_image
+from vspeed_ros.ros.codec import CAMERA_ENCODINGS, numpy_to_image
 from vspeed_ros.ros.node_common import core_specs, CoreParameters, declare_specs, \
-    Diagnostics, DIAGNOSTICS_SPECS, Fanout, qos_from_values, QOS_SPECS, run_nodes
+    decode_image, Diagnostics, DIAGNOSTICS_SPECS, Fanout, INPUT_SPECS, qos_from_values, \
+    QOS_SPECS, run_nodes, subscription_events
 
 #: flow_node's own parameters.
 FLOW_NODE_SPECS: tuple[ParamSpec, ...] = (
@@ -31,7 +32,7 @@ FLOW_NODE_SPECS: tuple[ParamSpec, ...] = (
               'Flow magnitude (px/frame) drawn at full brightness in flow_viz.',
               min=1e-3, max=1e4, read_only=True),
 )
-LOCAL_SPECS = FLOW_NODE_SPECS + QOS_SPECS + DIAGNOSTICS_SPECS
+LOCAL_SPECS = FLOW_NODE_SPECS + INPUT_SPECS + QOS_SPECS + DIAGNOSTICS_SPECS
 CORE_SPECS = core_specs(('flow',))
 ALL_SPECS = CORE_SPECS + LOCAL_SPECS
 DESCRIPTION = ('Optical flow of each image_raw frame against the previous one: publishes flow '
@@ -120,7 +121,9 @@ class FlowNode(Node):
         self.magnitude_out = Fanout(self.create_publisher(Image, 'flow_magnitude', qos))
         self.viz_out = Fanout(self.create_publisher(Image, 'flow_viz', qos))
         if subscribe:
-            self.create_subscription(Image, 'image_raw', self.on_image, qos)
+            self.create_subscription(Image, 'image_raw', self.on_image, qos,
+                                     event_callbacks=subscription_events(
+                                         self, 'image_raw', self.diagnostics.drops))
 
     def _configure(self, values: dict[str, Any]) -> None:
         """
@@ -144,12 +147,11 @@ class FlowNode(Node):
             The frame.
 
         """
-        try:
-            image = image_to_numpy(msg)
-        except ImageDecodeError as err:
-            self.diagnostics.drops.drop('decode', str(err))
-            return
-        self.process_image(image, msg.header)
+        # Only camera encodings: a float image must not become the previous frame.
+        image = decode_image(msg, self.diagnostics.drops, max_pixels=self.local['max_pixels'],
+                             encodings=CAMERA_ENCODINGS)
+        if image is not None:
+            self.process_image(image, msg.header)
 
     def process_image(self, image: np.ndarray, header: Any, index: int | None = None) -> None:
         """

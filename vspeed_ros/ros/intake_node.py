@@ -28,6 +28,7 @@ from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
@@ -339,6 +340,7 @@ class IntakeNode(Node):
         wall0 = stamp0 = clock0_ns = None
         if self.values['rate'] == 0:
             self._wait_for_subscriber()
+        self._wait_for_valid_time()
         try:
             for frame in source:
                 if wall0 is None:
@@ -358,8 +360,22 @@ class IntakeNode(Node):
         except SourceError as err:
             self.status_message = str(err)
             self.get_logger().error(str(err))
+        except _rclpy.RCLError:
+            # Ctrl-C / SIGTERM shut the context down under this thread mid-publish: stop
+            # quietly; with the context still valid it is a real failure.
+            if self.context.ok():
+                raise
         finally:
             self.finished.set()
+
+    def _wait_for_valid_time(self) -> None:
+        """Block while the node clock reads 0 (use_sim_time before the first /clock)."""
+        if self.get_clock().now().nanoseconds > 0:
+            return
+        self.status_message = 'waiting for /clock (use_sim_time)'
+        self.get_logger().info('use_sim_time: waiting for a valid time on /clock')
+        while self.get_clock().now().nanoseconds == 0 and not self.source.stopped:
+            self.source.wait(0.02)
 
     def _wait_for_subscriber(self) -> None:
         """Block until image_raw has a subscriber (rate 0) or the source stops."""

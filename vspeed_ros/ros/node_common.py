@@ -31,6 +31,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 import rclpy
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException, \
     ParameterUninitializedException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -42,6 +43,7 @@ from rclpy.task import Future
 from rclpy.utilities import remove_ros_args
 
 from vspeed_ros.core.params import PARAMS, ParamSpec, validate_params
+from vspeed_ros.ros.codec import DEFAULT_MAX_PIXELS, image_to_numpy, ImageDecodeError
 
 #: QoS of camera-rate subscriptions and image outputs (read-only: fixed at start).
 QOS_SPECS: tuple[ParamSpec, ...] = (
@@ -59,6 +61,13 @@ DIAGNOSTICS_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec('diagnostics.period_s', 1.0,
               'Period of the /diagnostics status, in seconds.', min=0.05, max=3600.0,
               read_only=True),
+)
+
+#: Input checks of image subscriptions (read-only).
+INPUT_SPECS: tuple[ParamSpec, ...] = (
+    ParamSpec('max_pixels', DEFAULT_MAX_PIXELS,
+              'Input images declaring more pixels (width*height) are dropped and counted '
+              'before any allocation.', min=1, max=2 ** 40, read_only=True),
 )
 
 # Largest magnitude a ROS range end may take (int64 / finite double).
@@ -357,6 +366,74 @@ class Fanout:
             self.publisher.publish(msg() if callable(msg) else msg)
         for listener in self.listeners:
             listener(*payload)
+
+
+def decode_image(msg: Any, drops: 'DropCounter', *, max_pixels: int,
+                 encodings: tuple[str, ...] | None = None, cause: str = 'decode') -> Any:
+    """
+    Decode an input image, or count it as dropped and return None.
+
+    Parameters
+    ----------
+    msg : sensor_msgs.msg.Image
+        The received message.
+    drops : DropCounter
+        Where a refusal is counted and logged (once per cause, rate limited).
+    max_pixels : int
+        Largest ``width * height`` accepted, checked before any allocation.
+    encodings : tuple of str, optional
+        Encodings this input accepts (default: every codec encoding).
+    cause : str, optional
+        The drop cause counted on refusal.
+
+    Returns
+    -------
+    numpy.ndarray or None
+        The image, or None when it was dropped.
+
+    """
+    try:
+        return image_to_numpy(msg, max_pixels=max_pixels, encodings=encodings)
+    except ImageDecodeError as err:
+        drops.drop(cause, str(err))
+        return None
+
+
+def subscription_events(node: Node, topic: str, drops: 'DropCounter',
+                        setting: str = 'qos.reliability') -> SubscriptionEventCallbacks:
+    """
+    Return event callbacks that explain a QoS mismatch and count lost messages.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        The subscribing node (its logger).
+    topic : str
+        The topic, for the message.
+    drops : DropCounter
+        Lost messages reported by the middleware are counted as ``lost``.
+    setting : str
+        The parameter that sets this subscription's reliability.
+
+    Returns
+    -------
+    rclpy.qos_event.SubscriptionEventCallbacks
+        ``incompatible_qos`` logs an error with the fix; ``message_lost``
+        counts the lost messages.
+
+    """
+    def on_incompatible(event: Any) -> None:
+        policy = getattr(event.last_policy_kind, 'name', str(event.last_policy_kind))
+        node.get_logger().error(
+            f'{topic}: a publisher offers QoS incompatible with this subscription '
+            f'(policy {policy}, {event.total_count} so far): no message will arrive. Fix: '
+            f'run this node with -p {setting}:=best_effort, or make the publisher reliable')
+
+    def on_lost(event: Any) -> None:
+        if event.total_count_change > 0:
+            drops.counts['lost'] = drops.counts.get('lost', 0) + int(event.total_count_change)
+
+    return SubscriptionEventCallbacks(incompatible_qos=on_incompatible, message_lost=on_lost)
 
 
 class DropCounter:

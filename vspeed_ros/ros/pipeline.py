@@ -23,10 +23,10 @@ from rclpy.task import Future
 
 from vspeed_ros.core.params import PARAMS
 from vspeed_ros.ros.blob_node import BlobNode
-from vspeed_ros.ros.codec import image_to_numpy, ImageDecodeError, to_bgr
+from vspeed_ros.ros.codec import CAMERA_ENCODINGS, to_bgr
 from vspeed_ros.ros.flow_node import FLOW_NODE_SPECS, FlowNode
 from vspeed_ros.ros.intake_node import INTAKE_SPECS, IntakeNode
-from vspeed_ros.ros.node_common import DIAGNOSTICS_SPECS, QOS_SPECS, run_nodes
+from vspeed_ros.ros.node_common import decode_image, DIAGNOSTICS_SPECS, QOS_SPECS, run_nodes
 from vspeed_ros.ros.speed_node import SPEED_NODE_SPECS, SpeedNode
 
 ALL_SPECS = PARAMS + INTAKE_SPECS + FLOW_NODE_SPECS + SPEED_NODE_SPECS + QOS_SPECS + \
@@ -256,10 +256,9 @@ class Pipeline:
             Its index in the input.
 
         """
-        try:
-            image = image_to_numpy(msg)
-        except ImageDecodeError as err:
-            self.flow.diagnostics.drops.drop('decode', str(err))
+        image = decode_image(msg, self.flow.diagnostics.drops,
+                             max_pixels=self.flow.local['max_pixels'], encodings=CAMERA_ENCODINGS)
+        if image is None:
             return
         overlay_image = None
         if self.speed.overlay_out.wanted():

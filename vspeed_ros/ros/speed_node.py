@@ -32,12 +32,12 @@ from vspeed_ros.core.params import ParamSpec
 from vspeed_ros.core.report import build_report, write_report_json, write_vehicles_csv
 from vspeed_ros.core.tables import BLOB_DTYPE
 from vspeed_ros.core.tracking import TrackHistory
-from vspeed_ros.ros.codec import cloud_to_table, image_to_numpy, ImageDecodeError, \
-    numpy_to_image, stamp_to_seconds, table_to_cloud, to_bgr
+from vspeed_ros.ros.codec import CAMERA_ENCODINGS, cloud_to_table, numpy_to_image, \
+    stamp_to_seconds, table_to_cloud, to_bgr
 from vspeed_ros.ros.markers import VehicleMarkers
 from vspeed_ros.ros.node_common import core_specs, CoreParameters, declare_specs, \
-    Diagnostics, DIAGNOSTICS_SPECS, Fanout, qos_from_values, QOS_SPECS, reliable_qos, \
-    run_nodes
+    decode_image, Diagnostics, DIAGNOSTICS_SPECS, Fanout, INPUT_SPECS, qos_from_values, \
+    QOS_SPECS, reliable_qos, run_nodes, subscription_events
 
 #: speed_node's own parameters (all fixed at start).
 SPEED_NODE_SPECS: tuple[ParamSpec, ...] = (
@@ -47,6 +47,9 @@ SPEED_NODE_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec('report.path', '',
               'JSON report rewritten on each finished vehicle and on shutdown; empty: no '
               'report file.', read_only=True),
+    ParamSpec('report.overwrite', False,
+              'Replace report files (JSON, CSV) that exist and were not written by this '
+              'node; false: refuse to start.', read_only=True),
     ParamSpec('report.csv', True,
               'Also write the per-vehicle CSV beside the JSON (same name, .csv).',
               read_only=True),
@@ -63,7 +66,7 @@ SPEED_NODE_SPECS: tuple[ParamSpec, ...] = (
               "frame_id of vehicles and markers (the road frame); empty: the image's.",
               read_only=True),
 )
-LOCAL_SPECS = SPEED_NODE_SPECS + QOS_SPECS + DIAGNOSTICS_SPECS
+LOCAL_SPECS = SPEED_NODE_SPECS + INPUT_SPECS + QOS_SPECS + DIAGNOSTICS_SPECS
 CORE_SPECS = core_specs(('tracking', 'speed'))
 ALL_SPECS = CORE_SPECS + LOCAL_SPECS
 DESCRIPTION = ("Track the blobs of each frame on the road and measure every vehicle's "
@@ -112,8 +115,12 @@ class SpeedNode(Node):
         self._last_stamp: float | None = None
         self._stamp_drops: dict[str, int] = {}
         self._report_path = Path(local['report.path']) if local['report.path'] else None
-        if self._report_path is not None and self._report_path.exists():
-            self.get_logger().warning(f'report {self._report_path} exists: it will be replaced')
+        if self._report_path is not None and not local['report.overwrite']:
+            # Never replace a file this node did not create, unless told to.
+            for path in (self._report_path, self._report_path.with_suffix('.csv')):
+                if path.exists() and (path == self._report_path or local['report.csv']):
+                    raise ValueError(f'parameter report.path: {path} exists (set '
+                                     f'report.overwrite:=true to replace it)')
         self.step: TrackingStep | None = None
         self.parameters = CoreParameters(self, CORE_SPECS, self._configure)
         qos = qos_from_values(local)
@@ -132,8 +139,12 @@ class SpeedNode(Node):
         self._pending: OrderedDict[int, tuple[np.ndarray, np.ndarray, Any]] = OrderedDict()
         if subscribe:
             # Images first: an executor serves ready subscriptions in creation order.
-            self.create_subscription(Image, 'image_raw', self.on_image, qos)
-            self.create_subscription(PointCloud2, 'blobs', self.on_blobs, table_qos)
+            drops = self.diagnostics.drops
+            self.create_subscription(Image, 'image_raw', self.on_image, qos,
+                                     event_callbacks=subscription_events(self, 'image_raw',
+                                                                         drops))
+            self.create_subscription(PointCloud2, 'blobs', self.on_blobs, table_qos,
+                                     event_callbacks=subscription_events(self, 'blobs', drops))
 
     # -- parameters and report ------------------------------------------------------
 
@@ -238,10 +249,9 @@ class SpeedNode(Node):
         """
         image = None
         if self.overlay_out.wanted():
-            try:
-                image = to_bgr(image_to_numpy(msg), msg.encoding)
-            except (ImageDecodeError, ValueError) as err:
-                self.diagnostics.drops.drop('overlay_image', str(err))
+            image = decode_image(msg, self.diagnostics.drops, cause='overlay_image',
+                                 max_pixels=self.local['max_pixels'], encodings=CAMERA_ENCODINGS)
+            image = None if image is None else to_bgr(image, msg.encoding)
         self.remember_image(image, msg.header)
 
     def remember_image(self, image: np.ndarray | None, header: Any,

@@ -16,6 +16,7 @@ from pathlib import Path
 import typing
 from typing import Any, Mapping
 
+from vspeed_ros.core.text_files import load_yaml_file
 import yaml
 
 #: Default vehicle size (length, width, height) in metres by kind.
@@ -806,12 +807,7 @@ def load_scene(path: str | Path) -> Scene:
 
     """
     path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text(encoding='utf-8'))
-    except OSError as err:
-        raise ValueError(f'{path}: cannot read scene file ({err.strerror})') from err
-    except yaml.YAMLError as err:
-        raise ValueError(f'{path}: not valid YAML ({err})') from err
+    data = load_yaml_file(path, 'scene file')
     try:
         return scene_from_dict(data)
     except ValueError as err:

@@ -1,0 +1,169 @@
+"""
+Fault injection, corrupt tool inputs: every file input of every tool, five ways broken.
+
+Each file input of ``estimate``, ``calibrate``, ``simulate``, ``bag_play`` and
+``video_to_bag`` is given a missing path, a directory, an empty file, random
+bytes and a truncated real file. The tool must exit non-zero with a one-line
+error on stderr that names the file, and no traceback: its ``main()`` returns
+(or argparse exits) instead of raising. The tools run in-process (their
+``main(argv)``), and a few run as installed executables to check the same
+from outside.
+"""
+
+from pathlib import Path
+import subprocess
+
+import cv2
+import nodes_synthetic
+import numpy as np
+from proc_utils import executable
+import pytest
+
+from vspeed_ros.cli import calibrate, estimate, simulate, video_to_bag
+from vspeed_ros.ros import bag_play
+from vspeed_ros.ros.bag_io import BagWriter, image_cdr
+
+BREAKAGES = ('missing', 'directory', 'empty', 'random', 'truncated')
+
+
+@pytest.fixture(scope='module')
+def real_files(tmp_path_factory, repo_root):
+    """Write one valid file of each kind; return ``{kind: path}``."""
+    folder = tmp_path_factory.mktemp('real')
+    images = nodes_synthetic.frames(10)
+    video = folder / 'clip.avi'
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*'MJPG'), 25.0, (160, 120))
+    for image in images:
+        writer.write(cv2.cvtColor(image, cv2.COLOR_GRAY2BGR))
+    writer.release()
+    frame = folder / 'frame.png'
+    cv2.imwrite(str(frame), images[0])
+    bag = folder / 'bag'
+    with BagWriter(bag) as bag_writer:
+        bag_writer.add_topic('/image_raw', 'sensor_msgs/msg/Image')
+        for k, image in enumerate(images):
+            bag_writer.write('/image_raw', (k + 1) * 40_000_000,
+                             image_cdr(image, 'mono8', (k + 1) * 40_000_000, 'camera'))
+    points = folder / 'points.csv'
+    points.write_text('u,v,x,y\n10,100,0,0\n150,100,10,0\n140,20,10,30\n20,20,0,30\n')
+    truth = folder / 'truth.csv'
+    truth.write_text('id,speed_mps\n1,10.0\n2,12.5\n')
+    scene = folder / 'scene.yaml'
+    scene.write_text(subprocess.run(
+        [executable('simulate'), 'replica_single', '--dump-scene'], capture_output=True,
+        text=True, check=True).stdout)
+    return {'video': video, 'frame': frame, 'bag': next(bag.glob('*.mcap')),
+            'calibration': repo_root / 'config' / 'example_road.yaml',
+            'params': repo_root / 'config' / 'vspeed.yaml',
+            'points': points, 'truth': truth, 'scene': scene}
+
+
+def broken(kind: str, breakage: str, real: Path, folder: Path) -> Path:
+    """
+    Make a broken version of a real input file.
+
+    Parameters
+    ----------
+    kind : str
+        Name of the input (file names only).
+    breakage : str
+        One of :data:`BREAKAGES`.
+    real : pathlib.Path
+        The valid file it breaks.
+    folder : pathlib.Path
+        Where to put it.
+
+    Returns
+    -------
+    pathlib.Path
+        The broken input (same suffix as the real one).
+
+    """
+    path = folder / f'{kind}_{breakage}{real.suffix}'
+    if breakage == 'directory':
+        path.mkdir()
+    elif breakage == 'empty':
+        path.write_bytes(b'')
+    elif breakage == 'random':
+        path.write_bytes(np.random.default_rng(7).bytes(4096))
+    elif breakage == 'truncated':
+        data = real.read_bytes()
+        path.write_bytes(data[:max(1, min(len(data) // 3, 600))])
+    return path
+
+
+# (tool main, argv builder, kind of the broken input, extra real inputs needed).
+CASES = {
+    'estimate INPUT': (estimate.main, lambda p, r, o: [str(p), '--quiet'], 'video'),
+    'estimate --calibration': (estimate.main, lambda p, r, o: [
+        str(r['video']), '--calibration', str(p), '--quiet'], 'calibration'),
+    'estimate --params': (estimate.main, lambda p, r, o: [
+        str(r['video']), '--params', str(p), '--quiet'], 'params'),
+    'estimate --truth': (estimate.main, lambda p, r, o: [
+        str(r['video']), '--truth', str(p), '--quiet'], 'truth'),
+    'estimate bag': (estimate.main, lambda p, r, o: [str(p), '--quiet'], 'bag'),
+    'calibrate road --points': (calibrate.main, lambda p, r, o: [
+        'road', '--points', str(p), '--size', '160x120', '-o', str(o / 'road.yaml')],
+        'points'),
+    'calibrate road --intrinsics': (calibrate.main, lambda p, r, o: [
+        'road', '--points', str(r['points']), '--intrinsics', str(p), '-o',
+        str(o / 'road.yaml')], 'calibration'),
+    'calibrate road --image': (calibrate.main, lambda p, r, o: [
+        'road', '--points', str(r['points']), '--image', str(p), '-o',
+        str(o / 'road.yaml')], 'frame'),
+    'calibrate check calibration': (calibrate.main, lambda p, r, o: [
+        'check', str(p), '--image', str(r['frame']), '-o', str(o / 'check.png')],
+        'calibration'),
+    'calibrate check --image': (calibrate.main, lambda p, r, o: [
+        'check', str(r['calibration']), '--image', str(p), '-o', str(o / 'check.png')],
+        'frame'),
+    'calibrate intrinsics --images': (calibrate.main, lambda p, r, o: [
+        'intrinsics', '--images', str(p), '--board', '9x6', '-o', str(o / 'cam.yaml')],
+        'frame'),
+    'simulate scene': (simulate.main, lambda p, r, o: [str(p), '-o', str(o / 'sim')],
+                       'scene'),
+    'bag_play bag': (bag_play.main, lambda p, r, o: [str(p), '--quiet'], 'bag'),
+    'video_to_bag input': (video_to_bag.main, lambda p, r, o: [
+        str(p), '-o', str(o / 'out_bag'), '--quiet'], 'video'),
+    'video_to_bag --calibration': (video_to_bag.main, lambda p, r, o: [
+        str(r['video']), '-c', str(p), '-o', str(o / 'out_bag'), '--quiet'], 'calibration'),
+}
+
+
+@pytest.mark.parametrize('breakage', BREAKAGES)
+@pytest.mark.parametrize('case', sorted(CASES))
+def test_broken_file_input_gives_one_line_error(case, breakage, real_files, tmp_path, capsys):
+    main, argv, kind = CASES[case]
+    path = broken(kind, breakage, real_files[kind], tmp_path)
+    out = tmp_path / 'out'
+    out.mkdir()
+    try:
+        status = main(argv(path, real_files, out))
+    except SystemExit as exit_:
+        status = exit_.code
+    err = capsys.readouterr().err
+    assert status not in (0, None), f'{case} accepted a {breakage} file: {err}'
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert lines, f'{case}: no error message'
+    assert 'Traceback' not in err
+    # The error names the broken file (by path or name).
+    assert path.name in lines[-1], f'{case}: {lines[-1]!r} does not name {path.name}'
+
+
+@pytest.mark.parametrize('tool,argv', [
+    ('estimate', ['{missing}', '--quiet']),
+    ('bag_play', ['{random}']),
+    ('video_to_bag', ['{random}', '-o', '{out}']),
+])
+def test_installed_tools_fail_without_traceback(tool, argv, tmp_path):
+    random = tmp_path / 'random.mcap'
+    random.write_bytes(np.random.default_rng(3).bytes(2048))
+    names = {'missing': str(tmp_path / 'missing.avi'), 'random': str(random),
+             'out': str(tmp_path / 'out_bag')}
+    result = subprocess.run([executable(tool), *[a.format(**names) for a in argv]],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode != 0
+    assert 'Traceback' not in result.stderr
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and Path(names['missing' if tool == 'estimate' else 'random']).name \
+        in lines[0], result.stderr
