@@ -182,6 +182,26 @@
       refine_fraction: 0.0
       # Percentile of |V| within a region taken as its peak for the refinement. Range [1, 100].
       refine_percentile: 90.0
+      # Units of the motion threshold: road (with a calibration, the road speed |J V| / dt of
+      # each pixel against road_floor and road_factor, and |V|^2 against road_pixel_floor) or
+      # image (|V|^2 in (px/frame)^2, the seed). Without a calibration it is always image. One
+      # of: image, road.
+      space: image
+      # Road-unit threshold: lowest road speed counted as motion, in m/s. Range [0, 1000].
+      road_floor: 5.0
+      # Road-unit threshold: a multiple of the running mean of the squared road speed of the
+      # pixels above road_pixel_floor (0: road_floor alone). Range [0, 1000].
+      road_factor: 0.0
+      # Road-unit threshold: lowest |V|^2 counted as motion, in (px/frame)^2 (the flow noise
+      # floor; floor is not used in road units). Range [0, 1e+06].
+      road_pixel_floor: 0.5
+      # Background noise: a pixel moves only where |V|^2 is at least this multiple of its
+      # running median of |V|^2 (flow noise of textured or flickering background); 0: off.
+      # Range [0, 1000].
+      noise_factor: 0.0
+      # Step per frame of the per-pixel running median of |V|^2, in (px/frame)^2. Range [1e-06,
+      # 1000].
+      noise_step: 0.02
     blobs:
       # Smallest blob kept, in pixels. Range [1, 10000000].
       min_area: 40

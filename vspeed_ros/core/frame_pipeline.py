@@ -22,6 +22,7 @@ from vspeed_ros.core.frame import Frame
 from vspeed_ros.core.overlay import draw_overlay
 from vspeed_ros.core.params import group_options, validate_params
 from vspeed_ros.core.report import vehicle_record
+from vspeed_ros.core.road_scale import RoadScale
 from vspeed_ros.core.segmentation import MotionSegmenter
 from vspeed_ros.core.speed import vehicle_speed
 from vspeed_ros.core.tables import empty_blobs, empty_vehicles
@@ -119,22 +120,58 @@ class BlobStep:
     ----------
     params : mapping, optional
         Pipeline parameters (``segmentation.*``, ``blobs.*``).
+    mapping : object, optional
+        ``image_to_road(u, v, height=0.0)`` of the calibration. With it and
+        ``segmentation.space: road`` the threshold is on each pixel's road
+        speed (:class:`vspeed_ros.core.road_scale.RoadScale`, on the plane of
+        ``tracking.point_height_m`` for ``centroid_at_height``, else the
+        road); None (or ``space: image``): on ``|V|^2`` in pixels.
 
     """
 
-    def __init__(self, params: Mapping[str, Any] | None = None) -> None:
+    def __init__(self, params: Mapping[str, Any] | None = None, mapping: Any = None) -> None:
         values = _params(params)
         opts = group_options(values, 'segmentation')
         # running_weight 0 stands for the seed's mean over all frames (None).
         opts['running_weight'] = opts['running_weight'] or None
+        space = opts.pop('space')
         self.roi = values['blobs.roi']
         polygon = np.asarray(self.roi, np.float64).reshape(-1, 2) if self.roi else None
         self.segmenter = MotionSegmenter(roi=polygon, **opts)
         self.min_area = values['blobs.min_area']
         self.max_area = values['blobs.max_area']
         self._roi_mask: np.ndarray | None = None
+        #: The calibration mapping used for road-unit thresholds (None: image units).
+        self.mapping = mapping if space == 'road' else None
+        self.plane_height = (values['tracking.point_height_m']
+                             if values['tracking.measure_point'] == 'centroid_at_height'
+                             else 0.0)
+        self._scale: RoadScale | None = None
 
-    def process(self, flow: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def road_scale(self, width: int, height: int) -> RoadScale | None:
+        """
+        Return the road scale of an image size (computed once per size).
+
+        Parameters
+        ----------
+        width, height : int
+            Image size in pixels.
+
+        Returns
+        -------
+        RoadScale or None
+            None when the threshold is in image units.
+
+        """
+        if self.mapping is None:
+            return None
+        if self._scale is None or self._scale.shape != (height, width):
+            self._scale = RoadScale.from_mapping(self.mapping, width, height,
+                                                 plane_height=self.plane_height)
+        return self._scale
+
+    def process(self, flow: np.ndarray, dt: float | None = None
+                ) -> tuple[np.ndarray, np.ndarray]:
         """
         Segment a flow field and find its blobs.
 
@@ -142,6 +179,9 @@ class BlobStep:
         ----------
         flow : numpy.ndarray
             ``(H, W, 2)`` float32 flow in px/frame.
+        dt : float, optional
+            Time between the flow's two frames, seconds (their stamps'
+            difference); needed for road-unit thresholds.
 
         Returns
         -------
@@ -151,11 +191,24 @@ class BlobStep:
             Blob table (:data:`BLOB_DTYPE`); ``clipped`` set for blobs on the
             image border or cut by the region of interest.
 
+        Raises
+        ------
+        ValueError
+            If road-unit thresholds are on and ``dt`` is missing or not
+            positive.
+
         """
         height, width = flow.shape[:2]
         if self.roi and (self._roi_mask is None or self._roi_mask.shape != (height, width)):
             self._roi_mask = roi_mask_from_polygon(self.roi, width, height)
-        mask = self.segmenter.segment(flow)
+        scale = self.road_scale(width, height)
+        road_speed2 = None
+        if scale is not None:
+            if dt is None:
+                raise ValueError('dt: the frame interval is needed for a road-unit threshold '
+                                 '(segmentation.space: road)')
+            road_speed2 = scale.speed_squared(flow, dt)
+        mask = self.segmenter.segment(flow, road_speed2)
         blobs = find_blobs(mask, flow, min_area=self.min_area, max_area=self.max_area,
                            roi_mask=self._roi_mask)
         return mask, blobs
@@ -356,8 +409,9 @@ class MotionPipeline:
     def __init__(self, params: Mapping[str, Any] | None = None, mapping: Any = None) -> None:
         self.params = _params(params)
         self.flow = FlowStep(self.params)
-        self.blobs = BlobStep(self.params)
+        self.blobs = BlobStep(self.params, mapping)
         self.tracking = TrackingStep(self.params, mapping)
+        self._flow_stamp = float('nan')
 
     def process(self, frame: Frame) -> PipelineResult:
         """
@@ -381,7 +435,9 @@ class MotionPipeline:
         if verdict is StampVerdict.RESET:
             self.flow.reset()
         flow = self.flow.process(frame.image)
-        mask, blobs = (None, empty_blobs()) if flow is None else self.blobs.process(flow)
+        # The flow spans the previous used frame to this one: dt = their stamps' difference.
+        dt, self._flow_stamp = frame.stamp - self._flow_stamp, frame.stamp
+        mask, blobs = (None, empty_blobs()) if flow is None else self.blobs.process(flow, dt)
         vehicles = self.tracking.process(blobs, frame.stamp, frame.index)
         return PipelineResult(frame, verdict, flow, mask, blobs, vehicles,
                               self.tracking.pop_finished())

@@ -147,6 +147,28 @@ PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('segmentation.refine_percentile', 90.0,
               'Percentile of |V| within a region taken as its peak for the refinement.',
               min=1.0, max=100.0),
+    ParamSpec('segmentation.space', 'image',
+              'Units of the motion threshold: road (with a calibration, the road speed '
+              '|J V| / dt of each pixel against road_floor and road_factor, and |V|^2 '
+              'against road_pixel_floor) or image (|V|^2 in (px/frame)^2, the seed). '
+              'Without a calibration it is always image.', choices=('image', 'road')),
+    ParamSpec('segmentation.road_floor', 5.0,
+              'Road-unit threshold: lowest road speed counted as motion, in m/s.',
+              min=0.0, max=1e3),
+    ParamSpec('segmentation.road_factor', 0.0,
+              'Road-unit threshold: a multiple of the running mean of the squared road '
+              'speed of the pixels above road_pixel_floor (0: road_floor alone).',
+              min=0.0, max=1e3),
+    ParamSpec('segmentation.road_pixel_floor', 0.5,
+              'Road-unit threshold: lowest |V|^2 counted as motion, in (px/frame)^2 (the '
+              'flow noise floor; floor is not used in road units).', min=0.0, max=1e6),
+    ParamSpec('segmentation.noise_factor', 0.0,
+              'Background noise: a pixel moves only where |V|^2 is at least this multiple '
+              'of its running median of |V|^2 (flow noise of textured or flickering '
+              'background); 0: off.', min=0.0, max=1e3),
+    ParamSpec('segmentation.noise_step', 0.02,
+              'Step per frame of the per-pixel running median of |V|^2, in (px/frame)^2.',
+              min=1e-6, max=1e3),
     # Blob analysis.
     ParamSpec('blobs.min_area', 40,
               'Smallest blob kept, in pixels.', min=1, max=10_000_000),

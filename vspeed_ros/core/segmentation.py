@@ -31,6 +31,31 @@ a large, textureless truck side) lies partly below it, so its blob keeps
 only a fragment that wanders over the vehicle. Hysteresis
 (:func:`hysteresis_mask`, as in Canny's edge detector) keeps the whole
 region above a lower threshold wherever it holds a pixel above ``T_k``.
+
+With a calibration the threshold is in road units instead
+(:class:`vspeed_ros.core.road_scale.RoadScale`): every pixel's image motion
+``V`` is turned into its road speed ``S = |J V| / dt`` (``J`` the
+image-to-road Jacobian, ``dt`` the frame interval) and::
+
+    P = {|V|^2 >= road_pixel_floor}         (above the flow's noise, in pixels)
+    r_k = mean of S^2 over P,  M_k its running mean (as above)
+    T_k = max(road_factor * M_k, road_floor^2)                  ((m/s)^2)
+    mask = (S^2 >= T_k) and P
+
+so a far vehicle, whose few pixels of motion are as many metres per second
+as a near one's, passes the same threshold. The mean is over ``P`` only:
+near the horizon a pixel covers metres of road and the flow's noise there
+would otherwise dominate it. Hysteresis and refinement then work on ``S^2``.
+
+A low threshold in the far field also lets in the flow's own noise where the
+background makes it (aliased texture, brightness drift), and that noise is
+persistent at the same pixels while vehicles pass. A per-pixel noise level
+``B`` is tracked as the running median of ``|V|^2`` by the approximate-median
+update (McFarlane and Schofield, 1995), which vehicles occupying a pixel less
+than half the time do not move::
+
+    B <- B + step * sign(|V|^2 - B)
+    mask &= |V|^2 >= noise_factor * B        (noise_factor 0: off)
 """
 
 import cv2
@@ -69,6 +94,20 @@ class MotionSegmenter:
     low_factor : float
         Hysteresis: regions of ``|V|^2 >= max(low_factor * T_k, floor)``
         that hold a pixel of ``|V|^2 >= T_k`` are kept whole; 1 disables.
+    road_factor : float
+        Road-unit threshold (when :meth:`segment` is given road speeds): a
+        multiple of the running mean of the squared road speed; 0 leaves
+        only ``road_floor``.
+    road_floor : float
+        Lowest road speed counted as motion, m/s (road-unit threshold).
+    road_pixel_floor : float
+        Road-unit threshold: lowest ``|V|^2`` counted as motion,
+        (px/frame)^2 (the flow's noise floor; replaces ``floor``).
+    noise_factor : float
+        A pixel moves only where ``|V|^2 >= noise_factor * B``, ``B`` its
+        running median of ``|V|^2``; 0 disables.
+    noise_step : float
+        Step of the running median per frame, (px/frame)^2.
 
     Raises
     ------
@@ -81,7 +120,10 @@ class MotionSegmenter:
                  running_weight: float | None = None, median_size: int = 5,
                  close_size: int = 5, open_size: int = 3,
                  roi: np.ndarray | list | None = None, refine_fraction: float = 0.0,
-                 refine_percentile: float = 90.0, low_factor: float = 1.0) -> None:
+                 refine_percentile: float = 90.0, low_factor: float = 1.0,
+                 road_factor: float = 0.0, road_floor: float = 5.0,
+                 road_pixel_floor: float = 0.5,
+                 noise_factor: float = 0.0, noise_step: float = 0.02) -> None:
         if not np.isfinite(factor) or factor < 0:
             raise ValueError(f'factor must be finite and >= 0, got {factor}')
         if not np.isfinite(floor) or floor < 0:
@@ -99,6 +141,16 @@ class MotionSegmenter:
             raise ValueError(f'refine_percentile must be in (0, 100], got {refine_percentile}')
         if not 0.0 < low_factor <= 1.0:
             raise ValueError(f'low_factor must be in (0, 1], got {low_factor}')
+        for name, value in (('road_factor', road_factor), ('road_floor', road_floor),
+                            ('road_pixel_floor', road_pixel_floor),
+                            ('noise_factor', noise_factor), ('noise_step', noise_step)):
+            if not np.isfinite(value) or value < 0:
+                raise ValueError(f'{name} must be finite and >= 0, got {value}')
+        self.road_factor = float(road_factor)
+        self.road_floor = float(road_floor)
+        self.road_pixel_floor = float(road_pixel_floor)
+        self.noise_factor = float(noise_factor)
+        self.noise_step = float(noise_step)
         self.factor = float(factor)
         self.low_factor = float(low_factor)
         self.floor = float(floor)
@@ -135,7 +187,10 @@ class MotionSegmenter:
         """Forget the running mean (start of a new sequence)."""
         self._running_mean = 0.0
         self._frames = 0
-        #: Threshold used on the last frame, px^2/frame^2 (diagnostics).
+        #: Per-pixel running median of |V|^2 (noise level), (px/frame)^2.
+        self.noise_level: np.ndarray | None = None
+        #: Threshold used on the last frame, px^2/frame^2 or (m/s)^2 in road
+        #: units (diagnostics).
         self.threshold = float('nan')
 
     def roi_mask(self, shape: tuple[int, ...]) -> np.ndarray | None:
@@ -163,7 +218,7 @@ class MotionSegmenter:
             self._roi_cache = (size, mask)
         return self._roi_cache[1]
 
-    def segment(self, flow: np.ndarray) -> np.ndarray:
+    def segment(self, flow: np.ndarray, road_speed2: np.ndarray | None = None) -> np.ndarray:
         """
         Segment one frame's flow into moving and static pixels.
 
@@ -172,6 +227,11 @@ class MotionSegmenter:
         flow : numpy.ndarray
             ``(H, W, 2)`` flow in px/frame, or ``(H, W)`` ``|V|^2`` directly.
             NaN (invalid) pixels count as static.
+        road_speed2 : numpy.ndarray, optional
+            ``(H, W)`` squared road speed of each pixel's motion, (m/s)^2
+            (:meth:`RoadScale.speed_squared`): the threshold is then
+            ``max(road_factor * M_k, road_floor^2)`` on it, and ``floor`` on
+            ``|V|^2``. None: the threshold is on ``|V|^2`` (px/frame)^2.
 
         Returns
         -------
@@ -185,11 +245,27 @@ class MotionSegmenter:
 
         """
         magnitude = self._magnitude(flow)
-        # Frame mean m_k of |V|^2; NaN (invalid) pixels count as static.
-        frame_mean = cv2.mean(magnitude)[0]
-        if not np.isfinite(frame_mean):
-            magnitude = np.nan_to_num(magnitude, nan=0.0, posinf=0.0)
+        factor, floor, noise = self.factor, self.floor, None
+        if road_speed2 is not None:
+            if road_speed2.shape != magnitude.shape:
+                raise ValueError(f'road_speed2: shape {road_speed2.shape} differs from the '
+                                 f'flow {magnitude.shape[:2]}')
+            # Road units: P = |V|^2 >= road_pixel_floor (the flow's noise in pixels).
+            noise = cv2.compare(magnitude, self.road_pixel_floor, cv2.CMP_GE)
+        if self.noise_factor > 0.0:
+            above = cv2.compare(magnitude, self._update_noise(magnitude), cv2.CMP_GE)
+            noise = above if noise is None else cv2.bitwise_and(noise, above)
+        if road_speed2 is not None:
+            magnitude = road_speed2.astype(np.float32, copy=False)
+            factor, floor = self.road_factor, self.road_floor * self.road_floor
+            # r_k: mean of S^2 over P (0 when nothing moves).
+            frame_mean = cv2.mean(magnitude, mask=noise)[0] if cv2.countNonZero(noise) else 0.0
+        else:
+            # Frame mean m_k of |V|^2; NaN (invalid) pixels count as static.
             frame_mean = cv2.mean(magnitude)[0]
+            if not np.isfinite(frame_mean):
+                magnitude = np.nan_to_num(magnitude, nan=0.0, posinf=0.0)
+                frame_mean = cv2.mean(magnitude)[0]
         self._frames += 1
         if self.running_weight is None:
             # Cumulative mean, M_k = M_(k-1) + (m_k - M_(k-1)) / k.
@@ -198,12 +274,17 @@ class MotionSegmenter:
             self._running_mean = frame_mean
         else:
             self._running_mean += self.running_weight * (frame_mean - self._running_mean)
-        self.threshold = max(self.factor * self._running_mean, self.floor)
+        self.threshold = max(factor * self._running_mean, floor)
         # mask = 255 where |V|^2 >= T_k, else 0.
         mask = cv2.compare(magnitude, self.threshold, cv2.CMP_GE)
+        if noise is not None:
+            mask = cv2.bitwise_and(mask, noise)
         if self.low_factor < 1.0:
-            low = max(self.low_factor * self.threshold, self.floor)
-            mask = hysteresis_mask(mask, cv2.compare(magnitude, low, cv2.CMP_GE))
+            low = max(self.low_factor * self.threshold, floor)
+            weak = cv2.compare(magnitude, low, cv2.CMP_GE)
+            if noise is not None:
+                weak = cv2.bitwise_and(weak, noise)
+            mask = hysteresis_mask(mask, weak)
         if self.median_size > 1:
             mask = cv2.medianBlur(mask, self.median_size)
         if self._close is not None:
@@ -219,6 +300,17 @@ class MotionSegmenter:
         if roi is not None:
             mask = cv2.bitwise_and(mask, roi)
         return mask
+
+    def _update_noise(self, magnitude: np.ndarray) -> np.ndarray:
+        """Step the running median ``B`` of ``|V|^2``; return ``noise_factor * B``."""
+        values = np.nan_to_num(magnitude, nan=0.0, posinf=0.0)
+        if self.noise_level is None or self.noise_level.shape != values.shape:
+            self.noise_level = np.zeros(values.shape, np.float32)
+        level = self.noise_level
+        # B <- B + step * sign(|V|^2 - B), the approximate median.
+        level += np.float32(self.noise_step) * np.sign(values - level)
+        np.maximum(level, 0.0, out=level)
+        return level * np.float32(self.noise_factor)
 
     @staticmethod
     def _magnitude(flow: np.ndarray) -> np.ndarray:

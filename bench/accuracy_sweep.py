@@ -1,0 +1,153 @@
+"""
+Benchmark: several segmentation / tracking settings on one flow pass per scene.
+
+    python bench/accuracy_sweep.py PRESET [PRESET ...] --out DIR
+        [--try 'NAME=VALUE,NAME=VALUE' ...] [--variant extrinsics|points|homography]
+
+Renders each preset with ``simulate`` (or reuses ``DIR/PRESET`` when its
+``truth.json`` is there), computes the optical flow of the video once, and
+runs every setting (the defaults first, then each ``--try``) through
+``BlobStep`` and ``TrackingStep`` in the same process, on that flow: the
+pipeline ``estimate`` runs, without recomputing the flow per setting. The
+settings must not change ``flow.*``. Each run is scored as
+``bench/accuracy.py`` scores ``estimate`` (same matching and targets) and a
+one-line summary per setting is printed; ``DIR/sweep.json`` keeps them.
+"""
+
+import argparse
+import json
+from pathlib import Path
+import sys
+
+from accuracy import evaluate, parse_set, print_table, write_scale_params
+from vspeed_ros.cli.estimate import open_input
+from vspeed_ros.cli.simulate import simulate
+from vspeed_ros.core.calibration import load_calibration
+from vspeed_ros.core.frame_pipeline import BlobStep, FlowStep, TrackingStep
+from vspeed_ros.core.params import load_params_yaml, validate_params
+from vspeed_ros.core.render import load_preset
+from vspeed_ros.core.tables import empty_blobs
+
+
+def parse_try(text: str) -> dict:
+    """
+    Parse one ``--try`` setting, ``NAME=VALUE`` pairs separated by commas.
+
+    Parameters
+    ----------
+    text : str
+        The setting; empty for the defaults.
+
+    Returns
+    -------
+    dict
+        ``{dotted name: value}``.
+
+    """
+    return dict(parse_set(item) for item in text.split(',') if item.strip())
+
+
+def run_scene(name: str, out: Path, settings: list, variant: str, verbose: bool) -> list:
+    """
+    Score every setting on one preset.
+
+    Parameters
+    ----------
+    name : str
+        Preset name.
+    out : pathlib.Path
+        Work directory.
+    settings : list of dict
+        Parameter overrides, one dict per setting.
+    variant : str
+        Calibration variant.
+    verbose : bool
+        Print each setting's per-vehicle table.
+
+    Returns
+    -------
+    list of dict
+        One :func:`accuracy.evaluate` result per setting, with ``setting``.
+
+    """
+    scene = load_preset(name)
+    directory = out / name
+    if not (directory / 'truth.json').exists():
+        print(f'sweep: rendering {name}', file=sys.stderr)
+        simulate(scene, directory, progress=False)
+    truth = json.loads((directory / 'truth.json').read_text())
+    scale_file = write_scale_params(scene, directory / 'params.yaml')
+    base = load_params_yaml(scale_file) if scale_file else validate_params({})
+    mapping = load_calibration(directory / f'calibration_{variant}.yaml').mapping
+    runs = []
+    for setting in settings:
+        params = validate_params(setting, base=base)
+        runs.append((BlobStep(params, mapping), TrackingStep(params, mapping), []))
+    flow_step = FlowStep(base)
+    frames, _ = open_input(str(directory / 'video.avi'), None, 30.0)
+    last_stamp = None
+    for frame in frames:
+        flow = flow_step.process(frame.image)
+        dt = None if last_stamp is None else frame.stamp - last_stamp
+        last_stamp = frame.stamp
+        for blob_step, tracking, entries in runs:
+            blobs = empty_blobs() if flow is None else blob_step.process(flow, dt)[1]
+            tracking.process(blobs, frame.stamp, frame.index)
+            entries.extend(tracking.vehicle_entry(h) for h in tracking.pop_finished())
+    results = []
+    for setting, (_, tracking, entries) in zip(settings, runs):
+        entries.extend(tracking.vehicle_entry(h) for h in tracking.finish())
+        result = evaluate(name, variant, truth, {'vehicles': entries}, scene.road.lane_width)
+        result['setting'] = setting
+        if verbose:
+            print_table(result)
+        results.append(result)
+    return results
+
+
+def main() -> int:
+    """
+    Run the sweep.
+
+    Returns
+    -------
+    int
+        0.
+
+    """
+    parser = argparse.ArgumentParser(description='Several settings on one flow pass per '
+                                                 'simulate preset, scored like accuracy.py.')
+    parser.add_argument('presets', nargs='+')
+    parser.add_argument('--out', type=Path, default=Path('out/sweep'),
+                        help='work directory (renders are reused from it)')
+    parser.add_argument('--try', dest='tries', action='append', default=[],
+                        metavar='NAME=VALUE[,NAME=VALUE...]',
+                        help='a setting to score beside the defaults (repeatable)')
+    parser.add_argument('--variant', default='extrinsics',
+                        choices=['extrinsics', 'points', 'homography'])
+    parser.add_argument('--verbose', action='store_true', help='per-vehicle tables')
+    args = parser.parse_args()
+    settings = [{}] + [parse_try(text) for text in args.tries]
+    for setting in settings:
+        try:
+            validate_params(setting)
+        except ValueError as err:
+            parser.error(f'--try: {err}')
+        if any(key.startswith('flow.') for key in setting):
+            parser.error('--try: flow.* cannot change within one flow pass')
+    results = []
+    for name in args.presets:
+        for result in run_scene(name, args.out, settings, args.variant, args.verbose):
+            results.append(result)
+            setting = ','.join(f'{k}={v}' for k, v in result['setting'].items()) or 'defaults'
+            print(f'{name:15s} recall {result["n_found"]}/{result["n_true"]} false '
+                  f'{result["false_tracks"]}/{result["n_tracks"]} mean {result["mean_abs"]:.2f} '
+                  f'max {result["max_abs"]:.2f} {result["unit"]} ({result["mean_pct"]:.2f} % / '
+                  f'max {result["max_pct"]:.2f} %)  {setting}', flush=True)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / 'sweep.json').write_text(json.dumps(results, indent=1, default=str))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
