@@ -80,6 +80,11 @@ def test_signal_mid_run_exits_cleanly_with_outputs_complete(sig, context, tmp_pa
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(listener)
     try:
+        # Mid-run: bag_record subscribed (a second subscriber of /vehicles), then 10 more
+        # vehicle tables from each graph.
+        assert wait_for(lambda: listener.count_subscribers('/vehicles') >= 2, 90,
+                        spin=lambda t: executor.spin_once(timeout_sec=t))
+        got.update(dict.fromkeys(got, 0))
         running = wait_for(lambda: min(got.values()) >= 10 or any(
             p.poll() is not None for p in procs.values()), 90,
             spin=lambda t: executor.spin_once(timeout_sec=t))
@@ -95,7 +100,10 @@ def test_signal_mid_run_exits_cleanly_with_outputs_complete(sig, context, tmp_pa
         executor.shutdown()
         listener.destroy_node()
     errors = {name: proc.stderr.read() for name, proc in procs.items()}
-    assert status == dict.fromkeys(procs, 0), errors
+    # The lines that explain a failure (not the per-vehicle log).
+    problems = {name: [line for line in err.splitlines() if 'vehicle ' not in line
+                       and 'rosout' not in line][-5:] for name, err in errors.items()}
+    assert status == dict.fromkeys(procs, 0), (status, problems)
     assert not [name for name, err in errors.items() if 'Traceback' in err], errors
     for path in (report, pipeline_report):
         document = json.loads(path.read_text())

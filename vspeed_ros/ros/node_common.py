@@ -35,6 +35,7 @@ from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException, \
     ParameterUninitializedException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, qos_profile_sensor_data, QoSProfile,
@@ -676,6 +677,11 @@ def run_nodes(make_nodes: Callable[[], list[Node]], args: list[str] | None, prog
             executor.spin_until_future_complete(until())
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except _rclpy.RCLError:
+        # SIGINT/SIGTERM invalidate the context at once, even under a running callback
+        # (its publish fails): that is a shutdown too. With the context valid, a real error.
+        if rclpy.ok():
+            raise
     except ValueError as err:
         print(f'{prog}: {err}', file=sys.stderr)
         return 1
