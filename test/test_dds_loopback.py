@@ -2,11 +2,10 @@
 
 import os
 
+from proc_utils import executable, running, wait_for
 import rclpy
 from rclpy.context import Context
 from rclpy.node import Node
-
-from proc_utils import executable, running, wait_for
 
 
 def test_environment_keeps_dds_on_this_machine():

@@ -92,7 +92,10 @@ def test_file_frames_published_once_with_file_timing(context, video, calibration
     assert len(got['info']) == N_FRAMES
     assert list(got['info'][0].k) == [40, 0, 16, 0, 40, 12, 0, 0, 1]
     assert got['info'][3].header == images[3].header
-    status = got['diag'][-1].status[0]
+    # Only this node's statuses: other nodes of the run may share /diagnostics.
+    mine = [st for msg in got['diag'] for st in msg.status if 'intake_node' in st.name]
+    assert mine, [st.name for msg in got['diag'] for st in msg.status]
+    status = mine[-1]
     values = {kv.key: kv.value for kv in status.values}
     assert status.level == DiagnosticStatus.OK
     assert values['frames_published'] == str(N_FRAMES) and values['dropped'] == '0'
