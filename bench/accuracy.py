@@ -2,7 +2,7 @@
 Benchmark: speed accuracy of ``estimate`` on the simulate presets.
 
     python bench/accuracy.py [--out DIR] [--frames N] [--variants ...]
-                             [--set NAME=VALUE ...] [PRESET ...]
+                             [--set NAME=VALUE ...] [--roi] [PRESET ...]
 
 For every preset (default: all the issue's scenes) and calibration variant
 (default: ``extrinsics`` and ``points``), renders the scene with ``simulate``,
@@ -22,7 +22,9 @@ tracks <= 5 %, mean |error| <= 1.0 km/h, max <= 3 km/h. The dissertation's
 own errors are printed beside the replicas (single vehicle: mean 0.986 %;
 two vehicles: 1.34 % and 0.57 %). A vehicle is *measurable* when it is fully
 inside the image, at least 8 px tall, for 10 frames or more. Results are
-also written to ``DIR/accuracy.json``.
+also written to ``DIR/accuracy.json``. ``--roi`` restricts the blobs to the
+road region ``simulate`` writes (``roi.yaml``, ``blobs.roi``), as a real
+deployment sets ``blobs.roi`` to its road.
 """
 
 import argparse
@@ -34,9 +36,11 @@ import sys
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
-from vspeed_ros.cli.simulate import simulate
+from vspeed_ros.cli.simulate import ROI_HEIGHT_M, ROI_MARGIN_M, simulate
 from vspeed_ros.core.params import default_params, load_params_yaml, validate_params
 from vspeed_ros.core.render import load_preset
+from vspeed_ros.core.render.render import scene_camera
+from vspeed_ros.core.render.road_region import road_polygon
 import yaml
 
 SCENES = ('replica_single', 'replica_pair', 'highway', 'urban', 'hd')
@@ -235,6 +239,32 @@ def write_scale_params(scene: object, path: Path) -> Path | None:
     return path
 
 
+def scene_roi(scene: object, directory: Path) -> list:
+    """
+    Return the road region polygon of a rendered scene.
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene.
+    directory : pathlib.Path
+        Its ``simulate`` output: ``roi.yaml`` is read, or (renders made
+        before it existed) the polygon is computed as ``simulate`` does.
+
+    Returns
+    -------
+    list of float
+        ``blobs.roi``: ``[u1, v1, u2, v2, ...]``.
+
+    """
+    path = directory / 'roi.yaml'
+    if path.exists():
+        return list(load_params_yaml(path)['blobs.roi'])
+    scale = scene.road.lane_width / 3.5
+    return road_polygon(scene, scene_camera(scene), height_m=ROI_HEIGHT_M * scale,
+                        margin_m=ROI_MARGIN_M * scale)
+
+
 def add_params(path: Path | None, extra: dict, out: Path) -> Path | None:
     """
     Add ``--set`` parameters to a scene's parameter file.
@@ -351,6 +381,8 @@ def main() -> int:
                         default=[], metavar='NAME=VALUE',
                         help='estimate parameter for every scene, e.g. '
                              'segmentation.low_factor=0.5 (repeatable)')
+    parser.add_argument('--roi', action='store_true',
+                        help='set blobs.roi to the road region of each scene (roi.yaml)')
     args = parser.parse_args()
     extra = dict(args.overrides)
     try:
@@ -366,7 +398,9 @@ def main() -> int:
         print(f'accuracy: rendering {name} ({scene.frames} frames)', file=sys.stderr)
         simulate(scene, directory, progress=False)
         truth = json.loads((directory / 'truth.json').read_text())
-        params = add_params(write_scale_params(scene, directory / 'params.yaml'), extra,
+        scene_extra = dict(extra, **{'blobs.roi': scene_roi(scene, directory)}) if args.roi \
+            else extra
+        params = add_params(write_scale_params(scene, directory / 'params.yaml'), scene_extra,
                             directory / 'params_set.yaml')
         for variant in args.variants:
             report_path = directory / f'report_{variant}.json'

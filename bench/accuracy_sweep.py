@@ -3,6 +3,7 @@ Benchmark: several segmentation / tracking settings on one flow pass per scene.
 
     python bench/accuracy_sweep.py PRESET [PRESET ...] --out DIR
         [--try 'NAME=VALUE,NAME=VALUE' ...] [--variant extrinsics|points|homography]
+        [--roi]
 
 Renders each preset with ``simulate`` (or reuses ``DIR/PRESET`` when its
 ``truth.json`` is there), computes the optical flow of the video once, and
@@ -12,6 +13,8 @@ pipeline ``estimate`` runs, without recomputing the flow per setting. The
 settings must not change ``flow.*``. Each run is scored as
 ``bench/accuracy.py`` scores ``estimate`` (same matching and targets) and a
 one-line summary per setting is printed; ``DIR/sweep.json`` keeps them.
+``--roi``: every setting starts from ``blobs.roi`` = the scene's road region
+(``roi.yaml``, see ``accuracy.py``).
 """
 
 import argparse
@@ -19,7 +22,7 @@ import json
 from pathlib import Path
 import sys
 
-from accuracy import evaluate, parse_set, print_table, write_scale_params
+from accuracy import evaluate, parse_set, print_table, scene_roi, write_scale_params
 from vspeed_ros.cli.estimate import open_input
 from vspeed_ros.cli.simulate import simulate
 from vspeed_ros.core.calibration import load_calibration
@@ -47,7 +50,8 @@ def parse_try(text: str) -> dict:
     return dict(parse_set(item) for item in text.split(',') if item.strip())
 
 
-def run_scene(name: str, out: Path, settings: list, variant: str, verbose: bool) -> list:
+def run_scene(name: str, out: Path, settings: list, variant: str, verbose: bool,
+              roi: bool = False) -> list:
     """
     Score every setting on one preset.
 
@@ -63,6 +67,8 @@ def run_scene(name: str, out: Path, settings: list, variant: str, verbose: bool)
         Calibration variant.
     verbose : bool
         Print each setting's per-vehicle table.
+    roi : bool
+        Start every setting from the scene's road region as ``blobs.roi``.
 
     Returns
     -------
@@ -78,6 +84,8 @@ def run_scene(name: str, out: Path, settings: list, variant: str, verbose: bool)
     truth = json.loads((directory / 'truth.json').read_text())
     scale_file = write_scale_params(scene, directory / 'params.yaml')
     base = load_params_yaml(scale_file) if scale_file else validate_params({})
+    if roi:
+        base = validate_params({'blobs.roi': scene_roi(scene, directory)}, base=base)
     mapping = load_calibration(directory / f'calibration_{variant}.yaml').mapping
     runs = []
     for setting in settings:
@@ -126,6 +134,8 @@ def main() -> int:
     parser.add_argument('--variant', default='extrinsics',
                         choices=['extrinsics', 'points', 'homography'])
     parser.add_argument('--verbose', action='store_true', help='per-vehicle tables')
+    parser.add_argument('--roi', action='store_true',
+                        help='blobs.roi = the road region of each scene (roi.yaml)')
     args = parser.parse_args()
     settings = [{}] + [parse_try(text) for text in args.tries]
     for setting in settings:
@@ -137,7 +147,8 @@ def main() -> int:
             parser.error('--try: flow.* cannot change within one flow pass')
     results = []
     for name in args.presets:
-        for result in run_scene(name, args.out, settings, args.variant, args.verbose):
+        for result in run_scene(name, args.out, settings, args.variant, args.verbose,
+                                args.roi):
             results.append(result)
             setting = ','.join(f'{k}={v}' for k, v in result['setting'].items()) or 'defaults'
             print(f'{name:15s} recall {result["n_found"]}/{result["n_true"]} false '

@@ -240,6 +240,16 @@
       # Weight of (1 - box overlap) in the assignment cost beside the normalised distance. Range
       # [0, 100].
       iou_weight: 1.0
+      # Kalman process noise across the heading (a lane change): white acceleration spectral
+      # density, in road units per s^2; equal to accel_noise: isotropic. Range [0.0001, 10000].
+      lateral_accel_noise: 3.0
+      # Mahalanobis association gate: a blob is associated only within this many standard
+      # deviations of the Kalman innovation covariance (0: off). Range [0, 100].
+      gate_sigma: 0.0
+      # Kalman measurement noise of the image point, in pixels, mapped to the road through the
+      # calibration (large along the view in the far field) and added to meas_noise; 0: off.
+      # Range [0, 1000].
+      meas_noise_px: 0.0
       # A stamp this many seconds before the last one is a jump back (a bag restarted): every track
       # is ended and tracking restarts. Smaller backward steps and duplicates are dropped and
       # counted. Range [0, 1e+06].

@@ -6,8 +6,10 @@
 writes into ``DIR``: ``video.avi``, ``calibration_extrinsics.yaml`` (full
 model), ``calibration_points.yaml`` (intrinsics + ground points),
 ``calibration_homography.yaml`` (ground points only), ``truth.json``,
-``truth.csv`` and ``scene.yaml`` (the scene as rendered, a template for
-your own).
+``truth.csv``, ``scene.yaml`` (the scene as rendered, a template for
+your own) and ``roi.yaml`` (a ROS 2 parameter file setting ``blobs.roi`` to
+the road region: the carriageway up to vehicle height, projected into the
+image).
 """
 
 import argparse
@@ -19,11 +21,16 @@ import cv2
 from vspeed_ros.core.render.calibration_files import calibration_dict, VARIANTS
 from vspeed_ros.core.render.presets import load_preset, preset_dict, PRESETS
 from vspeed_ros.core.render.render import render_scene, scene_camera
+from vspeed_ros.core.render.road_region import road_polygon, roi_params_text
 from vspeed_ros.core.render.scene import load_scene, save_scene, Scene, scene_to_dict
 from vspeed_ros.core.render.truth import TruthRecorder
 import yaml
 
 CODECS = ('FFV1', 'MJPG')
+# Road region of roi.yaml for a 3.5 m lane (scaled with the lane width):
+# up to a truck's height, 1 m beyond the shoulders.
+ROI_HEIGHT_M = 4.0
+ROI_MARGIN_M = 1.0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -160,7 +167,7 @@ def simulate(scene: Scene, out_dir: Path, codec: str = 'FFV1', quality: int = 95
     Returns
     -------
     dict
-        Paths written (``video``, ``truth_json``, ``truth_csv``, ``scene``,
+        Paths written (``video``, ``truth_json``, ``truth_csv``, ``scene``, ``roi``,
         ``calibration_<variant>``) and ``seconds``, the rendering time.
 
     """
@@ -175,6 +182,11 @@ def simulate(scene: Scene, out_dir: Path, codec: str = 'FFV1', quality: int = 95
                         encoding='utf-8')
         paths[f'calibration_{variant}'] = path
     save_scene(scene, paths['scene'])
+    scale = scene.road.lane_width / 3.5
+    paths['roi'] = out_dir / 'roi.yaml'
+    paths['roi'].write_text(roi_params_text(road_polygon(
+        scene, camera, height_m=ROI_HEIGHT_M * scale, margin_m=ROI_MARGIN_M * scale)),
+        encoding='utf-8')
     writer = open_writer(paths['video'], codec, scene.fps, (scene.width, scene.height), quality)
     recorder = TruthRecorder(scene)
     start = time.perf_counter()

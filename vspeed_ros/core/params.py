@@ -211,6 +211,18 @@ PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('tracking.iou_weight', 1.0,
               'Weight of (1 - box overlap) in the assignment cost beside the '
               'normalised distance.', min=0.0, max=100.0),
+    ParamSpec('tracking.lateral_accel_noise', 3.0,
+              'Kalman process noise across the heading (a lane change): white '
+              'acceleration spectral density, in road units per s^2; equal to '
+              'accel_noise: isotropic.', min=1e-4, max=1e4),
+    ParamSpec('tracking.gate_sigma', 0.0,
+              'Mahalanobis association gate: a blob is associated only within this '
+              'many standard deviations of the Kalman innovation covariance (0: off).',
+              min=0.0, max=100.0),
+    ParamSpec('tracking.meas_noise_px', 0.0,
+              'Kalman measurement noise of the image point, in pixels, mapped to the '
+              'road through the calibration (large along the view in the far field) and '
+              'added to meas_noise; 0: off.', min=0.0, max=1e3),
     ParamSpec('tracking.backward_reset_s', 1.0,
               'A stamp this many seconds before the last one is a jump back (a bag '
               'restarted): every track is ended and tracking restarts. Smaller '

@@ -127,9 +127,11 @@ class _Track:
     """One live track: Kalman state, image box and its history."""
 
     def __init__(self, z: np.ndarray, uv: tuple[float, float], box: np.ndarray,
-                 stamp: float, meas_var: float, vel_var: float) -> None:
+                 stamp: float, meas_cov: np.ndarray, vel_var: float) -> None:
         self.s = np.array([z[0], z[1], 0.0, 0.0])
-        self.P = np.diag([meas_var, meas_var, vel_var, vel_var])
+        self.P = np.zeros((4, 4))
+        self.P[:2, :2] = meas_cov
+        self.P[2, 2] = self.P[3, 3] = vel_var
         self.uv = np.array(uv, np.float64)
         self.last_uv = self.uv.copy()      # last measured image point
         self.uv_vel = np.zeros(2)           # image velocity, px/s
@@ -150,39 +152,58 @@ class _Track:
     def confirmed(self) -> bool:
         return self.history.track_id > 0
 
-    def predict(self, stamp: float, accel_noise: float) -> None:
-        # Constant velocity: x' = x + vx dt; white acceleration of spectral
-        # density q gives Q = q [[dt^3/3, dt^2/2], [dt^2/2, dt]] per axis.
+    def predict(self, stamp: float, accel_noise: float, lateral_noise: float) -> None:
+        # Constant velocity: x' = x + vx dt. White acceleration of spectral
+        # density matrix A (2x2, road axes) gives, per state pair (p, v),
+        # Q = [[dt^3/3 A, dt^2/2 A], [dt^2/2 A, dt A]]. A = q_a e e^T + q_l n n^T:
+        # q_a along the heading e (speeding up, braking), q_l across it (n,
+        # a lane change); isotropic q_a I while the heading is unknown.
         dt = stamp - self.stamp
         if dt <= 0.0:
             return
         f = np.eye(4)
         f[0, 2] = f[1, 3] = dt
-        q = accel_noise * np.array([[dt ** 3 / 3.0, dt ** 2 / 2.0], [dt ** 2 / 2.0, dt]])
-        big_q = np.zeros((4, 4))
-        big_q[np.ix_([0, 2], [0, 2])] = q
-        big_q[np.ix_([1, 3], [1, 3])] = q
+        speed = math.hypot(self.s[2], self.s[3])
+        if self.hits >= 2 and speed > 0.0:
+            e = self.s[2:4] / speed
+            n = np.array([-e[1], e[0]])
+            accel = accel_noise * np.outer(e, e) + lateral_noise * np.outer(n, n)
+        else:
+            accel = accel_noise * np.eye(2)
+        big_q = np.block([[dt ** 3 / 3.0 * accel, dt ** 2 / 2.0 * accel],
+                          [dt ** 2 / 2.0 * accel, dt * accel]])
         self.s = f @ self.s
         self.P = f @ self.P @ f.T + big_q
         self.uv = self.uv + self.uv_vel * dt
         self.box = self.box + np.array([self.uv_vel[0] * dt, self.uv_vel[1] * dt, 0.0, 0.0])
         self.stamp = stamp
 
+    def mahalanobis(self, x: np.ndarray, y: np.ndarray, meas_cov: np.ndarray) -> np.ndarray:
+        # Innovation r = z - H s', covariance S = H P' H^T + R ((N, 2, 2) R):
+        # d^2 = r^T S^-1 r, with the 2x2 inverse written out.
+        rx, ry = x - self.s[0], y - self.s[1]
+        a = self.P[0, 0] + meas_cov[:, 0, 0]
+        b = self.P[0, 1] + meas_cov[:, 0, 1]
+        c = self.P[1, 1] + meas_cov[:, 1, 1]
+        det = a * c - b * b
+        return np.sqrt(np.maximum((c * rx * rx - 2.0 * b * rx * ry + a * ry * ry) / det, 0.0))
+
     def update(self, z: np.ndarray, uv: np.ndarray, box: np.ndarray, stamp: float,
-               meas_var: float) -> None:
+               meas_cov: np.ndarray) -> None:
         dt = stamp - self.last_stamp
         if self.hits == 1 and dt > 0.0:
             # Two-point start: the velocity is the first difference, and its
             # variance that of a difference of two positions over dt.
             vel = (z - self.last_z) / dt
             self.s = np.array([z[0], z[1], vel[0], vel[1]])
-            self.P = np.diag([meas_var, meas_var, 2 * meas_var / dt ** 2,
-                              2 * meas_var / dt ** 2])
+            self.P = np.zeros((4, 4))
+            self.P[:2, :2] = meas_cov
+            self.P[2:, 2:] = 2.0 * meas_cov / dt ** 2
         else:
             # Kalman update with H = [I 0]: K = P H^T (H P H^T + R)^-1.
             h = np.zeros((2, 4))
             h[0, 0] = h[1, 1] = 1.0
-            innovation_cov = h @ self.P @ h.T + meas_var * np.eye(2)
+            innovation_cov = h @ self.P @ h.T + meas_cov
             gain = self.P @ h.T @ np.linalg.inv(innovation_cov)
             self.s = self.s + gain @ (z - h @ self.s)
             self.P = (np.eye(4) - gain @ h) @ self.P
@@ -297,16 +318,32 @@ class Tracker:
         Standard deviation of a measured road position.
     iou_weight : float
         Weight of ``1 - IoU`` in the assignment cost.
+    lateral_accel_noise : float or None
+        Process noise across the heading (a lane change), units^2 / s^3;
+        None: ``accel_noise`` (isotropic).
+    gate_sigma : float
+        Mahalanobis gate: a blob is associated only when its innovation is
+        within this many standard deviations of the Kalman innovation
+        covariance (anisotropic with ``lateral_accel_noise`` < ``accel_noise``:
+        a track cannot jump lanes inside a merged blob); 0 turns it off.
+    meas_noise_px : float
+        Image noise of a measured point, pixels, added to ``meas_noise``
+        through the mapping's Jacobian (anisotropic: large along the view in
+        the far field); 0 turns it off.
 
     """
 
     def __init__(self, mapping: Any = None, *, measure_point: str = DEFAULT_MEASURE_POINT,
                  point_height_m: float = 0.7, min_hits: int = 3, max_coast_s: float = 0.5,
                  gate: float = 5.0, min_iou: float = 0.3, accel_noise: float = 3.0,
-                 meas_noise: float = 0.2, iou_weight: float = 1.0) -> None:
-        if min_hits < 1 or max_coast_s < 0 or gate <= 0 or meas_noise <= 0 or accel_noise <= 0:
-            raise ValueError('Tracker: min_hits >= 1, max_coast_s >= 0 and gate, meas_noise, '
-                             'accel_noise > 0 are required')
+                 meas_noise: float = 0.2, iou_weight: float = 1.0,
+                 lateral_accel_noise: float | None = None, gate_sigma: float = 0.0,
+                 meas_noise_px: float = 0.0) -> None:
+        lateral = accel_noise if lateral_accel_noise is None else lateral_accel_noise
+        if (min_hits < 1 or max_coast_s < 0 or gate <= 0 or meas_noise <= 0 or accel_noise <= 0
+                or lateral <= 0 or gate_sigma < 0 or meas_noise_px < 0):
+            raise ValueError('Tracker: min_hits >= 1, max_coast_s >= 0, gate_sigma >= 0 and gate, '
+                             'meas_noise, accel_noise, lateral_accel_noise > 0 are required')
         measure_points(np.zeros(0, BLOB_DTYPE), measure_point)   # checks the name
         self.mapping = mapping
         self.measure_point = measure_point
@@ -316,6 +353,9 @@ class Tracker:
         self.gate = float(gate)
         self.min_iou = float(min_iou)
         self.accel_noise = float(accel_noise)
+        self.lateral_accel_noise = float(lateral)
+        self.gate_sigma = float(gate_sigma)
+        self.meas_noise_px = float(meas_noise_px)
         self.meas_var = float(meas_noise) ** 2
         self.iou_weight = float(iou_weight)
         # Initial velocity variance: any plausible speed (60 m/s, or the gate
@@ -395,22 +435,22 @@ class Tracker:
         if blobs.dtype != BLOB_DTYPE:
             raise ValueError(f'Tracker.update: blobs must have BLOB_DTYPE, got {blobs.dtype}')
         for trk in self._tracks:
-            trk.predict(stamp, self.accel_noise)
+            trk.predict(stamp, self.accel_noise, self.lateral_accel_noise)
         blobs, coast_only, consumed = self._split_merge(blobs)
         u, v = measure_points(blobs, self.measure_point)
         x, y = map_points(self.mapping, u, v, self.measure_point, self.point_height_m)
         on_road = np.isfinite(x) & np.isfinite(y)
-        pairs = self._associate(blobs, x, y, on_road, coast_only)
+        meas_cov = self._meas_cov(blobs, u, v, on_road)
+        pairs = self._associate(blobs, x, y, on_road, coast_only, meas_cov)
         assigned_blobs = set()
         for ti, bi in pairs:
             trk = self._tracks[ti]
             assigned_blobs.add(bi)
             z = np.array([x[bi], y[bi]])
             clipped = bool(blobs['clipped'][bi])
-            var = self.meas_var * (_CLIPPED_NOISE_FACTOR if clipped else 1.0)
             box = np.array([blobs['x0'][bi], blobs['y0'][bi], blobs['w'][bi], blobs['h'][bi]],
                            np.float64)
-            trk.update(z, np.array([u[bi], v[bi]]), box, stamp, var)
+            trk.update(z, np.array([u[bi], v[bi]]), box, stamp, meas_cov[bi])
             if not trk.confirmed and trk.hits >= self.min_hits:
                 trk.history.track_id = self._next_id
                 self._next_id += 1
@@ -419,7 +459,7 @@ class Tracker:
             trk.record(frame_index, stamp, z, measured=not (clipped or trk.leaving))
         survivors = []
         assigned_tracks = {ti for ti, _ in pairs}
-        for ti in coast_only:
+        for ti in coast_only | self._hidden(blobs, assigned_tracks):
             # Hidden in a merged blob that holds its predicted point: still seen.
             self._tracks[ti].seen_stamp = stamp
         for ti, trk in enumerate(self._tracks):
@@ -440,7 +480,7 @@ class Tracker:
             box = np.array([blobs['x0'][bi], blobs['y0'][bi], blobs['w'][bi], blobs['h'][bi]],
                            np.float64)
             trk = _Track(np.array([x[bi], y[bi]]), (u[bi], v[bi]), box, stamp,
-                         self.meas_var, self.vel_var)
+                         meas_cov[bi], self.vel_var)
             if self.min_hits <= 1:
                 trk.history.track_id = self._next_id
                 self._next_id += 1
@@ -502,8 +542,37 @@ class Tracker:
                 self.n_merged_frames += 1
         return blobs, coast_only, consumed
 
+    def _meas_cov(self, blobs: np.ndarray, u: np.ndarray, v: np.ndarray,
+                  on_road: np.ndarray) -> np.ndarray:
+        """
+        Return the ``(N, 2, 2)`` measurement covariances ``R`` of the blobs' road points.
+
+        ``R = r^2 I + s^2 J J^T``: ``r`` = ``meas_noise`` (road units), ``s`` =
+        ``meas_noise_px`` (pixels) through ``J = d(x, y)/d(u, v)`` of the
+        mapping at the point (central differences at +-1/2 px): a pixel of
+        the far field spans metres along the view. Times
+        ``_CLIPPED_NOISE_FACTOR`` for clipped blobs.
+        """
+        n = len(blobs)
+        cov = np.zeros((n, 2, 2))
+        cov[:, 0, 0] = cov[:, 1, 1] = self.meas_var
+        if self.meas_noise_px > 0.0 and self.mapping is not None and n:
+            uf, vf = np.where(on_road, u, 0.0), np.where(on_road, v, 0.0)
+            cols = []
+            for du, dv in ((0.5, 0.0), (0.0, 0.5)):
+                xa, ya = map_points(self.mapping, uf + du, vf + dv, self.measure_point,
+                                    self.point_height_m)
+                xb, yb = map_points(self.mapping, uf - du, vf - dv, self.measure_point,
+                                    self.point_height_m)
+                cols.append(np.stack([xa - xb, ya - yb], axis=1))
+            jac = np.stack(cols, axis=2)                     # (N, 2, 2): [dx/du dx/dv; ...]
+            jac = np.where(np.isfinite(jac), jac, 0.0)
+            cov += self.meas_noise_px ** 2 * jac @ np.transpose(jac, (0, 2, 1))
+        factor = np.where(blobs['clipped'] > 0, _CLIPPED_NOISE_FACTOR, 1.0)
+        return cov * factor[:, None, None]
+
     def _associate(self, blobs: np.ndarray, x: np.ndarray, y: np.ndarray, on_road: np.ndarray,
-                   coast_only: set) -> list[tuple[int, int]]:
+                   coast_only: set, meas_cov: np.ndarray) -> list[tuple[int, int]]:
         """Return (track index, blob index) pairs of the Hungarian assignment."""
         if not self._tracks or len(blobs) == 0:
             return []
@@ -516,12 +585,39 @@ class Tracker:
         dist = np.where(on_road[None, :], dist, np.inf)
         allowed = (dist <= self.gate) | (iou >= max(self.min_iou, 1e-9))
         allowed &= on_road[None, :]
+        if self.gate_sigma > 0.0:
+            # Mahalanobis gate, d^2 = r^T S^-1 r <= gate_sigma^2 (clipped blobs
+            # with their larger R), for tracks with a velocity (two points).
+            xf, yf = np.where(on_road, x, 0.0), np.where(on_road, y, 0.0)
+            for ti, trk in enumerate(self._tracks):
+                if trk.hits >= 2:
+                    allowed[ti] &= trk.mahalanobis(xf, yf, meas_cov) <= self.gate_sigma
         for ti in coast_only:
             allowed[ti, :] = False
         cost = np.where(allowed, np.minimum(dist, self.gate) / self.gate
                         + self.iou_weight * (1.0 - iou), _FORBIDDEN)
         rows, cols = linear_sum_assignment(cost)
         return [(int(r), int(c)) for r, c in zip(rows, cols) if allowed[r, c]]
+
+    def _hidden(self, blobs: np.ndarray, assigned: set) -> set:
+        """
+        Return the confirmed, unassigned tracks whose predicted point lies in a blob's box.
+
+        With the Mahalanobis gate a track may refuse a merged blob that holds
+        it (the merge's centroid lies in another lane): it is still seen there.
+        """
+        if self.gate_sigma <= 0.0 or len(blobs) == 0:
+            return set()
+        boxes = _boxes(blobs)
+        hidden = set()
+        for ti, trk in enumerate(self._tracks):
+            if ti in assigned or not trk.confirmed:
+                continue
+            cu, cv = trk.box[0] + trk.box[2] / 2, trk.box[1] + trk.box[3] / 2
+            if np.any((boxes[:, 0] <= cu) & (cu <= boxes[:, 2])
+                      & (boxes[:, 1] <= cv) & (cv <= boxes[:, 3])):
+                hidden.add(ti)
+        return hidden
 
     def _inside_track(self, blob: np.ndarray) -> bool:
         """Return True when a blob lies mostly inside a confirmed track's box."""
