@@ -988,7 +988,7 @@ def summarize(report_path: Path, inputs: DemoInput, watcher: Watcher, out: Path,
                       f'{", ".join(str(i) for i in extra)}')
     else:
         print('no truth file: no accuracy table')
-    plots = write_plots(report, out / 'plots')
+    plots = write_plots(report, out / 'plots', overwrite=True)  # out/ is the demo's own
     print(f'\nreport: {report_path} and {report_path.with_suffix(".csv")}')
     print(f'plots: {len(plots)} PNG files in {out / "plots"}')
     overlay = out / 'overlay.avi'

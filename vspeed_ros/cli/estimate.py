@@ -305,7 +305,7 @@ def _write_outputs(args: argparse.Namespace, report: dict) -> None:
         if args.csv:
             write_vehicles_csv(args.csv, report, overwrite=args.force)
         if args.plots:
-            write_plots(report, args.plots)
+            write_plots(report, args.plots, overwrite=args.force)
     except OSError as err:
         message = f'{err.filename}: cannot write ({err.strerror})' if err.filename else str(err)
         raise EstimateError(message) from err

@@ -18,6 +18,8 @@ from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 import numpy as np
 
+from vspeed_ros.core.output_files import atomic_output
+
 
 def _points(vehicle: Mapping[str, Any], *keys: str) -> list[np.ndarray]:
     traj = vehicle['trajectory']
@@ -25,12 +27,15 @@ def _points(vehicle: Mapping[str, Any], *keys: str) -> list[np.ndarray]:
             for k in keys]
 
 
-def _save(fig: Figure, path: Path) -> Path:
-    fig.savefig(path, dpi=100)
-    return path
+def _save(fig: Figure, path: str | Path, overwrite: bool) -> Path:
+    # Rendered to a temporary PNG and renamed: never a half-written plot.
+    with atomic_output(path, overwrite) as tmp:
+        fig.savefig(tmp, dpi=100, format='png')
+    return Path(path)
 
 
-def plot_trajectory_3d(vehicle: Mapping[str, Any], path: str | Path) -> Path:
+def plot_trajectory_3d(vehicle: Mapping[str, Any], path: str | Path, *,
+                      overwrite: bool = False) -> Path:
     """
     Plot one vehicle's image trajectory against the frame number in 3D.
 
@@ -39,7 +44,9 @@ def plot_trajectory_3d(vehicle: Mapping[str, Any], path: str | Path) -> Path:
     vehicle : mapping
         A report vehicle.
     path : str or pathlib.Path
-        PNG to write.
+        PNG to write (atomically: temporary file, then rename).
+    overwrite : bool
+        Replace an existing file this process did not write.
 
     Returns
     -------
@@ -56,10 +63,11 @@ def plot_trajectory_3d(vehicle: Mapping[str, Any], path: str | Path) -> Path:
     ax.set_zlabel('v [px]')
     ax.invert_zaxis()   # image v grows downwards
     ax.set_title(f'vehicle {vehicle["id"]}: image trajectory')
-    return _save(fig, Path(path))
+    return _save(fig, path, overwrite)
 
 
-def plot_road_trajectories(report: Mapping[str, Any], path: str | Path) -> Path:
+def plot_road_trajectories(report: Mapping[str, Any], path: str | Path, *,
+                          overwrite: bool = False) -> Path:
     """
     Plot every trajectory on the road plane, top-down, coloured by speed.
 
@@ -68,7 +76,9 @@ def plot_road_trajectories(report: Mapping[str, Any], path: str | Path) -> Path:
     report : mapping
         A report.
     path : str or pathlib.Path
-        PNG to write.
+        PNG to write (atomically: temporary file, then rename).
+    overwrite : bool
+        Replace an existing file this process did not write.
 
     Returns
     -------
@@ -101,10 +111,11 @@ def plot_road_trajectories(report: Mapping[str, Any], path: str | Path) -> Path:
     ax.set_xlabel(f'x [{length}]')
     ax.set_ylabel(f'y [{length}]')
     ax.set_title('trajectories on the road' + (' (image space)' if px else ''))
-    return _save(fig, Path(path))
+    return _save(fig, path, overwrite)
 
 
-def plot_speed_over_time(report: Mapping[str, Any], path: str | Path) -> Path:
+def plot_speed_over_time(report: Mapping[str, Any], path: str | Path, *,
+                        overwrite: bool = False) -> Path:
     """
     Plot each vehicle's filtered speed against time.
 
@@ -113,7 +124,9 @@ def plot_speed_over_time(report: Mapping[str, Any], path: str | Path) -> Path:
     report : mapping
         A report.
     path : str or pathlib.Path
-        PNG to write.
+        PNG to write (atomically: temporary file, then rename).
+    overwrite : bool
+        Replace an existing file this process did not write.
 
     Returns
     -------
@@ -133,10 +146,11 @@ def plot_speed_over_time(report: Mapping[str, Any], path: str | Path) -> Path:
     ax.set_xlabel('time [s]')
     ax.set_ylabel(f'speed [{unit}]')
     ax.grid(True, alpha=0.3)
-    return _save(fig, Path(path))
+    return _save(fig, path, overwrite)
 
 
-def write_plots(report: Mapping[str, Any], folder: str | Path) -> list[Path]:
+def write_plots(report: Mapping[str, Any], folder: str | Path, *,
+                overwrite: bool = False) -> list[Path]:
     """
     Write every plot of a report into a folder.
 
@@ -146,6 +160,8 @@ def write_plots(report: Mapping[str, Any], folder: str | Path) -> list[Path]:
         A report.
     folder : str or pathlib.Path
         Output folder; created when missing.
+    overwrite : bool
+        Replace an existing file this process did not write.
 
     Returns
     -------
@@ -155,8 +171,10 @@ def write_plots(report: Mapping[str, Any], folder: str | Path) -> list[Path]:
     """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    paths = [plot_road_trajectories(report, folder / 'road_trajectories.png'),
-             plot_speed_over_time(report, folder / 'speed_over_time.png')]
+    paths = [plot_road_trajectories(report, folder / 'road_trajectories.png',
+                                    overwrite=overwrite),
+             plot_speed_over_time(report, folder / 'speed_over_time.png', overwrite=overwrite)]
     for vehicle in report['vehicles']:
-        paths.append(plot_trajectory_3d(vehicle, folder / f'trajectory_3d_id{vehicle["id"]}.png'))
+        paths.append(plot_trajectory_3d(vehicle, folder / f'trajectory_3d_id{vehicle["id"]}.png',
+                                        overwrite=overwrite))
     return paths

@@ -31,14 +31,13 @@ import csv
 import io
 import json
 import math
-import os
 from pathlib import Path
-import tempfile
 from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from vspeed_ros.core.output_files import write_text_atomic
 from vspeed_ros.core.speed import heading_degrees, SpeedEstimate
 from vspeed_ros.core.text_files import read_text_file
 from vspeed_ros.core.tracking import TrackHistory
@@ -63,9 +62,6 @@ POINT_KEYS = {'frame': (int,), 't': (float, int), 'u': (float, int), 'v': (float
 CSV_COLUMNS = ('id', 'first_frame', 'last_frame', 'n_frames', 'first_stamp', 'last_stamp',
                'distance_m', 'duration_s', 'speed_mps', 'speed_kmh', 'heading_deg',
                'speed_path_mps', 'speed_fit_mps', 'speed_method', 'n_measured')
-
-# Paths this process has written: they may be replaced without asking.
-_CREATED: set[str] = set()
 
 
 def _num(value: float, digits: int = 4) -> float | None:
@@ -201,28 +197,6 @@ def validate_report(report: Mapping[str, Any]) -> None:
             _check_keys(point, POINT_KEYS, f'vehicles[{i}].trajectory[{j}]')
 
 
-def _atomic_write(path: str | Path, text: str, overwrite: bool) -> Path:
-    """Write ``text`` to ``path`` through a temporary file and os.replace."""
-    path = Path(path)
-    key = str(path.resolve())
-    if path.exists() and not overwrite and key not in _CREATED:
-        raise FileExistsError(f'{path}: exists and was not written by this run '
-                              f'(use --force to overwrite)')
-    folder = path.parent if str(path.parent) else Path('.')
-    folder.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f'.{path.name}.', suffix='.tmp', dir=folder)
-    try:
-        with os.fdopen(fd, 'w', newline='') as handle:
-            handle.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    _CREATED.add(key)
-    return path
-
-
 def write_report_json(path: str | Path, report: Mapping[str, Any], *,
                       overwrite: bool = False) -> Path:
     """
@@ -249,7 +223,8 @@ def write_report_json(path: str | Path, report: Mapping[str, Any], *,
         ``overwrite`` is False.
 
     """
-    return _atomic_write(path, json.dumps(report, indent=1, allow_nan=False) + '\n', overwrite)
+    text = json.dumps(report, indent=1, allow_nan=False) + '\n'
+    return write_text_atomic(path, text, overwrite)
 
 
 def vehicles_csv_text(report: Mapping[str, Any]) -> str:
@@ -296,7 +271,7 @@ def write_vehicles_csv(path: str | Path, report: Mapping[str, Any], *,
         The path written.
 
     """
-    return _atomic_write(path, vehicles_csv_text(report), overwrite)
+    return write_text_atomic(path, vehicles_csv_text(report), overwrite)
 
 
 def _fmt(value: Any, spec: str) -> str:

@@ -1,0 +1,112 @@
+"""
+Output files that are never half-written and never replace what is not ours.
+
+Every file vspeed_ros writes (reports, CSVs, plots) goes through
+:func:`atomic_output`: the content is written to a temporary file in the same
+folder and renamed over the target with :func:`os.replace`, so a crash leaves
+either the old file or the new one, never a truncated one. An existing file
+is replaced only when this process wrote it before or the caller says so.
+"""
+
+import contextlib
+import os
+from pathlib import Path
+import tempfile
+from typing import Iterator
+
+#: Resolved paths this process has written: it may rewrite them freely
+#: (speed_node rewrites its report on every finished vehicle).
+_CREATED: set[str] = set()
+
+
+def check_overwrite(path: str | Path, overwrite: bool) -> Path:
+    """
+    Refuse an output path that exists and was not written by this process.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        Output file.
+    overwrite : bool
+        Allow replacing a file this process did not write.
+
+    Returns
+    -------
+    pathlib.Path
+        The path.
+
+    Raises
+    ------
+    FileExistsError
+        When the file exists, is not ours and ``overwrite`` is False.
+
+    """
+    path = Path(path)
+    if path.exists() and not overwrite and str(path.resolve()) not in _CREATED:
+        raise FileExistsError(f'{path}: exists and was not written by this run '
+                              f'(use --force to overwrite)')
+    return path
+
+
+@contextlib.contextmanager
+def atomic_output(path: str | Path, overwrite: bool = False) -> Iterator[Path]:
+    """
+    Yield a temporary path to write; rename it over ``path`` on success.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        Final output file; its folder is created.
+    overwrite : bool
+        Allow replacing a file this process did not write.
+
+    Yields
+    ------
+    pathlib.Path
+        A temporary file beside ``path`` (same suffix, so writers that pick
+        a format from the name work). It is removed if the block raises.
+
+    Raises
+    ------
+    FileExistsError
+        As :func:`check_overwrite`.
+
+    """
+    path = check_overwrite(path, overwrite)
+    folder = path.parent if str(path.parent) else Path('.')
+    folder.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f'.{path.stem}.', suffix=f'.tmp{path.suffix}', dir=folder)
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    _CREATED.add(str(path.resolve()))
+
+
+def write_text_atomic(path: str | Path, text: str, overwrite: bool = False) -> Path:
+    """
+    Write text to a file atomically.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        Output file.
+    text : str
+        Content.
+    overwrite : bool
+        Allow replacing a file this process did not write.
+
+    Returns
+    -------
+    pathlib.Path
+        The path written.
+
+    """
+    with atomic_output(path, overwrite) as tmp:
+        with open(tmp, 'w', newline='') as handle:
+            handle.write(text)
+    return Path(path)
