@@ -143,7 +143,6 @@ def test_plots_are_written(tmp_path, report):
         assert p.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and p.stat().st_size > 5000
 
 
-
 def test_plots_never_replace_foreign_files_and_leave_no_temporary(tmp_path, report):
     folder = tmp_path / 'plots'
     folder.mkdir()
@@ -158,6 +157,7 @@ def test_plots_never_replace_foreign_files_and_leave_no_temporary(tmp_path, repo
     # What this process wrote it may rewrite (speed_node rewrites on each vehicle).
     assert write_plots(report, folder) == paths
     assert not [p for p in folder.iterdir() if '.tmp' in p.name]
+
 
 def test_overlay_draws_boxes_ids_and_trails():
     image = np.full((120, 160), 100, np.uint8)

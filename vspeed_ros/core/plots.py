@@ -35,7 +35,7 @@ def _save(fig: Figure, path: str | Path, overwrite: bool) -> Path:
 
 
 def plot_trajectory_3d(vehicle: Mapping[str, Any], path: str | Path, *,
-                      overwrite: bool = False) -> Path:
+                       overwrite: bool = False) -> Path:
     """
     Plot one vehicle's image trajectory against the frame number in 3D.
 
@@ -67,7 +67,7 @@ def plot_trajectory_3d(vehicle: Mapping[str, Any], path: str | Path, *,
 
 
 def plot_road_trajectories(report: Mapping[str, Any], path: str | Path, *,
-                          overwrite: bool = False) -> Path:
+                           overwrite: bool = False) -> Path:
     """
     Plot every trajectory on the road plane, top-down, coloured by speed.
 
@@ -115,7 +115,7 @@ def plot_road_trajectories(report: Mapping[str, Any], path: str | Path, *,
 
 
 def plot_speed_over_time(report: Mapping[str, Any], path: str | Path, *,
-                        overwrite: bool = False) -> Path:
+                         overwrite: bool = False) -> Path:
     """
     Plot each vehicle's filtered speed against time.
 
