@@ -17,6 +17,7 @@ import sys
 
 import cv2
 import numpy as np
+from vspeed_ros.cli.common import run_reporting_errors
 from vspeed_ros.core.calibration import (calibration_from_dict, check_image_size,
                                          Intrinsics, intrinsics_to_dict,
                                          load_calibration, load_intrinsics,
@@ -235,8 +236,6 @@ def cmd_road(args: argparse.Namespace) -> int:
     pixels, world = read_points_csv(args.points)
     if args.intrinsics:
         d = intrinsics_to_dict(load_intrinsics(args.intrinsics))
-        if args.name:
-            d['camera_name'] = args.name
     else:
         if args.size:
             width, height = _parse_size(args.size)
@@ -246,8 +245,8 @@ def cmd_road(args: argparse.Namespace) -> int:
             raise ValueError('--size: the image size is needed without --intrinsics '
                              '(give --size WxH or --image frame.png)')
         d = {'image_width': width, 'image_height': height}
-        if args.name:
-            d['camera_name'] = args.name
+    if args.name:
+        d['camera_name'] = args.name
     d['ground_points'] = [{'pixel': p.tolist(), 'world': w.tolist()}
                           for p, w in zip(pixels, world)]
     if args.reference:
@@ -378,11 +377,7 @@ def main(argv: list | None = None) -> int:
 
     """
     args = build_parser().parse_args(argv)
-    try:
-        return args.func(args)
-    except ValueError as err:
-        print(f'{PROG}: error: {err}', file=sys.stderr)
-        return 1
+    return run_reporting_errors(PROG, lambda: args.func(args), (ValueError,), 1)
 
 
 if __name__ == '__main__':

@@ -17,6 +17,7 @@ from typing import Any, Iterable
 
 import cv2
 
+from vspeed_ros.cli.common import EXIT_INTERRUPTED, run_reporting_errors
 from vspeed_ros.core.calibration import check_image_size, load_calibration
 from vspeed_ros.core.frame_pipeline import MotionPipeline
 from vspeed_ros.core.params import load_params_yaml, validate_params
@@ -27,7 +28,7 @@ from vspeed_ros.core.report import accuracy_table, build_report, format_accuracy
 from vspeed_ros.core.sources import ImageSequenceSource, SourceError, VideoFileSource
 
 # Exit statuses.
-EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+EXIT_OK, EXIT_ERROR, EXIT_USAGE = 0, 1, 2
 # Seconds between progress lines.
 _PROGRESS_S = 1.0
 # Suffixes of rosbag2 storage files.
@@ -331,13 +332,8 @@ def main(argv: list[str] | None = None) -> int:
     # is written.
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:
-        return run(args)
-    except EstimateError as err:
-        print(f'estimate: error: {err}', file=sys.stderr)
-        return EXIT_ERROR
-    except KeyboardInterrupt:
-        print('estimate: interrupted', file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return run_reporting_errors('estimate', lambda: run(args), (EstimateError,), EXIT_ERROR,
+                                    interrupted='interrupted')
     finally:
         signal.signal(signal.SIGTERM, previous)
 

@@ -18,6 +18,7 @@ import sys
 import time
 
 import cv2
+from vspeed_ros.cli.common import run_reporting_errors
 from vspeed_ros.core.render.calibration_files import calibration_dict, VARIANTS
 from vspeed_ros.core.render.presets import load_preset, preset_dict, PRESETS
 from vspeed_ros.core.render.render import render_scene, scene_camera
@@ -230,11 +231,34 @@ def main(argv: list | None = None) -> int:
         parser.error('the scene (a preset name or a scene YAML file) is required')
     if not 1 <= args.quality <= 100:
         parser.error(f'--quality: must be in 1..100, got {args.quality}')
-    try:
-        scene = resolve_scene(args.scene, args.frames, args.seed)
-    except ValueError as err:
-        print(f'simulate: error: {err}', file=sys.stderr)
-        return 2
+    return run_reporting_errors('simulate', lambda: render_command(parser, args),
+                                (ValueError,), 2)
+
+
+def render_command(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    """
+    Render (or dump) the scene the options name.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The parser, for option errors (exit status 2 with usage).
+    args : argparse.Namespace
+        Parsed options, ``scene`` given.
+
+    Returns
+    -------
+    int
+        0.
+
+    Raises
+    ------
+    ValueError
+        If the scene cannot be resolved, or rendering fails (the message
+        then starts with the output directory).
+
+    """
+    scene = resolve_scene(args.scene, args.frames, args.seed)
     if args.dump_scene:
         if args.scene in PRESETS and args.frames is None and args.seed is None:
             data = preset_dict(args.scene)
@@ -247,8 +271,7 @@ def main(argv: list | None = None) -> int:
     try:
         result = simulate(scene, args.output, args.codec, args.quality)
     except (ValueError, OSError) as err:
-        print(f'simulate: error: {args.output}: {err}', file=sys.stderr)
-        return 2
+        raise ValueError(f'{args.output}: {err}') from err
     fps = scene.frames / max(result['seconds'], 1e-9)
     print(f'simulate: {scene.name}: {scene.frames} frames {scene.width}x{scene.height} '
           f'in {result["seconds"]:.1f} s ({fps:.0f} frames/s) -> {args.output}',

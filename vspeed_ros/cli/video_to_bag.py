@@ -16,6 +16,7 @@ import sys
 
 import cv2
 
+from vspeed_ros.cli.common import run_reporting_errors
 from vspeed_ros.core.sources import open_source, prepare_image, SourceError, VIDEO_SUFFIXES
 from vspeed_ros.ros.bag_io import BagError, BagWriter, camera_info_cdr, image_cdr, STORAGES
 from vspeed_ros.ros.codec import camera_info_fields
@@ -177,20 +178,18 @@ def main(args: list[str] | None = None) -> int:
 
     """
     options = build_parser().parse_args(args)
-    try:
+
+    def convert_and_summarise() -> int:
         counts = convert(options)
-    except (SourceError, BagError, ValueError) as err:
-        print(f'video_to_bag: {err}', file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print(f'video_to_bag: interrupted; {options.output} closed with the frames so far',
-              file=sys.stderr)
-        return 130
-    if not options.quiet:
-        summary = ', '.join(f'{t}: {n}' for t, n in counts.items())
-        print(f'video_to_bag: wrote {options.output} ({options.storage}; {summary})',
-              file=sys.stderr)
-    return 0
+        if not options.quiet:
+            summary = ', '.join(f'{t}: {n}' for t, n in counts.items())
+            print(f'video_to_bag: wrote {options.output} ({options.storage}; {summary})',
+                  file=sys.stderr)
+        return 0
+
+    return run_reporting_errors(
+        'video_to_bag', convert_and_summarise, (SourceError, BagError, ValueError), 1,
+        label='', interrupted=f'interrupted; {options.output} closed with the frames so far')
 
 
 if __name__ == '__main__':

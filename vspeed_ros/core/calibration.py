@@ -19,7 +19,7 @@ refused with a ``ValueError`` naming the field.
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 from vspeed_ros.core.camera import (CameraModel, HomographyMapping, ScaledMapping,
@@ -226,6 +226,31 @@ def _positive_int(d: dict, key: str) -> int:
     return int(value)
 
 
+def _image_size(d: dict) -> tuple[int, int]:
+    """
+    Read ``image_width`` and ``image_height`` of a calibration mapping.
+
+    Parameters
+    ----------
+    d : dict
+        Calibration dictionary (parsed YAML).
+
+    Returns
+    -------
+    tuple of int
+        ``(width, height)`` in pixels.
+
+    Raises
+    ------
+    ValueError
+        If ``d`` is not a mapping, or a size is missing or not a positive integer.
+
+    """
+    if not isinstance(d, dict):
+        raise ValueError('calibration: expected a YAML mapping at the top level')
+    return _positive_int(d, 'image_width'), _positive_int(d, 'image_height')
+
+
 def intrinsics_from_dict(d: dict) -> Intrinsics:
     """
     Read the intrinsic part of a calibration dictionary.
@@ -248,10 +273,7 @@ def intrinsics_from_dict(d: dict) -> Intrinsics:
         Naming the field that is missing or inconsistent.
 
     """
-    if not isinstance(d, dict):
-        raise ValueError('calibration: expected a YAML mapping at the top level')
-    width = _positive_int(d, 'image_width')
-    height = _positive_int(d, 'image_height')
+    width, height = _image_size(d)
     if 'camera_matrix' not in d:
         raise ValueError('camera_matrix: missing')
     K = _matrix_field(d, 'camera_matrix', 3, 3)
@@ -423,10 +445,7 @@ def calibration_from_dict(d: dict) -> Calibration:
         message starts with the field's name.
 
     """
-    if not isinstance(d, dict):
-        raise ValueError('calibration: expected a YAML mapping at the top level')
-    width = _positive_int(d, 'image_width')
-    height = _positive_int(d, 'image_height')
+    width, height = _image_size(d)
     name = str(d.get('camera_name') or '')
     intrinsics = intrinsics_from_dict(d) if 'camera_matrix' in d else None
     pixels, world = _ground_points_field(d)
@@ -670,27 +689,34 @@ def save_intrinsics(intrinsics: Intrinsics, path: str | Path) -> None:
     _dump(intrinsics_to_dict(intrinsics), path)
 
 
-def _read_yaml(path: str | Path) -> dict:
+def _load_file(path: str | Path, parse: Callable[[dict], Any]) -> Any:
     """
-    Read a YAML file with ``yaml.safe_load``.
+    Read a YAML calibration file and build an object from its mapping.
 
     Parameters
     ----------
     path : str or pathlib.Path
         Input file.
+    parse : callable
+        ``calibration_from_dict`` or ``intrinsics_from_dict``.
 
     Returns
     -------
-    dict
-        Parsed content.
+    object
+        What ``parse`` returns.
 
     Raises
     ------
     ValueError
-        If the file cannot be read or parsed.
+        If the file cannot be read or parsed, or ``parse`` refuses it; the
+        message names the file.
 
     """
-    return load_yaml_file(path, 'calibration file')
+    d = load_yaml_file(path, 'calibration file')
+    try:
+        return parse(d)
+    except ValueError as err:
+        raise ValueError(f'{path}: {err}') from err
 
 
 def load_calibration(path: str | Path) -> Calibration:
@@ -714,11 +740,7 @@ def load_calibration(path: str | Path) -> Calibration:
         file and the field.
 
     """
-    d = _read_yaml(path)
-    try:
-        return calibration_from_dict(d)
-    except ValueError as err:
-        raise ValueError(f'{path}: {err}') from err
+    return _load_file(path, calibration_from_dict)
 
 
 def load_intrinsics(path: str | Path) -> Intrinsics:
@@ -741,11 +763,7 @@ def load_intrinsics(path: str | Path) -> Intrinsics:
         If the file cannot be read or its intrinsics are invalid.
 
     """
-    d = _read_yaml(path)
-    try:
-        return intrinsics_from_dict(d)
-    except ValueError as err:
-        raise ValueError(f'{path}: {err}') from err
+    return _load_file(path, intrinsics_from_dict)
 
 
 def check_image_size(cal: Calibration, width: int, height: int) -> None:

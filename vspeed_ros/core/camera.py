@@ -192,7 +192,80 @@ def _broadcast_pair(a: Any, b: Any) -> tuple:
                                np.asarray(b, dtype=np.float64))
 
 
-class CameraModel:
+class _ImageSize:
+    """
+    The image size that a mapping covers, shared by the camera mappings.
+
+    Parameters
+    ----------
+    width, height : int
+        Image size in pixels.
+
+    Raises
+    ------
+    ValueError
+        If the size is not positive.
+
+    """
+
+    def __init__(self, width: int, height: int) -> None:
+        if int(width) <= 0 or int(height) <= 0:
+            raise ValueError(f'image size must be positive, got {width}x{height}')
+        self._width = int(width)
+        self._height = int(height)
+
+    @property
+    def width(self) -> int:
+        """
+        Image width in pixels.
+
+        Returns
+        -------
+        int
+            Width.
+
+        """
+        return self._width
+
+    @property
+    def height(self) -> int:
+        """
+        Image height in pixels.
+
+        Returns
+        -------
+        int
+            Height.
+
+        """
+        return self._height
+
+
+def _apply_homography(M: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple:
+    """
+    Apply a plane homography, ``w [p, q, 1] = M [a, b, 1]``.
+
+    Parameters
+    ----------
+    M : numpy.ndarray
+        ``(3, 3)`` homography.
+    a, b : numpy.ndarray
+        Input coordinates, one broadcast shape.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``(p, q)``; NaN where ``w <= 0`` (behind the camera, or above the
+        horizon for the inverse: ``w`` has the sign of 1 / depth).
+
+    """
+    w = M[2, 0] * a + M[2, 1] * b + M[2, 2]
+    w = np.where(w > 0.0, w, np.nan)
+    return ((M[0, 0] * a + M[0, 1] * b + M[0, 2]) / w,
+            (M[1, 0] * a + M[1, 1] * b + M[1, 2]) / w)
+
+
+class CameraModel(_ImageSize):
     """
     Pinhole camera with lens distortion, placed in the road frame.
 
@@ -232,10 +305,7 @@ class CameraModel:
         self._model = distortion_model
         self._R = validate_rotation(rotation)
         self._t = _as_matrix(translation, (3,), 'extrinsics.translation')
-        if int(width) <= 0 or int(height) <= 0:
-            raise ValueError(f'image size must be positive, got {width}x{height}')
-        self._width = int(width)
-        self._height = int(height)
+        super().__init__(width, height)
         self._rvec = cv2.Rodrigues(np.ascontiguousarray(self._R))[0]
         center = -self._R.T @ self._t
         center.setflags(write=False)
@@ -293,32 +363,6 @@ class CameraModel:
 
         """
         return self._t
-
-    @property
-    def width(self) -> int:
-        """
-        Image width in pixels.
-
-        Returns
-        -------
-        int
-            Width.
-
-        """
-        return self._width
-
-    @property
-    def height(self) -> int:
-        """
-        Image height in pixels.
-
-        Returns
-        -------
-        int
-            Height.
-
-        """
-        return self._height
 
     @property
     def distortion_model(self) -> str:
@@ -575,7 +619,7 @@ class CameraModel:
         return H
 
 
-class HomographyMapping:
+class HomographyMapping(_ImageSize):
     """
     Road plane to image by a plane homography, no intrinsics, no distortion.
 
@@ -609,10 +653,7 @@ class HomographyMapping:
         Hinv = np.linalg.inv(H)
         Hinv.setflags(write=False)
         self._Hinv = Hinv
-        if int(width) <= 0 or int(height) <= 0:
-            raise ValueError(f'image size must be positive, got {width}x{height}')
-        self._width = int(width)
-        self._height = int(height)
+        super().__init__(width, height)
 
     @property
     def H(self) -> np.ndarray:  # noqa: N802 - the matrix's usual name
@@ -626,32 +667,6 @@ class HomographyMapping:
 
         """
         return self._H
-
-    @property
-    def width(self) -> int:
-        """
-        Image width in pixels.
-
-        Returns
-        -------
-        int
-            Width.
-
-        """
-        return self._width
-
-    @property
-    def height(self) -> int:
-        """
-        Image height in pixels.
-
-        Returns
-        -------
-        int
-            Height.
-
-        """
-        return self._height
 
     @staticmethod
     def _check_on_road(value: Any, name: str) -> None:
@@ -699,11 +714,7 @@ class HomographyMapping:
         """
         self._check_on_road(z, 'z')
         xb, yb = _broadcast_pair(x, y)
-        H = self._H
-        w = H[2, 0] * xb + H[2, 1] * yb + H[2, 2]
-        w = np.where(w > 0.0, w, np.nan)
-        return ((H[0, 0] * xb + H[0, 1] * yb + H[0, 2]) / w,
-                (H[1, 0] * xb + H[1, 1] * yb + H[1, 2]) / w)
+        return _apply_homography(self._H, xb, yb)
 
     def image_to_road(self, u: Any, v: Any, height: Any = 0.0) -> tuple:
         """
@@ -729,12 +740,8 @@ class HomographyMapping:
         """
         self._check_on_road(height, 'height')
         ub, vb = _broadcast_pair(u, v)
-        G = self._Hinv
-        w = G[2, 0] * ub + G[2, 1] * vb + G[2, 2]
         # w' has the sign of 1 / depth: points above the horizon give w' < 0.
-        w = np.where(w > 0.0, w, np.nan)
-        return ((G[0, 0] * ub + G[0, 1] * vb + G[0, 2]) / w,
-                (G[1, 0] * ub + G[1, 1] * vb + G[1, 2]) / w)
+        return _apply_homography(self._Hinv, ub, vb)
 
 
 class ScaledMapping:

@@ -27,6 +27,13 @@ def _points(vehicle: Mapping[str, Any], *keys: str) -> list[np.ndarray]:
             for k in keys]
 
 
+def _speed_units(report: Mapping[str, Any]) -> tuple[bool, float, str]:
+    # Image-space reports (no calibration) stay in px/s; road speeds go m/s -> km/h (x 3.6).
+    px = report.get('units') == 'px'
+    factor, unit = (1.0, 'px/s') if px else (3.6, 'km/h')
+    return px, factor, unit
+
+
 def _save(fig: Figure, path: str | Path, overwrite: bool) -> Path:
     # Rendered to a temporary PNG and renamed: never a half-written plot.
     with atomic_output(path, overwrite) as tmp:
@@ -86,8 +93,7 @@ def plot_road_trajectories(report: Mapping[str, Any], path: str | Path, *,
         The file written.
 
     """
-    px = report.get('units') == 'px'
-    factor, unit = (1.0, 'px/s') if px else (3.6, 'km/h')
+    px, factor, unit = _speed_units(report)
     fig = Figure(figsize=(7, 6))
     ax = fig.add_subplot()
     segments, speeds = [], []
@@ -134,8 +140,7 @@ def plot_speed_over_time(report: Mapping[str, Any], path: str | Path, *,
         The file written.
 
     """
-    px = report.get('units') == 'px'
-    factor, unit = (1.0, 'px/s') if px else (3.6, 'km/h')
+    _, factor, unit = _speed_units(report)
     fig = Figure(figsize=(7, 4))
     ax = fig.add_subplot()
     for vehicle in report['vehicles']:

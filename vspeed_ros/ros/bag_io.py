@@ -19,7 +19,7 @@ from functools import lru_cache
 from pathlib import Path
 import sqlite3
 import struct
-from typing import Any
+from typing import Any, Self
 
 import apsw
 import numpy as np
@@ -114,7 +114,35 @@ class TopicSummary:
     count: int
 
 
-class BagReader:
+class _ClosedOnExit:
+    """A bag used as a context manager: leaving ``with`` calls the subclass's ``close()``."""
+
+    def __enter__(self) -> Self:
+        """
+        Enter the context.
+
+        Returns
+        -------
+        object
+            This reader or writer.
+
+        """
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        """
+        Close the bag whatever happened (a writer writes its metadata).
+
+        Parameters
+        ----------
+        *exc : object
+            Exception information (ignored).
+
+        """
+        self.close()
+
+
+class BagReader(_ClosedOnExit):
     """
     Open a rosbag2 for reading; use as a context manager.
 
@@ -163,30 +191,6 @@ class BagReader:
                                                       connection.msgtype))
                 except (TypesysError, ValueError):
                     continue  # stays unknown: deserialize() reports it
-
-    def __enter__(self) -> 'BagReader':
-        """
-        Enter the context.
-
-        Returns
-        -------
-        BagReader
-            This reader.
-
-        """
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        """
-        Close the bag.
-
-        Parameters
-        ----------
-        *exc : object
-            Exception information (ignored).
-
-        """
-        self.close()
 
     def close(self) -> None:
         """Close the bag (safe to call twice)."""
@@ -358,7 +362,7 @@ def deserialize(raw: bytes, msgtype: str, *, where: str = 'message') -> Any:
         raise BagError(f'{where}: corrupt {msgtype} message: {_one_line(err)}') from err
 
 
-class BagWriter:
+class BagWriter(_ClosedOnExit):
     """
     Write raw CDR messages into a new rosbag2; use as a context manager.
 
@@ -390,30 +394,6 @@ class BagWriter:
         self._connections: dict[str, Connection] = {}
         self.counts: dict[str, int] = {}
         self._open = True
-
-    def __enter__(self) -> 'BagWriter':
-        """
-        Enter the context.
-
-        Returns
-        -------
-        BagWriter
-            This writer.
-
-        """
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        """
-        Close the bag (metadata written) whatever happened.
-
-        Parameters
-        ----------
-        *exc : object
-            Exception information (ignored).
-
-        """
-        self.close()
 
     def add_topic(self, topic: str, msgtype: str) -> None:
         """
