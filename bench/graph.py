@@ -119,7 +119,7 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / CLOCK_TICKS
 
 
-def start_graph(mode: str, flow_method: str) -> dict[str, subprocess.Popen]:
+def start_graph(mode: str, flow_method: str, depth: int = 30) -> dict[str, subprocess.Popen]:
     """
     Start the graph's processes.
 
@@ -129,6 +129,8 @@ def start_graph(mode: str, flow_method: str) -> dict[str, subprocess.Popen]:
         ``'separate'`` or ``'pipeline'``.
     flow_method : str
         ``flow.method`` of flow_node.
+    depth : int
+        ``qos.depth`` of every node.
 
     Returns
     -------
@@ -136,7 +138,7 @@ def start_graph(mode: str, flow_method: str) -> dict[str, subprocess.Popen]:
         Process name -> process.
 
     """
-    common = ['--ros-args', '-p', 'qos.reliability:=reliable', '-p', 'qos.depth:=30',
+    common = ['--ros-args', '-p', 'qos.reliability:=reliable', '-p', f'qos.depth:={depth}',
               '-p', 'source:=topic:camera/image', '-p', f'flow.method:={flow_method}',
               '--log-level', 'warn']
     names = NODES if mode == 'separate' else ('pipeline',)
@@ -167,7 +169,7 @@ def stop_graph(procs: dict[str, subprocess.Popen]) -> None:
 
 
 def measure(mode: str, width: int, height: int, fps: float, seconds: float,
-            flow_method: str) -> dict:
+            flow_method: str, depth: int = 30) -> dict:
     """
     Run one configuration and return its numbers.
 
@@ -183,6 +185,8 @@ def measure(mode: str, width: int, height: int, fps: float, seconds: float,
         Measured span.
     flow_method : str
         ``flow.method``.
+    depth : int
+        ``qos.depth`` of the nodes and of this benchmark's topics.
 
     Returns
     -------
@@ -194,7 +198,7 @@ def measure(mode: str, width: int, height: int, fps: float, seconds: float,
     images = [numpy_to_image(img, 'bgr8', Header(frame_id='camera'))
               for img in synthetic_frames(width, height, 60)]
     node = Node(f'bench_{mode}_{width}')
-    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=30,
+    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                      reliability=ReliabilityPolicy.RELIABLE)
     pub = node.create_publisher(Image, 'camera/image', qos)
     received: dict[int, float] = {}
@@ -204,7 +208,7 @@ def measure(mode: str, width: int, height: int, fps: float, seconds: float,
         received[stamp] = time.time_ns()
 
     node.create_subscription(PointCloud2, 'vehicles', on_vehicles, qos)
-    procs = start_graph(mode, flow_method)
+    procs = start_graph(mode, flow_method, depth)
     try:
         deadline = time.monotonic() + 120
         while (pub.get_subscription_count() < 1 or node.count_publishers('vehicles') < 1) \
@@ -234,8 +238,10 @@ def measure(mode: str, width: int, height: int, fps: float, seconds: float,
         wall = time.monotonic() - wall0
         cpu = {name: 100.0 * (cpu_seconds(p.pid) - cpu0[name]) / wall
                for name, p in procs.items()}
+        # Drain until every measured frame is in (late vehicles of warm-up frames also land
+        # in `received`, so its size says nothing): the last frame used to be cut off here.
         drain = time.monotonic() + 5.0
-        while time.monotonic() < drain and len(received) < len(sent):
+        while time.monotonic() < drain and not all(s in received for s in sent[-30:]):
             rclpy.spin_once(node, timeout_sec=0.05)
     finally:
         stop_graph(procs)
@@ -244,6 +250,7 @@ def measure(mode: str, width: int, height: int, fps: float, seconds: float,
     got = len(latencies)
     return {'mode': mode, 'size': f'{width}x{height}', 'camera_fps': fps,
             'frames_sent': len(sent), 'frames_received': got, 'lost': len(sent) - got,
+            'lost_at': [k for k, s in enumerate(sent) if s not in received],
             'fps': got / seconds,
             'latency_p50_ms': float(np.percentile(latencies, 50)) if got else None,
             'latency_p95_ms': float(np.percentile(latencies, 95)) if got else None,
@@ -296,6 +303,8 @@ def main() -> int:
     parser.add_argument('--modes', default='separate,pipeline',
                         help='comma-separated: separate, pipeline (default: %(default)s)')
     parser.add_argument('--flow-method', default='hs_pyramid', help='flow.method')
+    parser.add_argument('--depth', type=int, default=30,
+                        help='qos.depth of every node (reliable QoS; default: %(default)s)')
     parser.add_argument('--json', type=Path, help='also write the results as JSON')
     args = parser.parse_args()
     sizes = [parse_size(s) for s in args.sizes.split(',')]
@@ -306,7 +315,7 @@ def main() -> int:
             for mode in args.modes.split(','):
                 print(f'graph bench: {mode} {width}x{height}@{fps:g} ...', file=sys.stderr)
                 results.append(measure(mode, width, height, fps, args.seconds,
-                                       args.flow_method))
+                                       args.flow_method, args.depth))
     finally:
         rclpy.try_shutdown()
     print(f'flow.method={args.flow_method}, {os.cpu_count()} CPUs')

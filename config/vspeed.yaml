@@ -45,6 +45,10 @@
       overwrite: false
       # Also write the per-vehicle CSV beside the JSON (same name, .csv). Read-only.
       csv: true
+      # Vehicles per report JSON: when report.json holds this many it is renamed report-0001.json
+      # (then -0002...) and a new report.json starts, so memory and rewrite time stay bounded on
+      # long runs; the CSV is appended, all vehicles in one file. Range [1, 1000000]. Read-only.
+      max_vehicles: 200
       # The "source" recorded in the report; empty: the blobs topic name. Read-only.
       source: ''
 
@@ -94,6 +98,13 @@
       hs_pyramid:
         # hs_pyramid flow: smoothness weight. Range [1e-06, 10].
         alpha: 0.04
+        # hs_pyramid flow: smoothness weight of the finest level(s) (0: alpha). Range [0, 10].
+        fine_alpha: 0.0
+        # hs_pyramid flow: number of finest levels that use fine_alpha. Range [1, 10].
+        fine_levels: 1
+        # hs_pyramid flow: edge scale of the smoothness weight exp(-|grad I|^2 / sigma^2),
+        # intensity 0..1 per px (0: off). Range [0, 10].
+        edge_sigma: 0.0
         # hs_pyramid flow: Jacobi iterations per warp, finest level. Range [1, 100000].
         iterations: 10
         # hs_pyramid flow: Jacobi iterations per warp, coarser levels. Range [1, 100000].

@@ -18,6 +18,7 @@ import rclpy
 from rclpy.parameter import Parameter
 
 from vspeed_ros.cli import estimate
+from vspeed_ros.core import output_files
 from vspeed_ros.core import report as report_module
 from vspeed_ros.core.calibration import load_calibration
 from vspeed_ros.core.params import load_params_yaml
@@ -94,7 +95,8 @@ def test_report_write_is_atomic(tmp_path, monkeypatch):
     def crash(src: str, dst: str) -> None:
         raise OSError('disk gone')
 
-    monkeypatch.setattr(report_module.os, 'replace', crash)
+    # The atomic write lives in core/output_files.py (os.replace there).
+    monkeypatch.setattr(output_files.os, 'replace', crash)
     with pytest.raises(OSError):
         report_module.write_report_json(path, good, overwrite=True)
     # A report that cannot be serialised (NaN) never half-replaces the old one either.

@@ -20,10 +20,13 @@ from builtin_interfaces.msg import Time
 import rclpy
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
 
 from vspeed_ros.ros.bag_io import BagError, BagReader, deserialize, typestore
+from vspeed_ros.ros.node_common import ros_args_error
 
 #: QoS of played topics unless ``--qos`` says otherwise: reliable, keep last.
 DEFAULT_DEPTH = 100
@@ -482,6 +485,12 @@ def _run(bag: BagReader, topics: dict[str, str], remap: dict[str, str],
         Exit status.
 
     """
+    try:
+        # Parsed first: rclpy.init would log rcl's error and raise a bare RCLError.
+        remove_ros_args(['bag_play', *ros_args])
+    except _rclpy.RCLInvalidROSArgsError as err:
+        print(f'bag_play: invalid ROS arguments: {ros_args_error(err)}', file=sys.stderr)
+        return 1
     rclpy.init(args=['bag_play', *ros_args])
     node = None
     status = 0
@@ -506,6 +515,11 @@ def _run(bag: BagReader, topics: dict[str, str], remap: dict[str, str],
                   + (f', skipped {bad} corrupt' if bad else ''), file=sys.stderr)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except _rclpy.RCLError:
+        # SIGINT/SIGTERM shut the context down at once, before Python sees the signal: the
+        # publish under way then fails ("publisher's context is invalid"). That is Ctrl-C.
+        if rclpy.ok():
+            raise
     except ValueError as err:  # BagError too
         print(f'bag_play: {err}', file=sys.stderr)
         status = 1

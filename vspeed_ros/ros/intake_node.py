@@ -43,7 +43,7 @@ from vspeed_ros.ros.codec import camera_info_from_calibration, \
     compressed_to_numpy, DEFAULT_MAX_PIXELS, image_to_numpy, ImageDecodeError, \
     numpy_to_image, to_bgr
 from vspeed_ros.ros.node_common import declare_specs, DIAGNOSTICS_SPECS, format_parameters, \
-    qos_from_values, QOS_SPECS, reliable_qos
+    qos_from_values, QOS_SPECS, reliable_qos, ros_args_error
 
 #: The parameters of intake_node (plus qos.* and diagnostics.period_s).
 INTAKE_SPECS: tuple[ParamSpec, ...] = (
@@ -478,7 +478,11 @@ def main(args: list[str] | None = None) -> int:
 
     """
     argv = list(sys.argv if args is None else args)
-    user_args = remove_ros_args(argv)[1:]
+    try:
+        user_args = remove_ros_args(argv)[1:]
+    except _rclpy.RCLInvalidROSArgsError as err:
+        print(f'intake_node: invalid ROS arguments: {ros_args_error(err)}', file=sys.stderr)
+        return 1
     if user_args:
         if user_args[0] in ('-h', '--help'):
             print(f'usage: intake_node [-h] [--ros-args -p name:=value ...]\n\n{DESCRIPTION}\n\n'

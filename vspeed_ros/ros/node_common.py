@@ -622,6 +622,28 @@ def format_parameters(specs: Sequence[ParamSpec]) -> str:
     return '\n'.join(lines)
 
 
+def ros_args_error(err: Exception) -> str:
+    """
+    Return the first line of an rcl argument error without rcl's source locations.
+
+    Parameters
+    ----------
+    err : Exception
+        The ``RCLInvalidROSArgsError`` of ``remove_ros_args`` or ``rclpy.init``.
+
+    Returns
+    -------
+    str
+        For example ``Couldn't parse params file: '--params-file x.yaml'.
+        Error: Error opening YAML file``.
+
+    """
+    text = ' '.join(str(err).split())
+    text = text.removeprefix('Failed to parse ROS arguments: ')
+    # rcl appends ", at /path/file.c:NNN" for every frame of its error stack.
+    return text.split(', at ')[0].strip()
+
+
 def run_nodes(make_nodes: Callable[[], list[Node]], args: list[str] | None, prog: str,
               description: str, specs: Sequence[ParamSpec],
               until: Callable[[], Future] | None = None) -> int:
@@ -663,7 +685,13 @@ def run_nodes(make_nodes: Callable[[], list[Node]], args: list[str] | None, prog
         usage=f'{prog} [-h] [--ros-args [-r from:=to] [-p name:=value] '
               f'[--params-file FILE] ...]',
         formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.parse_args(remove_ros_args(argv)[1:])
+    try:
+        own_args = remove_ros_args(argv)[1:]
+    except _rclpy.RCLInvalidROSArgsError as err:
+        # A missing or unparsable --params-file (rcl refuses YAML aliases): one line, exit 1.
+        print(f'{prog}: invalid ROS arguments: {ros_args_error(err)}', file=sys.stderr)
+        return 1
+    parser.parse_args(own_args)
     rclpy.init(args=argv)
     nodes: list[Node] = []
     try:

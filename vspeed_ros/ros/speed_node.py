@@ -29,7 +29,8 @@ from visualization_msgs.msg import MarkerArray
 from vspeed_ros.core.calibration import load_calibration
 from vspeed_ros.core.frame_pipeline import TrackingStep
 from vspeed_ros.core.params import ParamSpec
-from vspeed_ros.core.report import build_report, write_report_json, write_vehicles_csv
+from vspeed_ros.core.report import build_report, vehicles_csv_text, write_report_json, \
+    write_vehicles_csv
 from vspeed_ros.core.tables import BLOB_DTYPE
 from vspeed_ros.core.tracking import TrackHistory
 from vspeed_ros.ros.codec import CAMERA_ENCODINGS, cloud_to_table, numpy_to_image, \
@@ -53,6 +54,11 @@ SPEED_NODE_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec('report.csv', True,
               'Also write the per-vehicle CSV beside the JSON (same name, .csv).',
               read_only=True),
+    ParamSpec('report.max_vehicles', 200,
+              'Vehicles per report JSON: when report.json holds this many it is renamed '
+              'report-0001.json (then -0002...) and a new report.json starts, so memory '
+              'and rewrite time stay bounded on long runs; the CSV is appended, all '
+              'vehicles in one file.', min=1, max=1000000, read_only=True),
     ParamSpec('report.source', '',
               'The "source" recorded in the report; empty: the blobs topic name.',
               read_only=True),
@@ -108,7 +114,12 @@ class SpeedNode(Node):
                 self.calibration = load_calibration(local['calibration_path'])
             except ValueError as err:
                 raise ValueError(f'parameter calibration_path: {err}') from err
+        # Vehicles of the current report part (at most report.max_vehicles), and counts.
         self.vehicles_done: list[dict[str, Any]] = []
+        self.vehicles_total = 0
+        self.parts_written = 0
+        self._csv_rows = 0  # rows of vehicles_done already in the CSV
+        self._csv_started = False
         self.frames = 0
         self._last_index = -1
         self._first_stamp: float | None = None
@@ -170,25 +181,43 @@ class SpeedNode(Node):
     def _extra(self) -> dict[str, Any]:
         """Return speed_node's own diagnostics values."""
         live = len(self.step.tracker.live_histories) if self.step is not None else 0
-        return {'live_tracks': live, 'vehicles_reported': len(self.vehicles_done)}
+        return {'live_tracks': live, 'vehicles_reported': self.vehicles_total}
 
-    def _report(self, finished: list[TrackHistory]) -> None:
+    def _report(self, finished: list[TrackHistory]) -> list[str]:
         """
-        Log and record finished vehicles, then rewrite the report files.
+        Record finished vehicles, rewrite the report files and log one line each.
 
         Parameters
         ----------
         finished : list of TrackHistory
             Vehicles whose tracks ended.
 
+        Returns
+        -------
+        list of str
+            The vehicle lines. They are logged here while the context is
+            valid; after a signal has shut it down they are returned unlogged
+            (the rosout publisher would fail), for :meth:`destroy_node` to log
+            once the node is gone.
+
         """
+        lines = []
         if not finished:
-            return
+            return lines
         for history in finished:
             entry = self.step.vehicle_entry(history)
             self.vehicles_done.append(entry)
-            self.get_logger().info(vehicle_line(entry, self.step.units))
-        self.write_report()
+            self.vehicles_total += 1
+            lines.append(vehicle_line(entry, self.step.units))
+            if len(self.vehicles_done) >= self.local['report.max_vehicles']:
+                self._rotate()
+        if self.vehicles_done:  # (a rotation has just written an empty part)
+            self.write_report()
+        if self.context.ok():
+            for line in lines:
+                self.get_logger().info(line)
+            return []
+        return lines
 
     def report(self) -> dict[str, Any]:
         """
@@ -215,25 +244,98 @@ class SpeedNode(Node):
         return build_report(self.source, fps, self._last_index + 1, calibration,
                             self.vehicles_done, units=self.step.units, stamps=stamps)
 
+    def part_path(self, number: int) -> Path:
+        """
+        Return the path of a rotated report part.
+
+        Parameters
+        ----------
+        number : int
+            Part number, from 1.
+
+        Returns
+        -------
+        pathlib.Path
+            ``report-0001.json`` beside ``report.path`` (``report.json``).
+
+        """
+        path = self._report_path
+        return path.with_name(f'{path.stem}-{number:04d}{path.suffix}')
+
+    def _rotate(self) -> None:
+        """
+        Close the current report part: write it as the next numbered file, start a new one.
+
+        The part is a complete DESIGN.md report of its vehicles (frames and
+        stamps counted from the start); its CSV rows are already appended.
+        """
+        self.parts_written += 1
+        if self._report_path is not None:
+            report = self.report()
+            try:
+                self.write_report()
+                write_report_json(self.part_path(self.parts_written), report, overwrite=True)
+            except OSError as err:
+                self.get_logger().error(
+                    f'report {self.part_path(self.parts_written)}: cannot write ({err})')
+        self.vehicles_done = []
+        self._csv_rows = 0
+        if self._report_path is not None:
+            self.write_report()
+
     def write_report(self) -> None:
-        """Rewrite the JSON (and CSV) report, when a path is set."""
+        """Rewrite the JSON report of the current part and append new rows to the CSV."""
         if self._report_path is None:
             return
         report = self.report()
         try:
             write_report_json(self._report_path, report, overwrite=True)
             if self.local['report.csv']:
-                write_vehicles_csv(self._report_path.with_suffix('.csv'), report,
-                                   overwrite=True)
+                self._append_csv(report)
         except OSError as err:
             self.get_logger().error(f'report {self._report_path}: cannot write ({err})')
 
+    def _append_csv(self, report: dict[str, Any]) -> None:
+        """
+        Write the CSV on first use, then append only the rows not yet in it.
+
+        Parameters
+        ----------
+        report : dict
+            The current part's report.
+
+        """
+        path = self._report_path.with_suffix('.csv')
+        if not self._csv_started:
+            write_vehicles_csv(path, report, overwrite=True)
+            self._csv_started = True
+            self._csv_rows = len(report['vehicles'])
+            return
+        new = report['vehicles'][self._csv_rows:]
+        if not new:
+            return
+        # Rows only: the header line is in the file already.
+        text = vehicles_csv_text({'vehicles': new}).split('\n', 1)[1]
+        with open(path, 'a', encoding='utf-8') as stream:
+            stream.write(text)
+        self._csv_rows += len(new)
+
     def destroy_node(self) -> None:
-        """End every live track, write the report, then destroy the node."""
+        """
+        End every live track, write the report, then destroy the node.
+
+        After SIGINT/SIGTERM the context is already shut down: the vehicle
+        lines are then logged after the node is destroyed, when its logger
+        no longer publishes on ``/rosout`` (console only, no error).
+        """
+        lines = []
         if self.step is not None:
-            self._report(self.step.finish())
+            lines = self._report(self.step.finish())
             self.write_report()
+        logger = self.get_logger()
         super().destroy_node()
+        for line in lines:
+            logger.info(line)
 
     # -- frames --------------------------------------------------------------------
 
