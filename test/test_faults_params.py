@@ -79,6 +79,16 @@ def test_speed_node_refuses_to_replace_a_report_it_did_not_write(context, tmp_pa
         node.destroy_node()
 
 
+
+def test_speed_node_refuses_rotated_parts_of_an_earlier_run(context, tmp_path):
+    part = tmp_path / 'report-0001.json'
+    part.write_text('{"earlier": true}\n')
+    with pytest.raises(ValueError, match='report-0001.json exists'):
+        SpeedNode(context=context, parameter_overrides=[
+            Parameter('report.path', value=str(tmp_path / 'report.json'))])
+    assert part.read_text() == '{"earlier": true}\n'
+
+
 def test_estimate_refuses_existing_outputs_without_force(tmp_path, capsys):
     report = tmp_path / 'report.json'
     report.write_text('keep me')

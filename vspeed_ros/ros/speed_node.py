@@ -128,8 +128,12 @@ class SpeedNode(Node):
         self._report_path = Path(local['report.path']) if local['report.path'] else None
         if self._report_path is not None and not local['report.overwrite']:
             # Never replace a file this node did not create, unless told to.
-            for path in (self._report_path, self._report_path.with_suffix('.csv')):
-                if path.exists() and (path == self._report_path or local['report.csv']):
+            # Rotated parts of an earlier run (report-0001.json, ...) count too.
+            parts = sorted(self._report_path.parent.glob(
+                f'{self._report_path.stem}-[0-9][0-9][0-9][0-9]{self._report_path.suffix}'))
+            csv = [self._report_path.with_suffix('.csv')] if local['report.csv'] else []
+            for path in [self._report_path, *csv, *parts]:
+                if path.exists():
                     raise ValueError(f'parameter report.path: {path} exists (set '
                                      f'report.overwrite:=true to replace it)')
         self.step: TrackingStep | None = None
