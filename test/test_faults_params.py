@@ -79,7 +79,6 @@ def test_speed_node_refuses_to_replace_a_report_it_did_not_write(context, tmp_pa
         node.destroy_node()
 
 
-
 def test_speed_node_refuses_rotated_parts_of_an_earlier_run(context, tmp_path):
     part = tmp_path / 'report-0001.json'
     part.write_text('{"earlier": true}\n')
