@@ -9,10 +9,11 @@ Renders each preset with ``simulate`` (or reuses ``DIR/PRESET`` when its
 ``truth.json`` is there), computes the optical flow of the video once, and
 runs every setting (the defaults first, then each ``--try``) through
 ``BlobStep`` and ``TrackingStep`` in the same process, on that flow: the
-pipeline ``estimate`` runs, without recomputing the flow per setting. The
-settings must not change ``flow.*``. Each run is scored as
+pipeline ``estimate`` runs, without recomputing the flow per setting. Each run is scored as
 ``bench/accuracy.py`` scores ``estimate`` (same matching and targets) and a
 one-line summary per setting is printed; ``DIR/sweep.json`` keeps them.
+Settings that change ``flow.*`` get one more flow pass per distinct flow
+setting (the settings sharing it run on that pass).
 ``--roi``: every setting starts from ``blobs.roi`` = the scene's road region
 (``roi.yaml``, see ``accuracy.py``).
 """
@@ -91,17 +92,23 @@ def run_scene(name: str, out: Path, settings: list, variant: str, verbose: bool,
     for setting in settings:
         params = validate_params(setting, base=base)
         runs.append((BlobStep(params, mapping), TrackingStep(params, mapping), []))
-    flow_step = FlowStep(base)
-    frames, _ = open_input(str(directory / 'video.avi'), None, 30.0)
-    last_stamp = None
-    for frame in frames:
-        flow = flow_step.process(frame.image)
-        dt = None if last_stamp is None else frame.stamp - last_stamp
-        last_stamp = frame.stamp
-        for blob_step, tracking, entries in runs:
-            blobs = empty_blobs() if flow is None else blob_step.process(flow, dt)[1]
-            tracking.process(blobs, frame.stamp, frame.index)
-            entries.extend(tracking.vehicle_entry(h) for h in tracking.pop_finished())
+    # One flow pass per distinct flow.* part of the settings.
+    passes: dict = {}
+    for index, setting in enumerate(settings):
+        key = tuple(sorted((k, v) for k, v in setting.items() if k.startswith('flow.')))
+        passes.setdefault(key, []).append(index)
+    for key, members in passes.items():
+        flow_step = FlowStep(validate_params(dict(key), base=base))
+        frames, _ = open_input(str(directory / 'video.avi'), None, 30.0)
+        last_stamp = None
+        for frame in frames:
+            flow = flow_step.process(frame.image)
+            dt = None if last_stamp is None else frame.stamp - last_stamp
+            last_stamp = frame.stamp
+            for blob_step, tracking, entries in (runs[index] for index in members):
+                blobs = empty_blobs() if flow is None else blob_step.process(flow, dt)[1]
+                tracking.process(blobs, frame.stamp, frame.index)
+                entries.extend(tracking.vehicle_entry(h) for h in tracking.pop_finished())
     results = []
     for setting, (_, tracking, entries) in zip(settings, runs):
         entries.extend(tracking.vehicle_entry(h) for h in tracking.finish())
@@ -143,8 +150,6 @@ def main() -> int:
             validate_params(setting)
         except ValueError as err:
             parser.error(f'--try: {err}')
-        if any(key.startswith('flow.') for key in setting):
-            parser.error('--try: flow.* cannot change within one flow pass')
     results = []
     for name in args.presets:
         for result in run_scene(name, args.out, settings, args.variant, args.verbose,

@@ -27,7 +27,7 @@ from vspeed_ros.core.blobs import find_blobs  # noqa: E402
 from vspeed_ros.core.flow import make_flow_estimator  # noqa: E402
 from vspeed_ros.core.flow.hs_kernels import hs_coefficients, hs_jacobi  # noqa: E402
 from vspeed_ros.core.flow.synthetic import (endpoint_error, shifted_pair,  # noqa: E402
-                                            vehicle_pair)
+                                            side_by_side_pair, vehicle_pair)
 from vspeed_ros.core.segmentation import MotionSegmenter  # noqa: E402
 
 SIZES = ((160, 120), (320, 240), (640, 480), (1280, 720))
@@ -35,6 +35,8 @@ VARIANTS = (
     ('hs', 'hs', {}),
     ('hs_pyramid', 'hs_pyramid', {}),
     ('hs_pyramid quality', 'hs_pyramid', {'warps': 2, 'median': 5, 'iterations': 20}),
+    ('hs_pyramid edges', 'hs_pyramid', {'edge_sigma': 0.05}),
+    ('hs_pyramid fine', 'hs_pyramid', {'fine_alpha': 0.02}),
     ('lk', 'lk', {}),
     ('lk_pyramid', 'lk_pyramid', {}),
     ('farneback', 'farneback', {}),
@@ -159,7 +161,7 @@ def segmentation_ms(width: int, height: int) -> float:
     return timed(lambda: find_blobs(segmenter.segment(flow), flow, min_area=50), 30)
 
 
-def accuracy(width: int, height: int) -> dict:
+def accuracy(width: int, height: int, variants=VARIANTS) -> dict:
     """
     Return the mean endpoint errors of every variant on the synthetic cases.
 
@@ -167,6 +169,8 @@ def accuracy(width: int, height: int) -> dict:
     ----------
     width, height : int
         Size of the synthetic frames.
+    variants : sequence of tuple
+        ``(label, method, options)`` rows of ``VARIANTS`` to run.
 
     Returns
     -------
@@ -185,8 +189,16 @@ def accuracy(width: int, height: int) -> dict:
     prev, next_, truth = vehicle_pair(shape, box=box, speed=4)
     cases['vehicle 4px'] = (prev, next_, truth, truth[..., 0] > 0)
     cases['road around it'] = (prev, next_, truth, truth[..., 0] == 0)
+    # Two vehicles side by side at 4 and 6 px/frame: error within 3 px of the
+    # row where their flows meet (the highway overtaking pair).
+    size = (width * 2 // 5, height // 6)
+    top = height // 4
+    prev, next_, truth = side_by_side_pair(shape, x0=width // 5, y0=top, size=size)
+    band = np.zeros(shape, bool)
+    band[top + size[1] - 3:top + size[1] + 3, width // 5:width // 5 + size[0]] = True
+    cases['side-by-side'] = (prev, next_, truth, band)
     result = {}
-    for label, method, options in VARIANTS:
+    for label, method, options in variants:
         estimator = make_flow_estimator(method, **options)
         errors = {}
         for case, (first, second, truth, where) in cases.items():
@@ -197,7 +209,7 @@ def accuracy(width: int, height: int) -> dict:
     return result
 
 
-def speed(sizes, repeats: int) -> dict:
+def speed(sizes, repeats: int, variants=VARIANTS) -> dict:
     """
     Return ms/frame of every variant at every size.
 
@@ -207,6 +219,8 @@ def speed(sizes, repeats: int) -> dict:
         ``(W, H)`` sizes.
     repeats : int
         Timed calls per measurement.
+    variants : sequence of tuple
+        ``(label, method, options)`` rows of ``VARIANTS`` to run.
 
     Returns
     -------
@@ -214,12 +228,12 @@ def speed(sizes, repeats: int) -> dict:
         variant -> ``'WxH'`` -> ms/frame.
 
     """
-    result = {label: {} for label, _, _ in VARIANTS}
+    result = {label: {} for label, _, _ in variants}
     for width, height in sizes:
         prev, next_, _ = vehicle_pair((height, width), box=(
             width // 4, height * 3 // 8, width * 3 // 10, height // 4))
         frames = [np.round(f * 255).astype(np.uint8) for f in (prev, next_)]
-        for label, method, options in VARIANTS:
+        for label, method, options in variants:
             estimator = make_flow_estimator(method, **options)
             result[label][f'{width}x{height}'] = timed(
                 lambda est=estimator: est.compute(*frames), repeats)
@@ -251,7 +265,20 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--accuracy-size', default='640x480', metavar='WxH',
                         help='size of the synthetic accuracy cases (default 640x480)')
     parser.add_argument('--quick', action='store_true', help='only 160x120 and 320x240')
+    parser.add_argument('--only', metavar='LABEL[,LABEL...]',
+                        help='run only these variants (labels of the table, e.g. '
+                        '"hs_pyramid,hs_pyramid edges")')
+    parser.add_argument('--sizes', metavar='WxH[,WxH...]',
+                        help='frame sizes to time (default 160x120 ... 1280x720)')
     args = parser.parse_args(argv)
+    variants = VARIANTS
+    if args.only:
+        wanted = [label.strip() for label in args.only.split(',')]
+        unknown = sorted(set(wanted) - {label for label, _, _ in VARIANTS})
+        if unknown:
+            print(f'bench/flow.py: --only: unknown variant(s) {unknown}', file=sys.stderr)
+            return 2
+        variants = tuple(row for row in VARIANTS if row[0] in wanted)
     try:
         acc_w, acc_h = (int(n) for n in args.accuracy_size.lower().split('x'))
     except ValueError:
@@ -260,6 +287,14 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     cv2.setNumThreads(int(args.threads))
     sizes = SIZES[:2] if args.quick else SIZES
+    if args.sizes:
+        try:
+            sizes = tuple(tuple(int(n) for n in size.lower().split('x'))
+                          for size in args.sizes.split(','))
+        except ValueError:
+            print(f'bench/flow.py: --sizes {args.sizes!r}: expected WxH[,WxH...]',
+                  file=sys.stderr)
+            return 2
     log('[bench] memory-copy bandwidth')
     bandwidth = copy_bandwidth()
     jacobi = {}
@@ -271,9 +306,9 @@ def main(argv: list[str] | None = None) -> int:
     log('[bench] segmentation + blobs')
     segmentation = {f'{w}x{h}': segmentation_ms(w, h) for w, h in sizes}
     log('[bench] flow methods')
-    flow = speed(sizes, args.repeats)
+    flow = speed(sizes, args.repeats, variants)
     log(f'[bench] accuracy at {acc_w}x{acc_h}')
-    errors = accuracy(acc_w, acc_h)
+    errors = accuracy(acc_w, acc_h, variants)
     report = {'threads': int(args.threads), 'copy_bandwidth_gbps': bandwidth,
               'jacobi_bytes_per_pixel': JACOBI_BYTES_PER_PIXEL, 'jacobi': jacobi,
               'segmentation_ms': segmentation, 'flow_ms': flow,

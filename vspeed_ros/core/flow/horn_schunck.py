@@ -17,6 +17,8 @@ import cv2
 import numpy as np
 
 from vspeed_ros.core.flow.base import FlowEstimator, Option
+from vspeed_ros.core.flow.hs_edge_kernels import (edge_weights, hs_coefficients_weighted,
+                                                  hs_jacobi_weighted)
 from vspeed_ros.core.flow.hs_kernels import hs_coefficients, hs_jacobi
 from vspeed_ros.core.flow.pyramid import (build_pyramid, resize_flow, resize_flow_field,
                                           warp_image)
@@ -54,6 +56,41 @@ def _solve_level(e1: np.ndarray, e2: np.ndarray, u: np.ndarray, v: np.ndarray,
     hs_coefficients(e1, e2, u, v, alpha * alpha, linearise, ax, ay, at)
     return hs_jacobi(ax, ay, at, u, v, np.empty(shape, np.float32),
                      np.empty(shape, np.float32), iterations)
+
+
+def _solve_level_edges(e1: np.ndarray, e2: np.ndarray, u: np.ndarray, v: np.ndarray,
+                       alpha: float, iterations: int,
+                       weights: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Run the edge-aware Horn-Schunck iteration on one warped pair.
+
+    Parameters
+    ----------
+    e1, e2 : numpy.ndarray
+        ``(H, W)`` float32 frame k and frame k+1 warped by ``u, v``.
+    u, v : numpy.ndarray
+        ``(H, W)`` float32 starting flow (overwritten).
+    alpha : float
+        Smoothness weight.
+    iterations : int
+        Jacobi sweeps.
+    weights : tuple of numpy.ndarray
+        ``(g, W_p)`` of :func:`hs_edge_kernels.edge_weights` for ``e1``.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        The total flow after the iterations.
+
+    """
+    shape = e1.shape
+    g, wsum = weights
+    ax = np.empty(shape, np.float32)
+    ay = np.empty(shape, np.float32)
+    at = np.empty(shape, np.float32)
+    hs_coefficients_weighted(e1, e2, u, v, alpha * alpha, wsum, ax, ay, at)
+    return hs_jacobi_weighted(ax, ay, at, g, wsum, u, v, np.empty(shape, np.float32),
+                              np.empty(shape, np.float32), iterations)
 
 
 def _stack(u: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -107,6 +144,15 @@ class HornSchunckPyramid(FlowEstimator):
     ----------
     alpha : float
         Smoothness weight (intensity on 0..1 per px).
+    fine_alpha : float
+        Smoothness weight of the ``fine_levels`` finest levels (0: ``alpha``);
+        a lower one keeps motion edges sharper where the flow is final.
+    fine_levels : int
+        Number of finest levels that use ``fine_alpha``.
+    edge_sigma : float
+        Edge scale ``sigma`` of the image-driven smoothness weight
+        ``exp(-|grad I|^2 / sigma^2)`` (intensity 0..1 per px; 0: off, the
+        plain eq. 3.8).
     iterations : int
         Jacobi iterations per warp at the finest level.
     coarse_iterations : int
@@ -126,6 +172,13 @@ class HornSchunckPyramid(FlowEstimator):
     name = 'hs_pyramid'
     OPTIONS = {
         'alpha': Option(0.04, float, low=1e-6, high=10.0, doc='smoothness weight'),
+        'fine_alpha': Option(0.0, float, low=0.0, high=10.0,
+                             doc='smoothness weight of the finest level(s) (0: alpha)'),
+        'fine_levels': Option(1, int, low=1, high=10,
+                              doc='number of finest levels that use fine_alpha'),
+        'edge_sigma': Option(0.0, float, low=0.0, high=10.0,
+                             doc='edge scale of the smoothness weight exp(-|grad I|^2 / '
+                             'sigma^2), intensity 0..1 per px (0: off)'),
         'iterations': Option(10, int, low=1, high=100000,
                              doc='Jacobi iterations per warp, finest level'),
         'coarse_iterations': Option(20, int, low=1, high=100000,
@@ -158,9 +211,16 @@ class HornSchunckPyramid(FlowEstimator):
             if u.shape != e1.shape:
                 u, v = resize_flow(u, v, e1.shape)
             iterations = opts['iterations'] if level == 0 else opts['coarse_iterations']
+            alpha = opts['alpha']
+            if opts['fine_alpha'] > 0.0 and level < opts['fine_levels']:
+                alpha = opts['fine_alpha']
+            weights = edge_weights(e1, opts['edge_sigma']) if opts['edge_sigma'] > 0.0 else None
             for _ in range(opts['warps']):
                 warped = warp_image(e2, u, v)
-                u, v = _solve_level(e1, warped, u, v, opts['alpha'], iterations, True)
+                if weights is None:
+                    u, v = _solve_level(e1, warped, u, v, alpha, iterations, True)
+                else:
+                    u, v = _solve_level_edges(e1, warped, u, v, alpha, iterations, weights)
                 if opts['median']:
                     # Median filtering of the flow between warps removes the
                     # outliers the linearisation leaves at motion boundaries

@@ -112,6 +112,64 @@ def vehicle_pair(shape: tuple[int, int] = (120, 160), *, box: tuple[int, int, in
     return prev, next_, truth
 
 
+def side_by_side_pair(shape: tuple[int, int] = (120, 160), *, x0: int = 30, y0: int = 30,
+                      size: tuple[int, int] = (64, 28), speeds: tuple[int, int] = (4, 6),
+                      noise: float = 0.01,
+                      seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """
+    Return two textured vehicles side by side, at two speeds, over a static road.
+
+    The vehicles drive along +x in adjacent lanes: the first covers rows
+    ``y0 .. y0 + h``, the second the rows just below, so their flows meet
+    along one row (the overtaking pair of a highway).
+
+    Parameters
+    ----------
+    shape : tuple of int
+        ``(H, W)`` of the frames.
+    x0, y0 : int
+        Top-left corner of the first vehicle in the first frame, px (both
+        start at column ``x0``).
+    size : tuple of int
+        ``(w, h)`` of each vehicle, px.
+    speeds : tuple of int
+        Motion along +x of the upper and the lower vehicle, px/frame
+        (integers: the moves are exact).
+    noise : float
+        Standard deviation of the Gaussian sensor noise (intensity 0..1).
+    seed : int
+        Random seed of the textures and the noise.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``prev``, ``next`` ``(H, W)`` float32 frames and the true flow
+        ``(H, W, 2)`` float32 of ``prev``: ``(speeds[0], 0)`` and
+        ``(speeds[1], 0)`` on the vehicles, zero elsewhere.
+
+    """
+    w, h = size
+    road = 0.5 * texture(shape, seed=seed, sigma=2.0) + 0.25
+    # Different mean brightness, as two cars of different colour.
+    cars = (0.6 * texture((h, w), seed=seed + 1, sigma=1.0) + 0.35,
+            0.6 * texture((h, w), seed=seed + 2, sigma=1.0) + 0.05)
+    frames = []
+    for step in (0, 1):
+        frame = road.copy()
+        for lane, (car, speed) in enumerate(zip(cars, speeds)):
+            top = y0 + lane * h
+            left = x0 + step * speed
+            frame[top:top + h, left:left + w] = car
+        frames.append(frame)
+    rng = np.random.default_rng(seed + 3)
+    prev, next_ = (np.clip(f + rng.normal(0.0, noise, shape), 0.0, 1.0).astype(np.float32)
+                   for f in frames)
+    truth = np.zeros(shape + (2,), np.float32)
+    for lane, speed in enumerate(speeds):
+        truth[y0 + lane * h:y0 + (lane + 1) * h, x0:x0 + w, 0] = speed
+    return prev, next_, truth
+
+
 def endpoint_error(flow: np.ndarray, truth: np.ndarray,
                    where: np.ndarray | None = None) -> float:
     """
