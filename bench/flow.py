@@ -5,7 +5,10 @@ Benchmark of the motion core: flow methods, the Jacobi sweep, segmentation.
 Not a test. Prints a table (ms/frame per method and size, ms per Jacobi
 iteration against the memory floor, segmentation + blobs, endpoint errors on
 the synthetic cases) and writes JSON with --json. Single-threaded by default
-(numba and OpenCV threads set to 1) for the one-core targets.
+(numba and OpenCV threads set to 1) for the one-core targets;
+``--hs-threads 1,2`` times the Horn-Schunck variants at each of those values
+of their ``threads`` option in the same run (the numba pool is then sized to
+the largest).
 """
 
 import argparse
@@ -14,11 +17,17 @@ import os
 import sys
 import time
 
-# Thread counts must be fixed before numba and OpenCV start their pools.
+# Thread counts must be fixed before numba and OpenCV start their pools; the
+# pool must hold the largest --hs-threads value (numba.set_num_threads caps).
 _THREADS = '1'
 if '--threads' in sys.argv:
     _THREADS = sys.argv[sys.argv.index('--threads') + 1]
-os.environ.setdefault('NUMBA_NUM_THREADS', _THREADS)
+_POOL = _THREADS
+if '--hs-threads' in sys.argv:
+    _VALUES = sys.argv[sys.argv.index('--hs-threads') + 1].split(',')
+    if all(value.strip().isdigit() and int(value) > 0 for value in _VALUES):
+        _POOL = str(max([int(_THREADS)] + [int(value) for value in _VALUES]))
+os.environ.setdefault('NUMBA_NUM_THREADS', _POOL)
 
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
@@ -43,6 +52,8 @@ VARIANTS = (
     ('dis medium', 'dis', {}),
     ('dis ultrafast', 'dis', {'preset': 'ultrafast'}),
 )
+#: Methods that take the ``threads`` option (--hs-threads).
+THREADED_METHODS = ('hs', 'hs_pyramid')
 SHIFTS = ((0.5, 0.0), (2.0, 0.0), (1.3, -0.7))
 # Bytes one Jacobi sweep touches per pixel: reads ax, ay, at, u, v and
 # writes u, v, float32 each (neighbours come from cache).
@@ -270,6 +281,9 @@ def main(argv: list[str] | None = None) -> int:
                         '"hs_pyramid,hs_pyramid edges")')
     parser.add_argument('--sizes', metavar='WxH[,WxH...]',
                         help='frame sizes to time (default 160x120 ... 1280x720)')
+    parser.add_argument('--hs-threads', metavar='N[,N...]',
+                        help='time the hs / hs_pyramid variants at each of these values of '
+                        'their threads option (rows "<label> t<N>"; default: option unset, 1)')
     args = parser.parse_args(argv)
     variants = VARIANTS
     if args.only:
@@ -279,6 +293,20 @@ def main(argv: list[str] | None = None) -> int:
             print(f'bench/flow.py: --only: unknown variant(s) {unknown}', file=sys.stderr)
             return 2
         variants = tuple(row for row in VARIANTS if row[0] in wanted)
+    if args.hs_threads:
+        try:
+            counts = [int(n) for n in args.hs_threads.split(',')]
+        except ValueError:
+            counts = []
+        if not counts or min(counts) < 1:
+            print(f'bench/flow.py: --hs-threads {args.hs_threads!r}: expected positive '
+                  'integers N[,N...]', file=sys.stderr)
+            return 2
+        variants = tuple(
+            (f'{label} t{n}', method, dict(options, threads=n)) if method in THREADED_METHODS
+            else (label, method, options)
+            for label, method, options in variants
+            for n in (counts if method in THREADED_METHODS else counts[:1]))
     try:
         acc_w, acc_h = (int(n) for n in args.accuracy_size.lower().split('x'))
     except ValueError:

@@ -95,6 +95,9 @@
         iterations: 100
         # hs flow: start from the previous frame's flow.
         warm_start: false
+        # hs flow: numba threads of the Jacobi and coefficient kernels, rows split over them (1: the
+        # serial kernels, 0: all cores). Range [0, 256].
+        threads: 1
       hs_pyramid:
         # hs_pyramid flow: smoothness weight. Range [1e-06, 10].
         alpha: 0.04
@@ -118,6 +121,9 @@
         median: 3
         # hs_pyramid flow: start from the previous frame's flow.
         warm_start: true
+        # hs_pyramid flow: numba threads of the Jacobi and coefficient kernels, rows split over them (1: the
+        # serial kernels, 0: all cores). Range [0, 256].
+        threads: 1
       lk:
         # lk flow: window side m, px (odd). Range [3, 101].
         window: 15

@@ -810,7 +810,9 @@ def run_demo(args: argparse.Namespace) -> int:
     progress(f'bag {bag} ({args.storage}): {frames} images over {duration:.1f} s '
              f'(ready after {time.monotonic() - started:.1f} s)')
     report_path = out / 'report.json'
-    for stale in (report_path, report_path.with_suffix('.csv'), out / 'overlay.avi'):
+    # out/ is the demo's own: last run's report (and its rotated parts) goes.
+    for stale in (report_path, report_path.with_suffix('.csv'), out / 'overlay.avi',
+                  *out.glob('report-[0-9][0-9][0-9][0-9].json')):
         if stale.exists():
             stale.unlink()
     params = write_node_parameters(logs / 'demo_params.yaml', inputs.calibration, report_path,

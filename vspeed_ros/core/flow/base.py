@@ -185,6 +185,6 @@ class FlowEstimator:
         # One call on a small textured pair compiles (or loads from the numba
         # cache) every kernel, so the first real frame does not stall.
         rng = np.random.default_rng(0)
-        image = rng.random((48, 64), dtype=np.float32)
+        image = rng.random((64, 96), dtype=np.float32)
         self._compute(image, np.roll(image, 1, axis=1), None)
         self.reset()

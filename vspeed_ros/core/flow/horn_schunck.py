@@ -14,19 +14,54 @@ same iteration coarse to fine, warping the second frame by the current flow
 """
 
 import cv2
+import numba
 import numpy as np
 
 from vspeed_ros.core.flow.base import FlowEstimator, Option
 from vspeed_ros.core.flow.hs_edge_kernels import (edge_weights, hs_coefficients_weighted,
                                                   hs_jacobi_weighted)
-from vspeed_ros.core.flow.hs_kernels import hs_coefficients, hs_jacobi
+from vspeed_ros.core.flow.hs_edge_kernels import (hs_coefficients_weighted_parallel,
+                                                  hs_jacobi_weighted_parallel)
+from vspeed_ros.core.flow.hs_kernels import (hs_coefficients, hs_coefficients_parallel,
+                                             hs_jacobi, hs_jacobi_parallel)
 from vspeed_ros.core.flow.pyramid import (build_pyramid, resize_flow, resize_flow_field,
                                           warp_image)
 
 
+#: Levels with fewer pixels run the serial kernels whatever ``threads`` says:
+#: there a parallel region's launch costs more than the split saves.
+PARALLEL_MIN_PIXELS = 64 * 64
+
+#: The ``threads`` option, shared by ``hs`` and ``hs_pyramid``.
+THREADS_OPTION = Option(1, int, low=0, high=256,
+                        doc='numba threads of the Jacobi and coefficient kernels, rows split '
+                        'over them (1: the serial kernels, 0: all cores)')
+
+
+def kernel_threads(threads: int) -> int:
+    """
+    Return the number of numba threads a ``threads`` option asks for.
+
+    Parameters
+    ----------
+    threads : int
+        The option: 1 serial, 0 all of numba's threads, n at most n.
+
+    Returns
+    -------
+    int
+        Between 1 and ``numba.config.NUMBA_NUM_THREADS`` (the pool's size,
+        all cores unless the environment variable ``NUMBA_NUM_THREADS``
+        limits it).
+
+    """
+    pool = numba.config.NUMBA_NUM_THREADS
+    return pool if threads == 0 else min(threads, pool)
+
+
 def _solve_level(e1: np.ndarray, e2: np.ndarray, u: np.ndarray, v: np.ndarray,
-                 alpha: float, iterations: int,
-                 linearise: bool) -> tuple[np.ndarray, np.ndarray]:
+                 alpha: float, iterations: int, linearise: bool,
+                 threads: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """
     Run the Horn-Schunck iteration on one pair, starting from ``u, v``.
 
@@ -42,6 +77,8 @@ def _solve_level(e1: np.ndarray, e2: np.ndarray, u: np.ndarray, v: np.ndarray,
         Jacobi sweeps.
     linearise : bool
         Solve for the total flow about ``u, v`` (warped frames).
+    threads : int
+        Numba threads from :func:`kernel_threads` (1: serial kernels).
 
     Returns
     -------
@@ -53,14 +90,24 @@ def _solve_level(e1: np.ndarray, e2: np.ndarray, u: np.ndarray, v: np.ndarray,
     ax = np.empty(shape, np.float32)
     ay = np.empty(shape, np.float32)
     at = np.empty(shape, np.float32)
-    hs_coefficients(e1, e2, u, v, alpha * alpha, linearise, ax, ay, at)
-    return hs_jacobi(ax, ay, at, u, v, np.empty(shape, np.float32),
-                     np.empty(shape, np.float32), iterations)
+    scratch_u = np.empty(shape, np.float32)
+    scratch_v = np.empty(shape, np.float32)
+    if threads == 1 or e1.size < PARALLEL_MIN_PIXELS:
+        hs_coefficients(e1, e2, u, v, alpha * alpha, linearise, ax, ay, at)
+        return hs_jacobi(ax, ay, at, u, v, scratch_u, scratch_v, iterations)
+    # numba's thread count is per calling thread: set it for this call only.
+    previous = numba.get_num_threads()
+    numba.set_num_threads(threads)
+    try:
+        hs_coefficients_parallel(e1, e2, u, v, alpha * alpha, linearise, ax, ay, at)
+        return hs_jacobi_parallel(ax, ay, at, u, v, scratch_u, scratch_v, iterations)
+    finally:
+        numba.set_num_threads(previous)
 
 
 def _solve_level_edges(e1: np.ndarray, e2: np.ndarray, u: np.ndarray, v: np.ndarray,
-                       alpha: float, iterations: int,
-                       weights: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+                       alpha: float, iterations: int, weights: tuple[np.ndarray, np.ndarray],
+                       threads: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """
     Run the edge-aware Horn-Schunck iteration on one warped pair.
 
@@ -76,6 +123,8 @@ def _solve_level_edges(e1: np.ndarray, e2: np.ndarray, u: np.ndarray, v: np.ndar
         Jacobi sweeps.
     weights : tuple of numpy.ndarray
         ``(g, W_p)`` of :func:`hs_edge_kernels.edge_weights` for ``e1``.
+    threads : int
+        Numba threads from :func:`kernel_threads` (1: serial kernels).
 
     Returns
     -------
@@ -88,9 +137,19 @@ def _solve_level_edges(e1: np.ndarray, e2: np.ndarray, u: np.ndarray, v: np.ndar
     ax = np.empty(shape, np.float32)
     ay = np.empty(shape, np.float32)
     at = np.empty(shape, np.float32)
-    hs_coefficients_weighted(e1, e2, u, v, alpha * alpha, wsum, ax, ay, at)
-    return hs_jacobi_weighted(ax, ay, at, g, wsum, u, v, np.empty(shape, np.float32),
-                              np.empty(shape, np.float32), iterations)
+    scratch_u = np.empty(shape, np.float32)
+    scratch_v = np.empty(shape, np.float32)
+    if threads == 1 or e1.size < PARALLEL_MIN_PIXELS:
+        hs_coefficients_weighted(e1, e2, u, v, alpha * alpha, wsum, ax, ay, at)
+        return hs_jacobi_weighted(ax, ay, at, g, wsum, u, v, scratch_u, scratch_v, iterations)
+    previous = numba.get_num_threads()
+    numba.set_num_threads(threads)
+    try:
+        hs_coefficients_weighted_parallel(e1, e2, u, v, alpha * alpha, wsum, ax, ay, at)
+        return hs_jacobi_weighted_parallel(ax, ay, at, g, wsum, u, v, scratch_u, scratch_v,
+                                           iterations)
+    finally:
+        numba.set_num_threads(previous)
 
 
 def _stack(u: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -110,6 +169,9 @@ class HornSchunck(FlowEstimator):
         Jacobi iterations.
     warm_start : bool
         Start from the previous call's flow instead of zero.
+    threads : int
+        Numba threads of the kernels (1: serial, 0: all cores); the result
+        is the same for every value.
 
     """
 
@@ -118,6 +180,7 @@ class HornSchunck(FlowEstimator):
         'alpha': Option(0.02, float, low=1e-6, high=10.0, doc='smoothness weight'),
         'iterations': Option(100, int, low=1, high=100000, doc='Jacobi iterations'),
         'warm_start': Option(False, bool, doc="start from the previous frame's flow"),
+        'threads': THREADS_OPTION,
     }
 
     def __init__(self, **options) -> None:
@@ -132,7 +195,8 @@ class HornSchunck(FlowEstimator):
             u = initial[:, :, 0].copy()
             v = initial[:, :, 1].copy()
         u, v = _solve_level(first, second, u, v, self._options['alpha'],
-                            self._options['iterations'], False)
+                            self._options['iterations'], False,
+                            kernel_threads(self._options['threads']))
         return _stack(u, v)
 
 
@@ -166,6 +230,9 @@ class HornSchunckPyramid(FlowEstimator):
         Median filter side applied to the flow after each warp (0, 3, 5).
     warm_start : bool
         Start from the previous call's flow (video).
+    threads : int
+        Numba threads of the kernels (1: serial, 0: all cores); the result
+        is the same for every value.
 
     """
 
@@ -188,6 +255,7 @@ class HornSchunckPyramid(FlowEstimator):
         'median': Option(3, int, low=0, high=5, doc='median filter of the flow after each '
                          'warp, 3 or 5 px (0: off)'),
         'warm_start': Option(True, bool, doc="start from the previous frame's flow"),
+        'threads': THREADS_OPTION,
     }
 
     def __init__(self, **options) -> None:
@@ -198,6 +266,7 @@ class HornSchunckPyramid(FlowEstimator):
 
     def _compute(self, first, second, initial):
         opts = self._options
+        threads = kernel_threads(opts['threads'])
         pyr1 = build_pyramid(first, opts['levels'])
         pyr2 = build_pyramid(second, opts['levels'])
         coarse_shape = pyr1[-1].shape
@@ -218,9 +287,10 @@ class HornSchunckPyramid(FlowEstimator):
             for _ in range(opts['warps']):
                 warped = warp_image(e2, u, v)
                 if weights is None:
-                    u, v = _solve_level(e1, warped, u, v, alpha, iterations, True)
+                    u, v = _solve_level(e1, warped, u, v, alpha, iterations, True, threads)
                 else:
-                    u, v = _solve_level_edges(e1, warped, u, v, alpha, iterations, weights)
+                    u, v = _solve_level_edges(e1, warped, u, v, alpha, iterations, weights,
+                                              threads)
                 if opts['median']:
                     # Median filtering of the flow between warps removes the
                     # outliers the linearisation leaves at motion boundaries

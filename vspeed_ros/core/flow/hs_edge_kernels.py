@@ -29,7 +29,7 @@ import cv2
 import numba
 import numpy as np
 
-from vspeed_ros.core.flow.hs_kernels import _cube, _JIT, SIXTH, TWELFTH
+from vspeed_ros.core.flow.hs_kernels import _cube, _JIT, _JIT_PARALLEL, SIXTH, TWELFTH
 
 #: Smallest diffusivity, so that ``W_p`` never vanishes (no 0 / 0).
 MIN_DIFFUSIVITY = np.float32(1e-4)
@@ -71,6 +71,31 @@ def edge_weights(image: np.ndarray, sigma: float) -> tuple[np.ndarray, np.ndarra
 
 
 @numba.njit(**_JIT)
+def _weighted_coefficient_row(i, e1, e2, u0, v0, a2, wsum, ax, ay, at):
+    # Row i of the coefficients with the local weight alpha^2 W_p; reads rows i, i+1.
+    height, width = e1.shape
+    xmax = np.float32(width - 1)
+    ymax = np.float32(height - 1)
+    ip = min(i + 1, height - 1)
+    y0 = np.float32(i)
+    y1 = np.float32(ip)
+    e1a, e1b, e2a, e2b = e1[i], e1[ip], e2[i], e2[ip]
+    u0a, v0a, u0b, v0b = u0[i], v0[i], u0[ip], v0[ip]
+    axr, ayr, atr, wr = ax[i], ay[i], at[i], wsum[i]
+    for j in range(width - 1):
+        axr[j], ayr[j], atr[j] = _cube(
+            e1a[j], e1a[j + 1], e1b[j], e1b[j + 1], e2a[j], e2a[j + 1], e2b[j], e2b[j + 1],
+            u0a[j], v0a[j], u0b[j + 1], v0b[j + 1], np.float32(j), y0, np.float32(j + 1), y1,
+            xmax, ymax, a2 * wr[j], True)
+    # Last column: the cube's column j+1 is replicated.
+    last = width - 1
+    axr[last], ayr[last], atr[last] = _cube(
+        e1a[last], e1a[last], e1b[last], e1b[last], e2a[last], e2a[last], e2b[last], e2b[last],
+        u0a[last], v0a[last], u0b[last], v0b[last], xmax, y0, xmax, y1, xmax, ymax,
+        a2 * wr[last], True)
+
+
+@numba.njit(**_JIT)
 def hs_coefficients_weighted(e1: np.ndarray, e2: np.ndarray, u0: np.ndarray, v0: np.ndarray,
                              alpha2: float, wsum: np.ndarray, ax: np.ndarray, ay: np.ndarray,
                              at: np.ndarray) -> None:
@@ -93,27 +118,35 @@ def hs_coefficients_weighted(e1: np.ndarray, e2: np.ndarray, u0: np.ndarray, v0:
         the warp left the image, as :func:`hs_kernels.hs_coefficients`).
 
     """
-    height, width = e1.shape
     a2 = np.float32(alpha2)
-    xmax = np.float32(width - 1)
-    ymax = np.float32(height - 1)
-    for i in range(height):
-        ip = min(i + 1, height - 1)
-        y0 = np.float32(i)
-        y1 = np.float32(ip)
-        e1a, e1b, e2a, e2b = e1[i], e1[ip], e2[i], e2[ip]
-        u0a, v0a, u0b, v0b = u0[i], v0[i], u0[ip], v0[ip]
-        axr, ayr, atr, wr = ax[i], ay[i], at[i], wsum[i]
-        for j in range(width - 1):
-            axr[j], ayr[j], atr[j] = _cube(
-                e1a[j], e1a[j + 1], e1b[j], e1b[j + 1], e2a[j], e2a[j + 1], e2b[j], e2b[j + 1],
-                u0a[j], v0a[j], u0b[j + 1], v0b[j + 1], np.float32(j), y0, np.float32(j + 1), y1,
-                xmax, ymax, a2 * wr[j], True)
-        # Last column: the cube's column j+1 is replicated.
-        j = width - 1
-        axr[j], ayr[j], atr[j] = _cube(
-            e1a[j], e1a[j], e1b[j], e1b[j], e2a[j], e2a[j], e2b[j], e2b[j],
-            u0a[j], v0a[j], u0b[j], v0b[j], xmax, y0, xmax, y1, xmax, ymax, a2 * wr[j], True)
+    for i in range(e1.shape[0]):
+        _weighted_coefficient_row(i, e1, e2, u0, v0, a2, wsum, ax, ay, at)
+
+
+@numba.njit(**_JIT_PARALLEL)
+def hs_coefficients_weighted_parallel(e1: np.ndarray, e2: np.ndarray, u0: np.ndarray,
+                                      v0: np.ndarray, alpha2: float, wsum: np.ndarray,
+                                      ax: np.ndarray, ay: np.ndarray, at: np.ndarray) -> None:
+    """
+    Compute the coefficients of :func:`hs_coefficients_weighted`, rows over threads.
+
+    Parameters
+    ----------
+    e1, e2 : numpy.ndarray
+        ``(H, W)`` float32 frame k and frame k+1 warped by ``u0, v0``.
+    u0, v0 : numpy.ndarray
+        ``(H, W)`` float32 flow the frame k+1 was warped by.
+    alpha2 : float
+        Smoothness weight alpha squared.
+    wsum : numpy.ndarray
+        ``(H, W)`` float32 ``W_p`` from :func:`edge_weights`.
+    ax, ay, at : numpy.ndarray
+        ``(H, W)`` float32 outputs, equal to :func:`hs_coefficients_weighted`'s.
+
+    """
+    a2 = np.float32(alpha2)
+    for i in numba.prange(e1.shape[0]):
+        _weighted_coefficient_row(i, e1, e2, u0, v0, a2, wsum, ax, ay, at)
 
 
 @numba.njit(inline='always', **_JIT)
@@ -135,24 +168,37 @@ def _update_weighted(j, jm, jp, ua, ub, uc, va, vb, vc, ga, gb, gc, axr, ayr, at
 
 
 @numba.njit(**_JIT)
-def _sweep_weighted(ax, ay, at, g, half_inv, su, sv, du, dv):
+def _sweep_weighted_row(i, ax, ay, at, g, half_inv, su, sv, du, dv):
+    # Row i of one edge-aware Jacobi sweep: reads rows i-1, i, i+1.
     height, width = ax.shape
-    for i in range(height):
-        im = max(i - 1, 0)
-        ip = min(i + 1, height - 1)
-        ua, ub, uc = su[im], su[i], su[ip]
-        va, vb, vc = sv[im], sv[i], sv[ip]
-        ga, gb, gc = g[im], g[i], g[ip]
-        axr, ayr, atr, hr = ax[i], ay[i], at[i], half_inv[i]
-        dur, dvr = du[i], dv[i]
-        # Borders replicated: the missing neighbour is the pixel itself.
-        _update_weighted(0, 0, 1, ua, ub, uc, va, vb, vc, ga, gb, gc, axr, ayr, atr, hr,
-                         dur, dvr)
-        for j in range(1, width - 1):
-            _update_weighted(j, j - 1, j + 1, ua, ub, uc, va, vb, vc, ga, gb, gc, axr, ayr, atr,
-                             hr, dur, dvr)
-        _update_weighted(width - 1, width - 2, width - 1, ua, ub, uc, va, vb, vc, ga, gb, gc,
-                         axr, ayr, atr, hr, dur, dvr)
+    im = max(i - 1, 0)
+    ip = min(i + 1, height - 1)
+    ua, ub, uc = su[im], su[i], su[ip]
+    va, vb, vc = sv[im], sv[i], sv[ip]
+    ga, gb, gc = g[im], g[i], g[ip]
+    axr, ayr, atr, hr = ax[i], ay[i], at[i], half_inv[i]
+    dur, dvr = du[i], dv[i]
+    # Borders replicated: the missing neighbour is the pixel itself.
+    _update_weighted(0, 0, 1, ua, ub, uc, va, vb, vc, ga, gb, gc, axr, ayr, atr, hr,
+                     dur, dvr)
+    for j in range(1, width - 1):
+        _update_weighted(j, j - 1, j + 1, ua, ub, uc, va, vb, vc, ga, gb, gc, axr, ayr, atr,
+                         hr, dur, dvr)
+    _update_weighted(width - 1, width - 2, width - 1, ua, ub, uc, va, vb, vc, ga, gb, gc,
+                     axr, ayr, atr, hr, dur, dvr)
+
+
+@numba.njit(**_JIT)
+def _sweep_weighted(ax, ay, at, g, half_inv, su, sv, du, dv):
+    for i in range(ax.shape[0]):
+        _sweep_weighted_row(i, ax, ay, at, g, half_inv, su, sv, du, dv)
+
+
+@numba.njit(**_JIT_PARALLEL)
+def _sweep_weighted_parallel(ax, ay, at, g, half_inv, su, sv, du, dv):
+    # The rows of one Jacobi sweep are independent.
+    for i in numba.prange(ax.shape[0]):
+        _sweep_weighted_row(i, ax, ay, at, g, half_inv, su, sv, du, dv)
 
 
 @numba.njit(**_JIT)
@@ -185,6 +231,43 @@ def hs_jacobi_weighted(ax: np.ndarray, ay: np.ndarray, at: np.ndarray, g: np.nda
     src_u, src_v, dst_u, dst_v = u, v, u_tmp, v_tmp
     for _ in range(iterations):
         _sweep_weighted(ax, ay, at, g, half_inv, src_u, src_v, dst_u, dst_v)
+        src_u, dst_u = dst_u, src_u
+        src_v, dst_v = dst_v, src_v
+    return src_u, src_v
+
+
+@numba.njit(**_JIT)
+def hs_jacobi_weighted_parallel(ax: np.ndarray, ay: np.ndarray, at: np.ndarray, g: np.ndarray,
+                                wsum: np.ndarray, u: np.ndarray, v: np.ndarray,
+                                u_tmp: np.ndarray, v_tmp: np.ndarray,
+                                iterations: int) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Run the iterations of :func:`hs_jacobi_weighted`, each sweep's rows over threads.
+
+    Parameters
+    ----------
+    ax, ay, at : numpy.ndarray
+        ``(H, W)`` float32 coefficients from :func:`hs_coefficients_weighted`.
+    g, wsum : numpy.ndarray
+        ``(H, W)`` float32 diffusivity ``g`` and ``W_p`` from :func:`edge_weights`.
+    u, v : numpy.ndarray
+        ``(H, W)`` float32 initial flow (overwritten).
+    u_tmp, v_tmp : numpy.ndarray
+        ``(H, W)`` float32 scratch buffers (overwritten).
+    iterations : int
+        Number of sweeps.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        The buffers that hold the result, equal to :func:`hs_jacobi_weighted`'s.
+
+    """
+    half_inv = HALF / wsum
+    src_u, src_v, dst_u, dst_v = u, v, u_tmp, v_tmp
+    for _ in range(iterations):
+        # One parallel region per sweep: the sweeps themselves are sequential.
+        _sweep_weighted_parallel(ax, ay, at, g, half_inv, src_u, src_v, dst_u, dst_v)
         src_u, dst_u = dst_u, src_u
         src_v, dst_v = dst_v, src_v
     return src_u, src_v

@@ -3,8 +3,11 @@ Numba kernels of Horn-Schunck: the derivative cube and the Jacobi sweep.
 
 Notation of the dissertation's chapter 3.5 (Horn and Schunck, 1981): ``E`` is
 the intensity, ``i`` the row, ``j`` the column, ``k`` the frame. The kernels
-are single-threaded, float32, compiled once and cached on disk
-(``cache=True``).
+are float32, compiled once and cached on disk (``cache=True``); each comes
+in a serial form and a ``_parallel`` form (``parallel=True``) that splits the
+rows over numba's threads with ``prange``. Every row of the coefficients and
+of a Jacobi sweep depends only on the previous sweep, so the row split
+changes no arithmetic: both forms give the same numbers.
 """
 
 import numba
@@ -14,6 +17,8 @@ import numpy as np
 # it, and the cube sums stay exact (equal frames give It = 0 exactly).
 _FASTMATH = {'nnan', 'ninf', 'nsz', 'arcp', 'contract', 'afn'}
 _JIT = {'cache': True, 'fastmath': _FASTMATH, 'error_model': 'numpy', 'nogil': True}
+# The same options with the rows split over numba's thread pool (prange).
+_JIT_PARALLEL = dict(_JIT, parallel=True)
 
 # Weights of the neighbour average (eq. 3.7): 1/6 for the four edge
 # neighbours, 1/12 for the four corner neighbours.
@@ -57,6 +62,31 @@ def _cube(a00, a01, a10, a11, b00, b01, b10, b11, u00, v00, u11, v11, x0, y0, x1
 
 
 @numba.njit(**_JIT)
+def _coefficient_row(i, e1, e2, u0, v0, a2, linearise, ax, ay, at):
+    # Row i of the scaled derivatives (eq. 3.6, 3.8); it reads rows i and i+1.
+    height, width = e1.shape
+    # Coordinates in float32 so that the bounds test stays in single precision.
+    xmax = np.float32(width - 1)
+    ymax = np.float32(height - 1)
+    ip = min(i + 1, height - 1)
+    y0 = np.float32(i)
+    y1 = np.float32(ip)
+    e1a, e1b, e2a, e2b = e1[i], e1[ip], e2[i], e2[ip]
+    u0a, v0a, u0b, v0b = u0[i], v0[i], u0[ip], v0[ip]
+    axr, ayr, atr = ax[i], ay[i], at[i]
+    for j in range(width - 1):
+        axr[j], ayr[j], atr[j] = _cube(
+            e1a[j], e1a[j + 1], e1b[j], e1b[j + 1], e2a[j], e2a[j + 1], e2b[j], e2b[j + 1],
+            u0a[j], v0a[j], u0b[j + 1], v0b[j + 1], np.float32(j), y0, np.float32(j + 1), y1,
+            xmax, ymax, a2, linearise)
+    # Last column: the cube's column j+1 is replicated.
+    last = width - 1
+    axr[last], ayr[last], atr[last] = _cube(
+        e1a[last], e1a[last], e1b[last], e1b[last], e2a[last], e2a[last], e2b[last], e2b[last],
+        u0a[last], v0a[last], u0b[last], v0b[last], xmax, y0, xmax, y1, xmax, ymax, a2, linearise)
+
+
+@numba.njit(**_JIT)
 def hs_coefficients(e1: np.ndarray, e2: np.ndarray, u0: np.ndarray, v0: np.ndarray,
                     alpha2: float, linearise: bool, ax: np.ndarray, ay: np.ndarray,
                     at: np.ndarray) -> None:
@@ -79,28 +109,35 @@ def hs_coefficients(e1: np.ndarray, e2: np.ndarray, u0: np.ndarray, v0: np.ndarr
         ``s = 1 / sqrt(alpha^2 + Ix^2 + Iy^2)``.
 
     """
-    height, width = e1.shape
     a2 = np.float32(alpha2)
-    # Coordinates in float32 so that the bounds test stays in single precision.
-    xmax = np.float32(width - 1)
-    ymax = np.float32(height - 1)
-    for i in range(height):
-        ip = min(i + 1, height - 1)
-        y0 = np.float32(i)
-        y1 = np.float32(ip)
-        e1a, e1b, e2a, e2b = e1[i], e1[ip], e2[i], e2[ip]
-        u0a, v0a, u0b, v0b = u0[i], v0[i], u0[ip], v0[ip]
-        axr, ayr, atr = ax[i], ay[i], at[i]
-        for j in range(width - 1):
-            axr[j], ayr[j], atr[j] = _cube(
-                e1a[j], e1a[j + 1], e1b[j], e1b[j + 1], e2a[j], e2a[j + 1], e2b[j], e2b[j + 1],
-                u0a[j], v0a[j], u0b[j + 1], v0b[j + 1], np.float32(j), y0, np.float32(j + 1), y1,
-                xmax, ymax, a2, linearise)
-        # Last column: the cube's column j+1 is replicated.
-        j = width - 1
-        axr[j], ayr[j], atr[j] = _cube(
-            e1a[j], e1a[j], e1b[j], e1b[j], e2a[j], e2a[j], e2b[j], e2b[j],
-            u0a[j], v0a[j], u0b[j], v0b[j], xmax, y0, xmax, y1, xmax, ymax, a2, linearise)
+    for i in range(e1.shape[0]):
+        _coefficient_row(i, e1, e2, u0, v0, a2, linearise, ax, ay, at)
+
+
+@numba.njit(**_JIT_PARALLEL)
+def hs_coefficients_parallel(e1: np.ndarray, e2: np.ndarray, u0: np.ndarray, v0: np.ndarray,
+                             alpha2: float, linearise: bool, ax: np.ndarray, ay: np.ndarray,
+                             at: np.ndarray) -> None:
+    """
+    Compute the coefficients of :func:`hs_coefficients`, rows over threads.
+
+    Parameters
+    ----------
+    e1, e2 : numpy.ndarray
+        ``(H, W)`` float32 frames k and k+1 (k+1 possibly warped).
+    u0, v0 : numpy.ndarray
+        ``(H, W)`` float32 flow the frame k+1 was warped by.
+    alpha2 : float
+        Smoothness weight alpha squared.
+    linearise : bool
+        As :func:`hs_coefficients`.
+    ax, ay, at : numpy.ndarray
+        ``(H, W)`` float32 outputs, equal to those of :func:`hs_coefficients`.
+
+    """
+    a2 = np.float32(alpha2)
+    for i in numba.prange(e1.shape[0]):
+        _coefficient_row(i, e1, e2, u0, v0, a2, linearise, ax, ay, at)
 
 
 @numba.njit(inline='always', **_JIT)
@@ -117,21 +154,34 @@ def _update(j, jm, jp, ua, ub, uc, va, vb, vc, axr, ayr, atr, du, dv):
 
 
 @numba.njit(**_JIT)
-def _sweep(ax, ay, at, su, sv, du, dv):
+def _sweep_row(i, ax, ay, at, su, sv, du, dv):
+    # Row i of one Jacobi sweep: reads rows i-1, i, i+1 of the previous flow.
     height, width = ax.shape
-    for i in range(height):
-        im = max(i - 1, 0)
-        ip = min(i + 1, height - 1)
-        ua, ub, uc = su[im], su[i], su[ip]
-        va, vb, vc = sv[im], sv[i], sv[ip]
-        axr, ayr, atr = ax[i], ay[i], at[i]
-        dur, dvr = du[i], dv[i]
-        # Borders replicated: the missing neighbour is the pixel itself.
-        _update(0, 0, 1, ua, ub, uc, va, vb, vc, axr, ayr, atr, dur, dvr)
-        for j in range(1, width - 1):
-            _update(j, j - 1, j + 1, ua, ub, uc, va, vb, vc, axr, ayr, atr, dur, dvr)
-        _update(width - 1, width - 2, width - 1, ua, ub, uc, va, vb, vc, axr, ayr, atr,
-                dur, dvr)
+    im = max(i - 1, 0)
+    ip = min(i + 1, height - 1)
+    ua, ub, uc = su[im], su[i], su[ip]
+    va, vb, vc = sv[im], sv[i], sv[ip]
+    axr, ayr, atr = ax[i], ay[i], at[i]
+    dur, dvr = du[i], dv[i]
+    # Borders replicated: the missing neighbour is the pixel itself.
+    _update(0, 0, 1, ua, ub, uc, va, vb, vc, axr, ayr, atr, dur, dvr)
+    for j in range(1, width - 1):
+        _update(j, j - 1, j + 1, ua, ub, uc, va, vb, vc, axr, ayr, atr, dur, dvr)
+    _update(width - 1, width - 2, width - 1, ua, ub, uc, va, vb, vc, axr, ayr, atr,
+            dur, dvr)
+
+
+@numba.njit(**_JIT)
+def _sweep(ax, ay, at, su, sv, du, dv):
+    for i in range(ax.shape[0]):
+        _sweep_row(i, ax, ay, at, su, sv, du, dv)
+
+
+@numba.njit(**_JIT_PARALLEL)
+def _sweep_parallel(ax, ay, at, su, sv, du, dv):
+    # The rows of one sweep are independent (Jacobi, not Gauss-Seidel).
+    for i in numba.prange(ax.shape[0]):
+        _sweep_row(i, ax, ay, at, su, sv, du, dv)
 
 
 @numba.njit(**_JIT)
@@ -161,6 +211,39 @@ def hs_jacobi(ax: np.ndarray, ay: np.ndarray, at: np.ndarray, u: np.ndarray, v: 
     src_u, src_v, dst_u, dst_v = u, v, u_tmp, v_tmp
     for _ in range(iterations):
         _sweep(ax, ay, at, src_u, src_v, dst_u, dst_v)
+        src_u, dst_u = dst_u, src_u
+        src_v, dst_v = dst_v, src_v
+    return src_u, src_v
+
+
+@numba.njit(**_JIT)
+def hs_jacobi_parallel(ax: np.ndarray, ay: np.ndarray, at: np.ndarray, u: np.ndarray,
+                       v: np.ndarray, u_tmp: np.ndarray, v_tmp: np.ndarray,
+                       iterations: int) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Run the iterations of :func:`hs_jacobi`, each sweep's rows over threads.
+
+    Parameters
+    ----------
+    ax, ay, at : numpy.ndarray
+        ``(H, W)`` float32 coefficients.
+    u, v : numpy.ndarray
+        ``(H, W)`` float32 initial flow (overwritten).
+    u_tmp, v_tmp : numpy.ndarray
+        ``(H, W)`` float32 scratch buffers (overwritten).
+    iterations : int
+        Number of sweeps.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        The buffers that hold the result, equal to those of :func:`hs_jacobi`.
+
+    """
+    src_u, src_v, dst_u, dst_v = u, v, u_tmp, v_tmp
+    for _ in range(iterations):
+        # One parallel region per sweep: the sweeps themselves are sequential.
+        _sweep_parallel(ax, ay, at, src_u, src_v, dst_u, dst_v)
         src_u, dst_u = dst_u, src_u
         src_v, dst_v = dst_v, src_v
     return src_u, src_v
