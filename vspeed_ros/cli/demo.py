@@ -812,7 +812,7 @@ def run_demo(args: argparse.Namespace) -> int:
     report_path = out / 'report.json'
     # out/ is the demo's own: last run's report (and its rotated parts) goes.
     for stale in (report_path, report_path.with_suffix('.csv'), out / 'overlay.avi',
-                  *out.glob('report-[0-9][0-9][0-9][0-9].json')):
+                  *out.glob('report-[0-9][0-9][0-9][0-9].json'), *out.glob('plots/*.png')):
         if stale.exists():
             stale.unlink()
     params = write_node_parameters(logs / 'demo_params.yaml', inputs.calibration, report_path,
