@@ -94,7 +94,7 @@ def plot_road_trajectories(report: Mapping[str, Any], path: str | Path, *,
 
     """
     px, factor, unit = _speed_units(report)
-    fig = Figure(figsize=(7, 6))
+    fig = Figure(figsize=(10, 5))
     ax = fig.add_subplot()
     segments, speeds = [], []
     for vehicle in report['vehicles']:
@@ -106,7 +106,15 @@ def plot_road_trajectories(report: Mapping[str, Any], path: str | Path, *,
             ax.annotate(str(vehicle['id']), (x[-1], y[-1]), fontsize=8)
     if segments:
         lines = LineCollection(segments, cmap='viridis', linewidths=2)
-        lines.set_array(np.nan_to_num(np.asarray(speeds)))
+        values = np.asarray(speeds, np.float64)
+        finite = values[np.isfinite(values)]
+        lines.set_array(np.nan_to_num(values))
+        if finite.size:
+            # Colour range from the 2nd..98th percentile: the filtered speed of
+            # a track's first frames (before the filter settles) must not
+            # flatten every other vehicle into one colour.
+            low, high = np.percentile(finite, [2.0, 98.0])
+            lines.set_clim(low, max(high, low + 1e-6))
         ax.add_collection(lines)
         fig.colorbar(lines, ax=ax, label=f'speed [{unit}]')
         ax.autoscale()
