@@ -224,3 +224,18 @@ def test_input_breaking_off_keeps_the_report(scene, tmp_path, capsys, monkeypatc
     (v,) = [v for v in kept['vehicles'] if v['speed_mps'] is not None]
     assert v['speed_mps'] == pytest.approx(TRUE_MPS, rel=0.02)
     assert stdout.splitlines()[0].split()[0] == 'id'
+
+
+@pytest.mark.parametrize('existing', ['overlay.avi', 'plots/road_trajectories.png'])
+def test_existing_overlay_or_plots_refused_before_any_work(scene, tmp_path, capsys, existing):
+    out = tmp_path / 'out'
+    (out / 'plots').mkdir(parents=True)
+    (out / existing).write_bytes(b'keep me')
+    rc, _, err = estimate([scene / 'video.avi', '--calibration',
+                           scene / 'calibration_extrinsics.yaml', '--report',
+                           out / 'report.json', '--plots', out / 'plots', '--overlay',
+                           out / 'overlay.avi'], capsys)
+    assert rc == 1 and existing.split('/')[-1] in one_line_error(err)
+    assert (out / existing).read_bytes() == b'keep me'
+    assert not (out / 'report.json').exists()
+    assert not [p for p in out.rglob('*') if '.tmp' in p.name]

@@ -8,6 +8,7 @@ writes the report JSON, CSV, plots and overlay video on request.
 """
 
 import argparse
+import contextlib
 import math
 from pathlib import Path
 import signal
@@ -20,6 +21,7 @@ import cv2
 from vspeed_ros.cli.common import EXIT_INTERRUPTED, run_reporting_errors
 from vspeed_ros.core.calibration import check_image_size, load_calibration
 from vspeed_ros.core.frame_pipeline import MotionPipeline
+from vspeed_ros.core.output_files import atomic_output
 from vspeed_ros.core.params import load_params_yaml, validate_params
 from vspeed_ros.core.plots import write_plots
 from vspeed_ros.core.report import accuracy_table, build_report, format_accuracy_table, \
@@ -173,15 +175,11 @@ class _Progress:
               file=sys.stderr, flush=True)
 
 
-def _overlay_writer(path: str, fps: float, image: Any, force: bool) -> Any:
-    out = Path(path)
-    if out.exists() and not force:
-        raise EstimateError(f'{out}: exists (use --force to overwrite)')
-    out.parent.mkdir(parents=True, exist_ok=True)
+def _overlay_writer(path: Path, fps: float, image: Any) -> Any:
     height, width = image.shape[:2]
-    writer = cv2.VideoWriter(str(out), cv2.VideoWriter_fourcc(*'MJPG'), fps, (width, height))
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*'MJPG'), fps, (width, height))
     if not writer.isOpened():
-        raise EstimateError(f'{out}: cannot write an MJPG video there')
+        raise EstimateError(f'{path}: cannot write an MJPG video there')
     return writer
 
 
@@ -200,9 +198,12 @@ def run(args: argparse.Namespace) -> int:
         Exit status.
 
     """
-    for name in ('report', 'csv'):
-        target = getattr(args, name)
-        if target and Path(target).exists() and not args.force:
+    # Refuse, before any work, every output that exists and is not ours.
+    targets = [getattr(args, name) for name in ('report', 'csv', 'overlay')]
+    if args.plots and Path(args.plots).is_dir():
+        targets += sorted(Path(args.plots).glob('*.png'))
+    for target in filter(None, targets):
+        if Path(target).exists() and not args.force:
             raise EstimateError(f'{target}: exists (use --force to overwrite)')
     try:
         params = load_params_yaml(args.params) if args.params else validate_params({})
@@ -229,42 +230,47 @@ def run(args: argparse.Namespace) -> int:
     progress = _Progress(info['total'], args.quiet)
     entries: list[dict] = []
     n_frames, first_stamp, last_stamp = 0, math.nan, math.nan
-    writer = None
     error: BaseException | None = None
     status = EXIT_OK
-    try:
-        for frame in frames:
-            if n_frames == 0:
-                height, width = frame.image.shape[:2]
-                if calibration is not None:
-                    try:
-                        check_image_size(calibration, width, height)
-                    except ValueError as err:
-                        raise EstimateError(f'{args.input}: does not match calibration '
-                                            f'{args.calibration}: {err}') from err
-                first_stamp = frame.stamp
-            n_frames += 1
-            if math.isfinite(frame.stamp):
-                last_stamp = frame.stamp if not math.isfinite(last_stamp) else max(
-                    last_stamp, frame.stamp)
-            result = pipeline.process(frame)
-            entries.extend(tracking.vehicle_entry(h) for h in result.finished)
-            if args.overlay and not result.dropped:
-                if writer is None:
-                    fps = info['fps'] or 30.0
-                    writer = _overlay_writer(args.overlay, fps, frame.image, args.force)
-                writer.write(tracking.draw(frame.image, result.vehicles, result.blobs))
-            progress.update(n_frames, len(tracking.tracker.live_histories))
-    except KeyboardInterrupt:
-        status = EXIT_INTERRUPTED
-        error = EstimateError(f'{args.input}: interrupted after {n_frames} frames')
-    except (EstimateError, ValueError, OSError) as err:
-        status = EXIT_ERROR
-        error = err if isinstance(err, EstimateError) else EstimateError(
-            f'{args.input}: {err}')
-    finally:
-        if writer is not None:
-            writer.release()
+    # The overlay is written to a temporary file and renamed when the run ends
+    # (also when it is interrupted: the frames so far are a valid video).
+    overlay = atomic_output(args.overlay, args.force) if args.overlay \
+        else contextlib.nullcontext()
+    with overlay as overlay_tmp:
+        writer = None
+        try:
+            for frame in frames:
+                if n_frames == 0:
+                    height, width = frame.image.shape[:2]
+                    if calibration is not None:
+                        try:
+                            check_image_size(calibration, width, height)
+                        except ValueError as err:
+                            raise EstimateError(f'{args.input}: does not match calibration '
+                                                f'{args.calibration}: {err}') from err
+                    first_stamp = frame.stamp
+                n_frames += 1
+                if math.isfinite(frame.stamp):
+                    last_stamp = frame.stamp if not math.isfinite(last_stamp) else max(
+                        last_stamp, frame.stamp)
+                result = pipeline.process(frame)
+                entries.extend(tracking.vehicle_entry(h) for h in result.finished)
+                if args.overlay and not result.dropped:
+                    if writer is None:
+                        fps = info['fps'] or 30.0
+                        writer = _overlay_writer(overlay_tmp, fps, frame.image)
+                    writer.write(tracking.draw(frame.image, result.vehicles, result.blobs))
+                progress.update(n_frames, len(tracking.tracker.live_histories))
+        except KeyboardInterrupt:
+            status = EXIT_INTERRUPTED
+            error = EstimateError(f'{args.input}: interrupted after {n_frames} frames')
+        except (EstimateError, ValueError, OSError) as err:
+            status = EXIT_ERROR
+            error = err if isinstance(err, EstimateError) else EstimateError(
+                f'{args.input}: {err}')
+        finally:
+            if writer is not None:
+                writer.release()
     if n_frames == 0:
         # Nothing computed: no report to keep.
         raise error or EstimateError(f'{args.input}: no frames could be read')

@@ -64,7 +64,8 @@ def atomic_output(path: str | Path, overwrite: bool = False) -> Iterator[Path]:
     ------
     pathlib.Path
         A temporary file beside ``path`` (same suffix, so writers that pick
-        a format from the name work). It is removed if the block raises.
+        a format from the name work). It is removed if the block raises, and
+        nothing replaces ``path`` if the block leaves it empty.
 
     Raises
     ------
@@ -79,6 +80,11 @@ def atomic_output(path: str | Path, overwrite: bool = False) -> Iterator[Path]:
     os.close(fd)
     try:
         yield Path(tmp)
+        if os.path.getsize(tmp) == 0:
+            # Nothing was written (e.g. a video whose first frame never came):
+            # the target is left as it was.
+            os.unlink(tmp)
+            return
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
