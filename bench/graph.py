@@ -3,6 +3,7 @@ Benchmark of the ROS graph: frames/s, end-to-end latency and CPU per node.
 
     python bench/graph.py [--seconds 10] [--sizes 640x480@30,1280x720@25]
                           [--modes separate,pipeline] [--flow-method hs_pyramid]
+                          [--param NAME=VALUE ...]
 
 For each size and mode, this process publishes synthetic camera frames (two
 textured boxes crossing a textured road, bgr8) on ``camera/image`` at the
@@ -119,7 +120,8 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / CLOCK_TICKS
 
 
-def start_graph(mode: str, flow_method: str, depth: int = 30) -> dict[str, subprocess.Popen]:
+def start_graph(mode: str, flow_method: str, depth: int = 30,
+                params: tuple[str, ...] = ()) -> dict[str, subprocess.Popen]:
     """
     Start the graph's processes.
 
@@ -131,6 +133,8 @@ def start_graph(mode: str, flow_method: str, depth: int = 30) -> dict[str, subpr
         ``flow.method`` of flow_node.
     depth : int
         ``qos.depth`` of every node.
+    params : tuple of str
+        More ``NAME=VALUE`` parameters given to every node (``-p NAME:=VALUE``).
 
     Returns
     -------
@@ -141,6 +145,9 @@ def start_graph(mode: str, flow_method: str, depth: int = 30) -> dict[str, subpr
     common = ['--ros-args', '-p', 'qos.reliability:=reliable', '-p', f'qos.depth:={depth}',
               '-p', 'source:=topic:camera/image', '-p', f'flow.method:={flow_method}',
               '--log-level', 'warn']
+    for param in params:
+        name, value = param.split('=', 1)
+        common[-2:-2] = ['-p', f'{name}:={value}']
     names = NODES if mode == 'separate' else ('pipeline',)
     return {name: subprocess.Popen([executable(name)] + common, env=os.environ.copy(),
                                    stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
@@ -169,7 +176,7 @@ def stop_graph(procs: dict[str, subprocess.Popen]) -> None:
 
 
 def measure(mode: str, width: int, height: int, fps: float, seconds: float,
-            flow_method: str, depth: int = 30) -> dict:
+            flow_method: str, depth: int = 30, params: tuple[str, ...] = ()) -> dict:
     """
     Run one configuration and return its numbers.
 
@@ -187,6 +194,8 @@ def measure(mode: str, width: int, height: int, fps: float, seconds: float,
         ``flow.method``.
     depth : int
         ``qos.depth`` of the nodes and of this benchmark's topics.
+    params : tuple of str
+        More ``NAME=VALUE`` node parameters (see :func:`start_graph`).
 
     Returns
     -------
@@ -208,7 +217,7 @@ def measure(mode: str, width: int, height: int, fps: float, seconds: float,
         received[stamp] = time.time_ns()
 
     node.create_subscription(PointCloud2, 'vehicles', on_vehicles, qos)
-    procs = start_graph(mode, flow_method, depth)
+    procs = start_graph(mode, flow_method, depth, params)
     try:
         deadline = time.monotonic() + 120
         while (pub.get_subscription_count() < 1 or node.count_publishers('vehicles') < 1) \
@@ -305,8 +314,15 @@ def main() -> int:
     parser.add_argument('--flow-method', default='hs_pyramid', help='flow.method')
     parser.add_argument('--depth', type=int, default=30,
                         help='qos.depth of every node (reliable QoS; default: %(default)s)')
+    parser.add_argument('--param', dest='params', action='append', default=[],
+                        metavar='NAME=VALUE',
+                        help='parameter given to every node as -p NAME:=VALUE (repeatable; '
+                        'e.g. flow.scale=0.5)')
     parser.add_argument('--json', type=Path, help='also write the results as JSON')
     args = parser.parse_args()
+    for param in args.params:
+        if '=' not in param or not param.split('=', 1)[0]:
+            parser.error(f'--param {param!r}: expected NAME=VALUE')
     sizes = [parse_size(s) for s in args.sizes.split(',')]
     rclpy.init()
     results = []
@@ -315,10 +331,11 @@ def main() -> int:
             for mode in args.modes.split(','):
                 print(f'graph bench: {mode} {width}x{height}@{fps:g} ...', file=sys.stderr)
                 results.append(measure(mode, width, height, fps, args.seconds,
-                                       args.flow_method, args.depth))
+                                       args.flow_method, args.depth, tuple(args.params)))
     finally:
         rclpy.try_shutdown()
-    print(f'flow.method={args.flow_method}, {os.cpu_count()} CPUs')
+    extra = ''.join(f', {param}' for param in args.params)
+    print(f'flow.method={args.flow_method}{extra}, {os.cpu_count()} CPUs')
     print(f'{"mode":<9} {"size":>9} {"cam fps":>7} {"fps":>6} {"lost":>5} {"p50 ms":>7} '
           f'{"p95 ms":>7}  CPU % per process')
     for r in results:

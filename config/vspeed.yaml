@@ -88,6 +88,9 @@
       # Optical flow method between consecutive frames; its options are flow.<method>.<option>. One
       # of: hs, hs_pyramid, lk, lk_pyramid, farneback, dis.
       method: hs_pyramid
+      # Compute the flow on the frames downscaled by this factor (0.5 halves each side), then
+      # upsample it to full size in full-resolution px/frame; 1: off. Range [0.1, 1].
+      scale: 1.0
       hs:
         # hs flow: smoothness weight. Range [1e-06, 10].
         alpha: 0.02

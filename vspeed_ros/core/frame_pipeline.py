@@ -42,25 +42,70 @@ class FlowStep:
     """
     Optical flow of each frame against the previous one.
 
+    With ``flow.scale`` s < 1 the flow is computed on both frames downscaled
+    to ``round(s W) x round(s H)`` (``cv2.INTER_AREA``, the pixel-area mean),
+    then upsampled to ``W x H`` (``cv2.INTER_LINEAR``) and multiplied by the
+    size ratio ``W / w``, ``H / h`` (1/s), so it is in px/frame of the full
+    image whatever the method. The estimator (and its warm start) only ever
+    sees the small frames.
+
     Parameters
     ----------
     params : mapping, optional
-        Pipeline parameters (``flow.method`` and ``flow.<method>.*``); any
-        subset, validated.
+        Pipeline parameters (``flow.method``, ``flow.scale`` and
+        ``flow.<method>.*``); any subset, validated.
 
     """
 
     def __init__(self, params: Mapping[str, Any] | None = None) -> None:
         values = _params(params)
         self.method = values['flow.method']
+        self.scale = values['flow.scale']
         options = group_options(values, f'flow.{self.method}')
         self.estimator = make_flow_estimator(self.method, **options)
         self._prev: np.ndarray | None = None
+        self._prev_shape: tuple[int, ...] | None = None
 
     def reset(self) -> None:
         """Forget the previous frame (a new sequence starts)."""
         self._prev = None
+        self._prev_shape = None
         self.estimator.reset()
+
+    def flow_size(self, width: int, height: int) -> tuple[int, int]:
+        """
+        Return the image size the flow is computed at.
+
+        Parameters
+        ----------
+        width, height : int
+            Full image size in pixels.
+
+        Returns
+        -------
+        tuple of int
+            ``(w, h) = (round(s W), round(s H))``, at least 1 pixel each.
+
+        """
+        return (max(1, round(self.scale * width)), max(1, round(self.scale * height)))
+
+    def _downscale(self, image: np.ndarray) -> np.ndarray:
+        """Return the frame at :meth:`flow_size` (itself at scale 1)."""
+        height, width = image.shape[:2]
+        size = self.flow_size(width, height)
+        if size == (width, height):
+            return image
+        return cv2.resize(image, size, interpolation=cv2.INTER_AREA)
+
+    def _upscale(self, flow: np.ndarray, width: int, height: int) -> np.ndarray:
+        """Return a small-image flow at ``W x H`` in full-resolution px/frame."""
+        small_h, small_w = flow.shape[:2]
+        if (small_w, small_h) == (width, height):
+            return flow
+        full = cv2.resize(flow, (width, height), interpolation=cv2.INTER_LINEAR)
+        # A displacement of d small pixels spans d * W / w full pixels (W / w = 1/s).
+        full *= np.array([width / small_w, height / small_h], np.float32)
+        return full
 
     def process(self, image: np.ndarray) -> np.ndarray | None:
         """
@@ -74,16 +119,20 @@ class FlowStep:
         Returns
         -------
         numpy.ndarray or None
-            ``(H, W, 2)`` float32 flow in px/frame, or None for the first
-            frame (and the first after a size change or :meth:`reset`).
+            ``(H, W, 2)`` float32 flow in px/frame of the full image, or None
+            for the first frame (and the first after a size change or
+            :meth:`reset`).
 
         """
-        prev, self._prev = self._prev, image
-        if prev is None or prev.shape != image.shape:
+        small = self._downscale(image)
+        prev, prev_shape = self._prev, self._prev_shape
+        self._prev, self._prev_shape = small, image.shape
+        if prev is None or prev_shape != image.shape:
             if prev is not None:
                 self.estimator.reset()
             return None
-        return self.estimator.compute(prev, image)
+        height, width = image.shape[:2]
+        return self._upscale(self.estimator.compute(prev, small), width, height)
 
 
 def roi_mask_from_polygon(polygon: tuple[float, ...], width: int, height: int

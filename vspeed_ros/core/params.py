@@ -117,6 +117,10 @@ PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('flow.method', DEFAULT_FLOW_METHOD,
               'Optical flow method between consecutive frames; its options are '
               'flow.<method>.<option>.', choices=tuple(_FLOW_OPTIONS)),
+    ParamSpec('flow.scale', 1.0,
+              'Compute the flow on the frames downscaled by this factor (0.5 halves each '
+              'side), then upsample it to full size in full-resolution px/frame; 1: off.',
+              min=0.1, max=1.0),
     *_flow_specs(),
     # Segmentation: threshold of |V|^2, median filter, morphology (the seed's steps).
     ParamSpec('segmentation.factor', 0.5,
