@@ -22,6 +22,10 @@
       # History depth (keep last) of camera-rate topics; use tens of frames with reliable replay.
       # Range [1, 10000]. Read-only.
       depth: 5
+      # Durability of the topics between the nodes: volatile (live cameras) or transient_local
+      # (offline replay: a link that matches late still gets the first qos.depth messages).
+      # One of: volatile, transient_local. Read-only.
+      durability: volatile
     diagnostics:
       # Period of the /diagnostics status, in seconds. Range [0.05, 3600]. Read-only.
       period_s: 1.0

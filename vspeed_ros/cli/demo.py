@@ -218,7 +218,10 @@ def node_parameters(calibration: Path | None, report: Path, source: str) -> dict
     """
     calib = '' if calibration is None else str(calibration)
     # A fresh dict per node: YAML aliases are refused by rcl's parameter parser.
-    sections = {name: {'qos': {'reliability': 'reliable', 'depth': QOS_DEPTH}}
+    # Reliable and transient_local: no frame is lost, not even while the
+    # links of the graph are still matching when the replay starts.
+    sections = {name: {'qos': {'reliability': 'reliable', 'depth': QOS_DEPTH,
+                               'durability': 'transient_local'}}
                 for name in NODES}
     sections['intake_node'].update(source=f'topic:{REPLAY_TOPIC}', calibration_path=calib)
     sections['speed_node'].update(calibration_path=calib,

@@ -22,7 +22,7 @@ from vspeed_ros.core.frame_pipeline import BlobStep
 from vspeed_ros.ros.codec import numpy_to_image, table_to_cloud
 from vspeed_ros.ros.node_common import core_specs, CoreParameters, declare_specs, \
     decode_image, Diagnostics, DIAGNOSTICS_SPECS, Fanout, INPUT_SPECS, qos_from_values, \
-    QOS_SPECS, reliable_qos, run_nodes, subscription_events
+    QOS_SPECS, run_nodes, subscription_events, table_qos
 
 LOCAL_SPECS = INPUT_SPECS + QOS_SPECS + DIAGNOSTICS_SPECS
 CORE_SPECS = core_specs(('segmentation', 'blobs'))
@@ -64,7 +64,7 @@ class BlobNode(Node):
         self.mask_out = Fanout(self.create_publisher(Image, 'motion_mask', qos))
         # Tables are small: reliable, so best-effort and reliable subscribers both match.
         self.blobs_out = Fanout(self.create_publisher(
-            PointCloud2, 'blobs', reliable_qos(max(int(local['qos.depth']), 10))))
+            PointCloud2, 'blobs', table_qos(local)))
         if subscribe:
             self.create_subscription(Image, 'flow', self.on_flow, qos,
                                      event_callbacks=subscription_events(

@@ -31,6 +31,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.task import Future
 from rclpy.utilities import remove_ros_args
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
@@ -43,7 +44,7 @@ from vspeed_ros.ros.codec import camera_info_from_calibration, \
     compressed_to_numpy, DEFAULT_MAX_PIXELS, image_to_numpy, ImageDecodeError, \
     numpy_to_image, to_bgr
 from vspeed_ros.ros.node_common import declare_specs, DIAGNOSTICS_SPECS, format_parameters, \
-    qos_from_values, QOS_SPECS, reliable_qos, ros_args_error
+    qos_from_values, QOS_SPECS, ros_args_error, table_qos
 
 #: The parameters of intake_node (plus qos.* and diagnostics.period_s).
 INTAKE_SPECS: tuple[ParamSpec, ...] = (
@@ -198,8 +199,7 @@ class IntakeNode(Node):
             raise ValueError('parameter source: empty; give a file, folder, device, URL or '
                              'topic:NAME')
         as_fast_as_taken = self.values['rate'] == 0
-        qos = reliable_qos(max(self.values['qos.depth'], 10)) if as_fast_as_taken \
-            else qos_from_values(self.values)
+        qos = table_qos(self.values) if as_fast_as_taken else qos_from_values(self.values)
         self.image_pub = self.create_publisher(Image, 'image_raw', qos)
         self.info_pub = self.create_publisher(CameraInfo, 'camera_info', qos)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
@@ -258,6 +258,9 @@ class IntakeNode(Node):
             raise ValueError('parameter source: topic: needs a topic name (topic:NAME)')
         compressed = topic.endswith('compressed')
         self.status_message = f'republishing {topic}'
+        # Volatile on the input side: it matches a publisher of either durability.
+        qos = QoSProfile(history=qos.history, depth=qos.depth, reliability=qos.reliability,
+                         durability=DurabilityPolicy.VOLATILE)
         self.create_subscription(CompressedImage if compressed else Image, topic,
                                  lambda msg: self._on_image(msg, compressed), qos)
 

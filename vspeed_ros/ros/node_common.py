@@ -55,6 +55,13 @@ QOS_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec('qos.depth', 5,
               'History depth (keep last) of camera-rate topics; use tens of frames '
               'with reliable replay.', min=1, max=10000, read_only=True),
+    ParamSpec('qos.durability', 'volatile',
+              'Durability of the topics between the nodes: volatile (live cameras) or '
+              'transient_local (offline replay: a link whose two ends match a little '
+              'late still gets the first qos.depth messages, so no frame is lost while '
+              'the graph connects). A transient_local subscription needs a '
+              'transient_local publisher.',
+              choices=('volatile', 'transient_local'), read_only=True),
 )
 
 #: Diagnostics publishing (read-only).
@@ -272,6 +279,13 @@ class CoreParameters:
         return SetParametersResult(successful=True)
 
 
+def _durability(values: Mapping[str, Any]) -> DurabilityPolicy:
+    """Return the durability policy of the ``qos.durability`` value (volatile if absent)."""
+    if values.get('qos.durability', 'volatile') == 'transient_local':
+        return DurabilityPolicy.TRANSIENT_LOCAL
+    return DurabilityPolicy.VOLATILE
+
+
 def qos_from_values(values: Mapping[str, Any]) -> QoSProfile:
     """
     Return the QoS profile of camera-rate topics from the ``qos.*`` values.
@@ -279,23 +293,45 @@ def qos_from_values(values: Mapping[str, Any]) -> QoSProfile:
     Parameters
     ----------
     values : mapping
-        ``qos.reliability`` and ``qos.depth`` (see :data:`QOS_SPECS`).
+        ``qos.reliability``, ``qos.depth`` and ``qos.durability`` (see
+        :data:`QOS_SPECS`).
 
     Returns
     -------
     rclpy.qos.QoSProfile
         ``qos_profile_sensor_data`` with the given depth for best_effort;
-        reliable, volatile, keep-last depth otherwise.
+        reliable, keep-last depth otherwise; the durability as given.
 
     """
     depth = int(values['qos.depth'])
     if values['qos.reliability'] == 'reliable':
         return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                           reliability=ReliabilityPolicy.RELIABLE,
-                          durability=DurabilityPolicy.VOLATILE)
+                          durability=_durability(values))
     return QoSProfile(history=qos_profile_sensor_data.history, depth=depth,
                       reliability=qos_profile_sensor_data.reliability,
-                      durability=qos_profile_sensor_data.durability)
+                      durability=_durability(values))
+
+
+def table_qos(values: Mapping[str, Any]) -> QoSProfile:
+    """
+    Return the profile of the table topics (blobs, vehicles) from the ``qos.*`` values.
+
+    Parameters
+    ----------
+    values : mapping
+        ``qos.depth`` and ``qos.durability``.
+
+    Returns
+    -------
+    rclpy.qos.QoSProfile
+        Reliable (tables are small), keep last ``max(qos.depth, 10)``, the
+        durability as given.
+
+    """
+    profile = reliable_qos(max(int(values['qos.depth']), 10))
+    profile.durability = _durability(values)
+    return profile
 
 
 def reliable_qos(depth: int) -> QoSProfile:

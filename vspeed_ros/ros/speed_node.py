@@ -38,7 +38,7 @@ from vspeed_ros.ros.codec import CAMERA_ENCODINGS, cloud_to_table, numpy_to_imag
 from vspeed_ros.ros.markers import VehicleMarkers
 from vspeed_ros.ros.node_common import core_specs, CoreParameters, declare_specs, \
     decode_image, Diagnostics, DIAGNOSTICS_SPECS, Fanout, INPUT_SPECS, qos_from_values, \
-    QOS_SPECS, reliable_qos, run_nodes, subscription_events
+    QOS_SPECS, run_nodes, subscription_events, table_qos
 
 #: speed_node's own parameters (all fixed at start).
 SPEED_NODE_SPECS: tuple[ParamSpec, ...] = (
@@ -139,12 +139,12 @@ class SpeedNode(Node):
         self.step: TrackingStep | None = None
         self.parameters = CoreParameters(self, CORE_SPECS, self._configure)
         qos = qos_from_values(local)
-        table_qos = reliable_qos(max(int(local['qos.depth']), 10))
+        tables = table_qos(local)
         self.diagnostics = Diagnostics(self, local['diagnostics.period_s'], self._extra)
         self.markers = VehicleMarkers(local['markers.trajectory_points'],
                                       kmh=self.calibration is not None)
-        self.vehicles_out = Fanout(self.create_publisher(PointCloud2, 'vehicles', table_qos))
-        self.markers_out = Fanout(self.create_publisher(MarkerArray, 'markers', table_qos))
+        self.vehicles_out = Fanout(self.create_publisher(PointCloud2, 'vehicles', tables))
+        self.markers_out = Fanout(self.create_publisher(MarkerArray, 'markers', tables))
         self.overlay_out = Fanout(self.create_publisher(Image, 'overlay', qos))
         self._images: OrderedDict[int, np.ndarray] = OrderedDict()
         self._indices: OrderedDict[int, int] = OrderedDict()
@@ -158,7 +158,7 @@ class SpeedNode(Node):
             self.create_subscription(Image, 'image_raw', self.on_image, qos,
                                      event_callbacks=subscription_events(self, 'image_raw',
                                                                          drops))
-            self.create_subscription(PointCloud2, 'blobs', self.on_blobs, table_qos,
+            self.create_subscription(PointCloud2, 'blobs', self.on_blobs, tables,
                                      event_callbacks=subscription_events(self, 'blobs', drops))
 
     # -- parameters and report ------------------------------------------------------
