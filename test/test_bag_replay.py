@@ -134,7 +134,10 @@ def replay(request, scene, tmp_path_factory) -> dict:
         stack.callback(probe.close)
         nodes = {name: spawn(stack, name, ['--ros-args', '--params-file', params],
                              work / f'{name}.log') for name in NODES}
-        recorder = spawn(stack, 'bag_record', ['-o', recorded, '-s', storage,
+        # transient_local like the nodes (demo parameters): a recorder that
+        # matches speed_node a little late still gets every table.
+        recorder = spawn(stack, 'bag_record', ['-o', recorded, '-s', storage, '--qos',
+                                               '/vehicles=reliable,depth=200,transient_local',
                                                '/vehicles:sensor_msgs/msg/PointCloud2'],
                          work / 'bag_record.log')
         assert wait_for(probe.wired, TIMEOUT, spin=probe.spin), \
