@@ -14,11 +14,11 @@ someone subscribes. Every output carries the header of its image. The
 import sys
 from typing import Any
 
-import cv2
 import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import Image
 
+from vspeed_ros.core.flow import flow_to_bgr, magnitude_squared
 from vspeed_ros.core.frame_pipeline import FlowStep
 from vspeed_ros.core.params import ParamSpec
 from vspeed_ros.ros.codec import CAMERA_ENCODINGS, numpy_to_image
@@ -38,51 +38,6 @@ ALL_SPECS = CORE_SPECS + LOCAL_SPECS
 DESCRIPTION = ('Optical flow of each image_raw frame against the previous one: publishes flow '
                '(32FC2, px/frame), flow_magnitude (32FC1, |V|^2) and flow_viz (bgr8, only '
                'while subscribed).')
-
-
-def flow_to_bgr(flow: np.ndarray, max_px: float) -> np.ndarray:
-    """
-    Render a flow field in colour: hue is the direction, brightness the speed.
-
-    Parameters
-    ----------
-    flow : numpy.ndarray
-        ``(H, W, 2)`` float32 flow in px/frame.
-    max_px : float
-        Magnitude shown at full brightness (larger ones saturate).
-
-    Returns
-    -------
-    numpy.ndarray
-        ``(H, W, 3)`` uint8 BGR image.
-
-    """
-    magnitude, angle = cv2.cartToPolar(flow[..., 0], flow[..., 1], angleInDegrees=True)
-    hsv = np.empty(flow.shape[:2] + (3,), np.uint8)
-    # OpenCV hue runs 0..180 for 0..360 degrees.
-    hsv[..., 0] = (angle / 2.0).astype(np.uint8)
-    hsv[..., 1] = 255
-    hsv[..., 2] = np.clip(magnitude * (255.0 / max_px), 0, 255).astype(np.uint8)
-    return cv2.cvtColor(hsv, cv2.COLOR_HSV2BGR)
-
-
-def squared_magnitude(flow: np.ndarray) -> np.ndarray:
-    """
-    Return ``|V|^2 = u^2 + v^2`` of a flow field.
-
-    Parameters
-    ----------
-    flow : numpy.ndarray
-        ``(H, W, 2)`` float32 flow.
-
-    Returns
-    -------
-    numpy.ndarray
-        ``(H, W)`` float32.
-
-    """
-    u, v = flow[..., 0], flow[..., 1]
-    return u * u + v * v
 
 
 class FlowNode(Node):
@@ -176,7 +131,7 @@ class FlowNode(Node):
             return
         self.flow_out.publish(lambda: numpy_to_image(flow, '32FC2', header), flow, header, index)
         if self.magnitude_out.wanted():
-            magnitude = squared_magnitude(flow)
+            magnitude = magnitude_squared(flow)
             self.magnitude_out.publish(lambda: numpy_to_image(magnitude, '32FC1', header),
                                        magnitude, header)
         if self.viz_out.wanted():

@@ -6,6 +6,7 @@ velocity or the complex velocity ``V = u + i v``; these functions give both
 from the ``(H, W, 2)`` float32 flow every estimator returns.
 """
 
+import cv2
 import numpy as np
 
 from vspeed_ros.core.flow.validation import validate_flow
@@ -89,3 +90,29 @@ def fill_invalid(flow: np.ndarray, value: float = 0.0) -> np.ndarray:
     """
     flow = validate_flow(flow)
     return np.where(np.isnan(flow), np.float32(value), flow).astype(np.float32)
+
+
+def flow_to_bgr(flow: np.ndarray, max_px: float) -> np.ndarray:
+    """
+    Render a flow field in colour: hue is the direction, brightness the speed.
+
+    Parameters
+    ----------
+    flow : numpy.ndarray
+        ``(H, W, 2)`` float32 flow in px/frame.
+    max_px : float
+        Magnitude shown at full brightness (larger ones saturate).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(H, W, 3)`` uint8 BGR image.
+
+    """
+    magnitude, angle = cv2.cartToPolar(flow[..., 0], flow[..., 1], angleInDegrees=True)
+    hsv = np.empty(flow.shape[:2] + (3,), np.uint8)
+    # OpenCV hue runs 0..180 for 0..360 degrees.
+    hsv[..., 0] = (angle / 2.0).astype(np.uint8)
+    hsv[..., 1] = 255
+    hsv[..., 2] = np.clip(magnitude * (255.0 / max_px), 0, 255).astype(np.uint8)
+    return cv2.cvtColor(hsv, cv2.COLOR_HSV2BGR)
