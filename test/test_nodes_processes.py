@@ -22,14 +22,17 @@ import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy
 from sensor_msgs.msg import Image, PointCloud2
 from std_msgs.msg import Header
 from vspeed_ros.core.report import validate_report
 from vspeed_ros.ros.codec import numpy_to_image, seconds_to_stamp
 from vspeed_ros.ros.node_common import reliable_qos
 
+# Lossless replay: reliable, and transient_local so that a link matched late on a loaded
+# machine (flow_node to blob_node, say) still delivers every table from its history.
 REPLAY = ['-p', 'qos.reliability:=reliable', '-p', 'qos.depth:=100',
-          '-p', 'diagnostics.period_s:=0.2']
+          '-p', 'qos.durability:=transient_local', '-p', 'diagnostics.period_s:=0.2']
 
 
 @pytest.fixture(scope='module')
@@ -58,6 +61,7 @@ class Observer:
         rclpy.init(context=self.context)
         self.node = Node('observer', context=self.context)
         qos = reliable_qos(100)
+        qos.durability = DurabilityPolicy.TRANSIENT_LOCAL  # as the nodes under REPLAY
         self.image_pub = self.node.create_publisher(Image, 'image_raw', qos)
         self.vehicles: list[PointCloud2] = []
         self.node.create_subscription(PointCloud2, 'vehicles', self.vehicles.append, qos)

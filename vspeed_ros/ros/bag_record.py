@@ -22,6 +22,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from vspeed_ros.ros.bag_io import BagError, BagWriter, STORAGES
 from vspeed_ros.ros.bag_play import absolute, message_class, parse_qos, QosSpec
+from vspeed_ros.ros.node_common import shutdown_executor
 
 
 def parse_topic(text: str) -> tuple[str, str | None]:
@@ -274,7 +275,7 @@ def main(args: list[str] | None = None) -> int:
     stop = StopFlag()
     signal.signal(signal.SIGTERM, stop)
     signal.signal(signal.SIGINT, stop)
-    node = writer = None
+    node = writer = executor = None
     status = 0
     try:
         node = rclpy.create_node('bag_record')
@@ -310,6 +311,7 @@ def main(args: list[str] | None = None) -> int:
                 print(f'bag_record: closed {options.output} ({counts})', file=sys.stderr)
         if node is not None:
             node.destroy_node()
+        shutdown_executor(executor)
         rclpy.try_shutdown()
     return status
 

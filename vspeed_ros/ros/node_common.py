@@ -32,9 +32,9 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
                                 SetParametersResult)
 import rclpy
 from rclpy.event_handler import SubscriptionEventCallbacks
-from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException, \
-    ParameterUninitializedException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.exceptions import InvalidHandle, InvalidParameterTypeException, \
+    InvalidParameterValueException, ParameterUninitializedException
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -680,6 +680,30 @@ def ros_args_error(err: Exception) -> str:
     return text.split(', at ')[0].strip()
 
 
+def shutdown_executor(executor: Executor | None) -> None:
+    """
+    Shut an executor down while its context still exists.
+
+    An executor and its nodes reference each other, so without this the
+    executor is freed by the cycle collector at interpreter exit, after the
+    context: its ``__del__`` then fails on the destroyed SIGINT guard
+    condition and prints a traceback (``InvalidHandle``) on a clean exit.
+
+    Parameters
+    ----------
+    executor : rclpy.executors.Executor or None
+        The executor; None does nothing.
+
+    """
+    if executor is None:
+        return
+    try:
+        executor.shutdown(timeout_sec=1.0)
+    except InvalidHandle:
+        # The signal's shutdown destroyed a guard condition first: nothing left to free.
+        pass
+
+
 def run_nodes(make_nodes: Callable[[], list[Node]], args: list[str] | None, prog: str,
               description: str, specs: Sequence[ParamSpec],
               until: Callable[[], Future] | None = None) -> int:
@@ -730,6 +754,7 @@ def run_nodes(make_nodes: Callable[[], list[Node]], args: list[str] | None, prog
     parser.parse_args(own_args)
     rclpy.init(args=argv)
     nodes: list[Node] = []
+    executor = None
     try:
         nodes = make_nodes()
         executor = SingleThreadedExecutor()
@@ -752,5 +777,6 @@ def run_nodes(make_nodes: Callable[[], list[Node]], args: list[str] | None, prog
     finally:
         for node in reversed(nodes):
             node.destroy_node()
+        shutdown_executor(executor)
         rclpy.try_shutdown()
     return 0
