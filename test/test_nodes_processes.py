@@ -66,6 +66,7 @@ class Observer:
         self.vehicles: list[PointCloud2] = []
         self.node.create_subscription(PointCloud2, 'vehicles', self.vehicles.append, qos)
         self.speed_frames = -1
+        self.speed_status: dict[str, str] = {}
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._diagnostics, 50)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
@@ -74,6 +75,7 @@ class Observer:
         for status in msg.status:
             if status.name.endswith('speed_node'):
                 values = {kv.key: kv.value for kv in status.values}
+                self.speed_status = values
                 self.speed_frames = int(values['frames'])
 
     def spin(self, seconds: float) -> None:
@@ -117,8 +119,14 @@ def test_separate_processes(tmp_path, estimate_speeds):
                 header = Header(stamp=seconds_to_stamp(500.0 + k / FPS), frame_id='road_cam')
                 observer.image_pub.publish(numpy_to_image(image, 'mono8', header))
                 observer.spin(0.005)
-            assert wait_for(lambda: observer.speed_frames == FRAMES - 1, 90.0,
-                            spin=observer.spin), f'speed_node saw {observer.speed_frames}'
+            if not wait_for(lambda: observer.speed_frames == FRAMES - 1, 90.0,
+                            spin=observer.spin):
+                # What each node said, to tell a lost frame from a refused one.
+                names = ('flow_node', 'blob_node', 'speed_node')
+                logs = {name: (stop(proc), proc.stderr.read()[-1500:])
+                        for name, proc in zip(names, (flow, blobs, speed))}
+                pytest.fail(f'speed_node saw {observer.speed_frames} of {FRAMES - 1} frames: '
+                            f'{observer.speed_status}; {logs}')
             assert all(m.header.frame_id == 'road_cam' for m in observer.vehicles)
             for proc in (flow, blobs, speed):
                 assert stop(proc, signal.SIGINT) == 0, proc.stderr.read()[-2000:]
