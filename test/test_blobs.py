@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from scipy import ndimage
 
 from vspeed_ros.core.blobs import find_blobs
 from vspeed_ros.core.tables import BLOB_DTYPE
@@ -76,6 +77,39 @@ def test_nan_flow_ignored_in_mean_and_bool_mask():
     flow[10, 10] = np.nan
     blob = find_blobs(mask, flow, min_area=1)[0]
     assert (blob['flow_u'], blob['flow_v'], blob['area']) == (1.0, 1.0, 4)
+
+
+@pytest.mark.parametrize('seed', range(4))
+def test_random_masks_match_scipy_labelling(seed):
+    # Blobs anywhere (borders, corners, a small cluster far from the origin) against
+    # an independent labelling: scipy's, 8-connected (its order is by first pixel).
+    rng = np.random.default_rng(seed)
+    shape = (90, 120)
+    mask = (ndimage.gaussian_filter(rng.random(shape), 1.5) > 0.55).astype(np.uint8)
+    if seed == 3:
+        mask[:] = 0
+        mask[50:53, 70:75] = 1
+        mask[60, 100] = 1
+    flow = rng.normal(size=shape + (2,)).astype(np.float32)
+    roi = np.zeros(shape, np.uint8)
+    roi[5:85, 3:110] = 1
+    labels, count = ndimage.label(mask * roi, structure=np.ones((3, 3)))
+    blobs = find_blobs(mask, flow, min_area=1, roi_mask=roi)
+    assert len(blobs) == count > 0
+    inner = ndimage.binary_erosion(roi, np.ones((3, 3)), border_value=1)
+    for k in range(1, count + 1):
+        rows, cols = np.nonzero(labels == k)
+        blob, = blobs[(blobs['x0'] == cols.min()) & (blobs['y0'] == rows.min())
+                      & (blobs['area'] == rows.size)]
+        assert blob['area'] == rows.size
+        assert blob['u'] == pytest.approx(cols.mean()) and blob['v'] == pytest.approx(rows.mean())
+        assert (blob['x0'], blob['y0']) == (cols.min(), rows.min())
+        assert (blob['w'], blob['h']) == (np.ptp(cols) + 1, np.ptp(rows) + 1)
+        assert blob['flow_u'] == pytest.approx(flow[rows, cols, 0].mean(), abs=1e-5)
+        assert blob['flow_v'] == pytest.approx(flow[rows, cols, 1].mean(), abs=1e-5)
+        at_edge = (cols.min() == 0 or rows.min() == 0 or cols.max() == shape[1] - 1
+                   or rows.max() == shape[0] - 1 or not inner[rows, cols].all())
+        assert blob['clipped'] == at_edge
 
 
 def test_empty_mask_gives_empty_table():

@@ -2,9 +2,9 @@
 Blob analysis of a motion mask: one table row per moving region.
 
 Connected regions (8-connectivity) are labelled with OpenCV's Grana
-block-based algorithm (``CCL_GRANA``), which also returns each region's area,
-bounding box and centroid; the mean flow inside each region is a weighted
-``bincount`` over the labels.
+block-based algorithm (``CCL_GRANA``) inside the bounding box of the moving
+pixels, which also returns each region's area, bounding box and centroid;
+the mean flow inside each region is a weighted ``bincount`` over the labels.
 """
 
 import cv2
@@ -48,8 +48,9 @@ def find_blobs(mask: np.ndarray, flow: np.ndarray | None, *, min_area: int = 1,
     -------
     numpy.ndarray
         Structured array of :data:`vspeed_ros.core.tables.BLOB_DTYPE`, one
-        row per blob, in label order (top to bottom, then left to right of
-        each blob's first pixel). ``u, v`` is the centroid of the blob's
+        row per blob, in the label order of Grana's algorithm on the whole
+        frame (by the 2x2 block holding a blob's first pixel, top to bottom
+        and left to right). ``u, v`` is the centroid of the blob's
         pixels, ``x0, y0, w, h`` its bounding box, ``clipped`` 1 when it
         touches the image border or the ROI boundary.
 
@@ -80,8 +81,17 @@ def find_blobs(mask: np.ndarray, flow: np.ndarray | None, *, min_area: int = 1,
         # (inside the image; the image border is tested from the box).
         eroded = cv2.erode(roi, np.ones((3, 3), np.uint8), borderType=cv2.BORDER_REPLICATE)
         border = roi > eroded
+    # Label only the bounding box of the moving pixels (vehicles cover a small part
+    # of a frame), its corner on even coordinates so that Grana's 2x2 blocks, and the
+    # label order, are those of the whole frame; positions are shifted back below.
+    left, top, box_w, box_h = cv2.boundingRect(mask)
+    if box_w == 0 or box_h == 0:
+        return empty_blobs()
+    box_w, box_h = box_w + (left & 1), box_h + (top & 1)
+    left, top = left & ~1, top & ~1
+    rows, cols = slice(top, top + box_h), slice(left, left + box_w)
     count, labels, stats, centroids = cv2.connectedComponentsWithStatsWithAlgorithm(
-        mask, 8, cv2.CV_32S, cv2.CCL_GRANA)
+        np.ascontiguousarray(mask[rows, cols]), 8, cv2.CV_32S, cv2.CCL_GRANA)
     if count <= 1:
         return empty_blobs()
     # Label 0 is the background.
@@ -93,20 +103,20 @@ def find_blobs(mask: np.ndarray, flow: np.ndarray | None, *, min_area: int = 1,
         return empty_blobs()
     blobs = np.zeros(int(keep.sum()), dtype=BLOB_DTYPE)
     selected = np.flatnonzero(keep) + 1
-    x0 = stats[selected, cv2.CC_STAT_LEFT]
-    y0 = stats[selected, cv2.CC_STAT_TOP]
+    x0 = stats[selected, cv2.CC_STAT_LEFT] + left
+    y0 = stats[selected, cv2.CC_STAT_TOP] + top
     w = stats[selected, cv2.CC_STAT_WIDTH]
     h = stats[selected, cv2.CC_STAT_HEIGHT]
-    blobs['u'] = centroids[selected, 0]
-    blobs['v'] = centroids[selected, 1]
+    blobs['u'] = centroids[selected, 0] + left
+    blobs['v'] = centroids[selected, 1] + top
     blobs['x0'], blobs['y0'], blobs['w'], blobs['h'] = x0, y0, w, h
     blobs['area'] = stats[selected, cv2.CC_STAT_AREA]
     if flow is not None:
         # Only the pixels inside some blob are gathered.
         inside = labels > 0
         label_of = labels[inside]
-        u = flow[:, :, 0][inside]
-        v = flow[:, :, 1][inside]
+        u = flow[rows, cols, 0][inside]
+        v = flow[rows, cols, 1][inside]
         finite = np.isfinite(u) & np.isfinite(v)
         label_of, u, v = label_of[finite], u[finite], v[finite]
         # Mean flow of blob b = sum of the flow over its valid pixels / their count.
@@ -118,7 +128,7 @@ def find_blobs(mask: np.ndarray, flow: np.ndarray | None, *, min_area: int = 1,
         blobs['flow_v'] = np.where(n > 0, sv / safe, 0.0)
     clipped = (x0 == 0) | (y0 == 0) | (x0 + w == width) | (y0 + h == height)
     if border is not None:
-        on_border = np.bincount(labels[border], minlength=count) > 0
+        on_border = np.bincount(labels[border[rows, cols]], minlength=count) > 0
         clipped |= on_border[selected]
     blobs['clipped'] = clipped
     return blobs
