@@ -56,8 +56,12 @@ def test_half_scale_with_warm_start_keeps_the_shift():
         np.testing.assert_allclose(interior_median(flow), SHIFT, atol=0.1)
 
 
-def test_scale_one_is_bit_identical_to_the_estimator():
+@pytest.mark.parametrize('colour', [False, True], ids=['mono', 'bgr'])
+def test_scale_one_is_bit_identical_to_the_estimator(colour):
+    # FlowStep converts each frame to intensity once and reuses it as the next prev.
     frames = shifted_frames(3)
+    if colour:
+        frames = [cv2.merge([f, np.roll(f, 3, axis=1), 255 - f]) for f in frames]
     values = validate_params({'flow.scale': 1.0})
     estimator = make_flow_estimator(values['flow.method'],
                                     **group_options(values, f'flow.{values["flow.method"]}'))
@@ -65,6 +69,19 @@ def test_scale_one_is_bit_identical_to_the_estimator():
     assert step.process(frames[0]) is None
     for prev, image in zip(frames, frames[1:]):
         np.testing.assert_array_equal(step.process(image), estimator.compute(prev, image))
+
+
+def test_a_bad_frame_is_refused_and_not_remembered():
+    frames = shifted_frames(3)
+    step = FlowStep({'flow.method': 'dis'})
+    reference = FlowStep({'flow.method': 'dis'})
+    step.process(frames[0])
+    reference.process(frames[0])
+    bad = np.full((HEIGHT, WIDTH), np.nan, np.float32)
+    with pytest.raises(ValueError, match='NaN'):
+        step.process(bad)
+    # The next frame pairs with the last good one, as if the bad one never came.
+    np.testing.assert_array_equal(step.process(frames[1]), reference.process(frames[1]))
 
 
 def test_odd_size_maps_back_with_the_size_ratio():

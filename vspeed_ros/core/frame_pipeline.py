@@ -18,6 +18,7 @@ import numpy as np
 
 from vspeed_ros.core.blobs import find_blobs
 from vspeed_ros.core.flow.estimator import make_flow_estimator
+from vspeed_ros.core.flow.validation import to_intensity
 from vspeed_ros.core.frame import Frame
 from vspeed_ros.core.overlay import draw_overlay
 from vspeed_ros.core.params import group_options, validate_params
@@ -89,13 +90,22 @@ class FlowStep:
         """
         return (max(1, round(self.scale * width)), max(1, round(self.scale * height)))
 
-    def _downscale(self, image: np.ndarray) -> np.ndarray:
-        """Return the frame at :meth:`flow_size` (itself at scale 1)."""
-        height, width = image.shape[:2]
+    def _intensity(self, image: np.ndarray) -> np.ndarray:
+        """
+        Return the frame's float32 intensity at :meth:`flow_size`.
+
+        Converted once per frame: it is the next frame's ``prev`` as it is
+        (at 1280x720 BGR the conversion is a few ms, a tenth of the flow).
+        Intensity is linear in the channels, so downscaling after the
+        conversion is downscaling the colour frame, without its uint8
+        rounding.
+        """
+        intensity = to_intensity(image, 'image')
+        height, width = intensity.shape
         size = self.flow_size(width, height)
         if size == (width, height):
-            return image
-        return cv2.resize(image, size, interpolation=cv2.INTER_AREA)
+            return intensity
+        return cv2.resize(intensity, size, interpolation=cv2.INTER_AREA)
 
     def _upscale(self, flow: np.ndarray, width: int, height: int) -> np.ndarray:
         """Return a small-image flow at ``W x H`` in full-resolution px/frame."""
@@ -124,7 +134,7 @@ class FlowStep:
             :meth:`reset`).
 
         """
-        small = self._downscale(image)
+        small = self._intensity(image)
         prev, prev_shape = self._prev, self._prev_shape
         self._prev, self._prev_shape = small, image.shape
         if prev is None or prev_shape != image.shape:
