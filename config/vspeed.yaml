@@ -274,6 +274,10 @@
       # calibration (large along the view in the far field) and added to meas_noise; 0: off.
       # Range [0, 1000].
       meas_noise_px: 0.0
+      # A lost vehicle waits this long, in seconds, for a new track that starts where it would
+      # be by then, moving the same way, to continue it (same id, one report entry); it is
+      # reported after that. 0: off. Range [0, 60].
+      stitch_s: 2.0
       # A stamp this many seconds before the last one is a jump back (a bag restarted): every track
       # is ended and tracking restarts. Smaller backward steps and duplicates are dropped and
       # counted. Range [0, 1e+06].

@@ -80,12 +80,13 @@ def test_signal_mid_run_exits_cleanly_with_outputs_complete(sig, context, tmp_pa
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(listener)
     try:
-        # Mid-run: bag_record subscribed (a second subscriber of /vehicles), then 10 more
-        # vehicle tables from each graph.
+        # Mid-run: bag_record subscribed (a second subscriber of /vehicles), then 50 more
+        # vehicle tables from each graph (2 s: the graph shows bag_record's reader before
+        # speed_node's writer has matched it, by up to a second on a loaded machine).
         assert wait_for(lambda: listener.count_subscribers('/vehicles') >= 2, 90,
                         spin=lambda t: executor.spin_once(timeout_sec=t))
         got.update(dict.fromkeys(got, 0))
-        running = wait_for(lambda: min(got.values()) >= 10 or any(
+        running = wait_for(lambda: min(got.values()) >= 50 or any(
             p.poll() is not None for p in procs.values()), 90,
             spin=lambda t: executor.spin_once(timeout_sec=t))
         assert running and all(p.poll() is None for p in procs.values()), \

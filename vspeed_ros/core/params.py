@@ -227,6 +227,11 @@ PARAMS: tuple[ParamSpec, ...] = (
               'Kalman measurement noise of the image point, in pixels, mapped to the '
               'road through the calibration (large along the view in the far field) and '
               'added to meas_noise; 0: off.', min=0.0, max=1e3),
+    ParamSpec('tracking.stitch_s', 2.0,
+              'A lost vehicle waits this long, in seconds, for a new track that starts '
+              'where it would be by then, moving the same way, to continue it (same id, '
+              'one report entry); it is reported after that. 0: off.',
+              min=0.0, max=60.0),
     ParamSpec('tracking.backward_reset_s', 1.0,
               'A stamp this many seconds before the last one is a jump back (a bag '
               'restarted): every track is ended and tracking restarts. Smaller '

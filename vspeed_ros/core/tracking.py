@@ -23,7 +23,17 @@ Each frame:
    ``min_hits`` consecutive frames;
 5. a clipped blob after :data:`_LEAVING_AFTER` measured frames means the
    vehicle is leaving the view: no later frame is measured (the part left
-   inside the image no longer moves with the vehicle).
+   inside the image no longer moves with the vehicle);
+6. stitching: a confirmed track that dies is held for ``stitch_s`` seconds
+   before it is reported. A track confirmed in that time whose first
+   position lies where the lost one would be by now, at constant velocity
+   ``p = p_end + v_end (t_0 - t_end)``, within ``gate + k |v_end| (t_0 -
+   t_end)`` along its heading (``k`` = :data:`_STITCH_SPEED_SHARE`, the
+   speed's uncertainty) and ``gate / 2`` across it (less than a lane), and
+   moves the same way (within :data:`_STITCH_MAX_TURN_DEG` and a speed ratio
+   of :data:`_STITCH_MAX_SPEED_RATIO`), continues it:
+   same id, one history (a far vehicle whose blob fades for a second is
+   one vehicle, not two).
 
 Road coordinates are metres when a mapping is given, else the image's own
 pixels (``x = u, y = v``; headings then turn from +u toward +v).
@@ -47,6 +57,14 @@ _INSIDE_SHARE = 0.6
 _CLIPPED_NOISE_FACTOR = 25.0
 # A clipped blob after this many measured frames means the vehicle is leaving.
 _LEAVING_AFTER = 5
+# Stitching: the along-track tolerance grows by this share of the distance the
+# lost track would have covered in the gap (its speed is known to ~25 %).
+_STITCH_SPEED_SHARE = 0.25
+# Stitching: the largest angle between the lost and the new track's velocities.
+_STITCH_MAX_TURN_DEG = 45.0
+# Stitching: the largest ratio of their speeds (the new track's, after min_hits
+# frames, is rough; a vehicle does not double its speed while unseen).
+_STITCH_MAX_SPEED_RATIO = 2.0
 
 
 @dataclass
@@ -330,6 +348,9 @@ class Tracker:
         Image noise of a measured point, pixels, added to ``meas_noise``
         through the mapping's Jacobian (anisotropic: large along the view in
         the far field); 0 turns it off.
+    stitch_s : float
+        Seconds a dead confirmed track waits for a new track to continue it
+        (step 6 above) before it is reported; 0 turns stitching off.
 
     """
 
@@ -338,12 +359,12 @@ class Tracker:
                  gate: float = 5.0, min_iou: float = 0.3, accel_noise: float = 3.0,
                  meas_noise: float = 0.2, iou_weight: float = 1.0,
                  lateral_accel_noise: float | None = None, gate_sigma: float = 0.0,
-                 meas_noise_px: float = 0.0) -> None:
+                 meas_noise_px: float = 0.0, stitch_s: float = 0.0) -> None:
         lateral = accel_noise if lateral_accel_noise is None else lateral_accel_noise
         if (min_hits < 1 or max_coast_s < 0 or gate <= 0 or meas_noise <= 0 or accel_noise <= 0
-                or lateral <= 0 or gate_sigma < 0 or meas_noise_px < 0):
-            raise ValueError('Tracker: min_hits >= 1, max_coast_s >= 0, gate_sigma >= 0 and gate, '
-                             'meas_noise, accel_noise, lateral_accel_noise > 0 are required')
+                or lateral <= 0 or gate_sigma < 0 or meas_noise_px < 0 or stitch_s < 0):
+            raise ValueError('Tracker: min_hits >= 1, max_coast_s, gate_sigma, stitch_s >= 0 and '
+                             'gate, meas_noise, accel_noise, lateral_accel_noise > 0 are required')
         measure_points(np.zeros(0, BLOB_DTYPE), measure_point)   # checks the name
         self.mapping = mapping
         self.measure_point = measure_point
@@ -356,6 +377,7 @@ class Tracker:
         self.lateral_accel_noise = float(lateral)
         self.gate_sigma = float(gate_sigma)
         self.meas_noise_px = float(meas_noise_px)
+        self.stitch_s = float(stitch_s)
         self.meas_var = float(meas_noise) ** 2
         self.iou_weight = float(iou_weight)
         # Initial velocity variance: any plausible speed (60 m/s, or the gate
@@ -363,9 +385,12 @@ class Tracker:
         self.vel_var = (10.0 * self.gate) ** 2
         self._tracks: list[_Track] = []
         self._finished: list[TrackHistory] = []
+        # Dead confirmed tracks waiting stitch_s for a continuation.
+        self._lost: list[_Track] = []
         self._next_id = 1
         self.n_merged_frames = 0
         self.n_split_frames = 0
+        self.n_stitched = 0
 
     # -- public -----------------------------------------------------------------------
 
@@ -405,9 +430,10 @@ class Tracker:
             Every ended vehicle not yet returned by :meth:`pop_finished`.
 
         """
-        for trk in self._tracks:
-            self._end(trk)
-        self._tracks = []
+        # Lost tracks waiting for a continuation are ended too: none can come.
+        ended = self._lost + [trk for trk in self._tracks if trk.confirmed]
+        self._finished.extend(trk.history for trk in ended)
+        self._tracks, self._lost = [], []
         return self.pop_finished()
 
     def update(self, blobs: np.ndarray, stamp: float, frame_index: int) -> np.ndarray:
@@ -436,6 +462,9 @@ class Tracker:
             raise ValueError(f'Tracker.update: blobs must have BLOB_DTYPE, got {blobs.dtype}')
         for trk in self._tracks:
             trk.predict(stamp, self.accel_noise, self.lateral_accel_noise)
+        expired = [trk for trk in self._lost if stamp - trk.history.t[-1] > self.stitch_s]
+        self._lost = [trk for trk in self._lost if trk not in expired]
+        self._finished.extend(trk.history for trk in expired)
         blobs, coast_only, consumed = self._split_merge(blobs)
         u, v = measure_points(blobs, self.measure_point)
         x, y = map_points(self.mapping, u, v, self.measure_point, self.point_height_m)
@@ -451,7 +480,7 @@ class Tracker:
             box = np.array([blobs['x0'][bi], blobs['y0'][bi], blobs['w'][bi], blobs['h'][bi]],
                            np.float64)
             trk.update(z, np.array([u[bi], v[bi]]), box, stamp, meas_cov[bi])
-            if not trk.confirmed and trk.hits >= self.min_hits:
+            if not trk.confirmed and trk.hits >= self.min_hits and not self._stitch(trk):
                 trk.history.track_id = self._next_id
                 self._next_id += 1
             if clipped and sum(trk.history.measured) >= _LEAVING_AFTER:
@@ -492,8 +521,65 @@ class Tracker:
     # -- steps ------------------------------------------------------------------------
 
     def _end(self, trk: _Track) -> None:
-        if trk.confirmed:
+        if not trk.confirmed:
+            return
+        if self.stitch_s > 0.0:
+            self._lost.append(trk)
+        else:
             self._finished.append(trk.history)
+
+    def _stitch(self, trk: _Track) -> bool:
+        """
+        Continue a lost track with a track being confirmed (step 6); True if one was.
+
+        The lost track's last filtered state ``(t_end, p_end, v_end)``
+        predicts ``p = p_end + v_end (t_0 - t_end)`` at the new track's
+        first stamp ``t_0``; the residual of its first position is split
+        along and across the lost heading and must be within the tolerances.
+        The lost track that fits best (sum of the residuals over their
+        tolerances) gives its id and history; the new track keeps its state.
+        """
+        if not self._lost:
+            return False
+        new = trk.history
+        t0, p0 = new.t[0], np.array([new.x[0], new.y[0]])
+        v_new = trk.s[2:4]
+        best, best_cost = None, math.inf
+        for lost in self._lost:
+            old = lost.history
+            gap = t0 - old.t[-1]
+            v_end = np.array([old.vx[-1], old.vy[-1]])
+            speed, speed_new = float(np.hypot(*v_end)), float(np.hypot(*v_new))
+            if gap <= 0.0 or min(speed, speed_new) <= 0.0 \
+                    or max(speed, speed_new) > _STITCH_MAX_SPEED_RATIO * min(speed, speed_new):
+                continue
+            turn = math.degrees(math.acos(np.clip(v_end @ v_new / (speed * speed_new),
+                                                  -1.0, 1.0)))
+            if turn > _STITCH_MAX_TURN_DEG:
+                continue
+            heading = v_end / speed
+            residual = p0 - (np.array([old.fx[-1], old.fy[-1]]) + v_end * gap)
+            along = abs(float(residual @ heading))
+            across = abs(float(residual[0] * -heading[1] + residual[1] * heading[0]))
+            tol_along = self.gate + _STITCH_SPEED_SHARE * speed * gap
+            tol_across = 0.5 * self.gate
+            if along <= tol_along and across <= tol_across:
+                cost = along / tol_along + across / tol_across
+                if cost < best_cost:
+                    best, best_cost = lost, cost
+        if best is None:
+            return False
+        self._lost.remove(best)
+        old = best.history
+        for name in ('frame', 't', 'u', 'v', 'x', 'y', 'fx', 'fy', 'vx', 'vy', 'speed',
+                     'heading', 'measured', 'boxes'):
+            setattr(new, name, getattr(old, name) + getattr(new, name))
+        new.track_id = old.track_id
+        trk.distance += best.distance + math.hypot(new.fx[len(old)] - old.fx[-1],
+                                                   new.fy[len(old)] - old.fy[-1])
+        trk.birth_stamp = best.birth_stamp
+        self.n_stitched += 1
+        return True
 
     def _predicted_boxes(self, tracks: list[_Track]) -> np.ndarray:
         return np.array([_xyxy(trk.box) for trk in tracks], np.float64).reshape(-1, 4)
