@@ -153,6 +153,12 @@ def test_graph_measures_known_speeds_and_keeps_headers(context, tmp_path, refere
         assert graph.got['markers'][-1].markers[0].header.frame_id == 'road_cam'
         assert graph.spin_until(lambda: any(
             s.name == '/speed_node' for a in graph.got['/diagnostics'] for s in a.status), 5.0)
+        status = [s for a in graph.got['/diagnostics'] for s in a.status
+                  if s.name == '/speed_node'][-1]
+        values = {kv.key: kv.value for kv in status.values}
+        # Both vehicles are still in view: live, none reported, none continued.
+        assert (values['live_tracks'], values['vehicles_reported'],
+                values['tracks_stitched']) == ('2', '0', '0')
     finally:
         graph.close()
     report = json.loads(report_path.read_text())

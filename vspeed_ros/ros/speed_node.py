@@ -184,8 +184,11 @@ class SpeedNode(Node):
 
     def _extra(self) -> dict[str, Any]:
         """Return speed_node's own diagnostics values."""
-        live = len(self.step.tracker.live_histories) if self.step is not None else 0
-        return {'live_tracks': live, 'vehicles_reported': self.vehicles_total}
+        tracker = None if self.step is None else self.step.tracker
+        live = 0 if tracker is None else len(tracker.live_histories)
+        stitched = 0 if tracker is None else tracker.n_stitched
+        return {'live_tracks': live, 'vehicles_reported': self.vehicles_total,
+                'tracks_stitched': stitched}
 
     def _report(self, finished: list[TrackHistory]) -> list[str]:
         """
