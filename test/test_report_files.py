@@ -9,7 +9,7 @@ from tracking_scenes import blob_frames, Car, road_camera
 
 from vspeed_ros.core.frame_pipeline import TrackingStep
 from vspeed_ros.core.overlay import draw_overlay
-from vspeed_ros.core.plots import write_plots
+from vspeed_ros.core.plots import road_segments, write_plots
 from vspeed_ros.core.report import accuracy_table, build_report, CSV_COLUMNS, \
     format_accuracy_table, format_vehicle_table, read_truth, read_truth_csv, validate_report, \
     write_report_json, write_vehicles_csv
@@ -141,6 +141,26 @@ def test_plots_are_written(tmp_path, report):
                      'trajectory_3d_id1.png', 'trajectory_3d_id2.png']
     for p in paths:
         assert p.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and p.stat().st_size > 5000
+
+
+def test_a_stitched_track_is_drawn_without_its_gap(tmp_path):
+    # One car unseen for frames 20-44 (0.83 s, longer than max_coast_s), continued by stitching.
+    step = TrackingStep({'tracking.measure_point': 'bottom_centre', 'tracking.stitch_s': 2.0},
+                        road_camera())
+    for i, (t, blobs) in enumerate(blob_frames(CARS[:1], 30.0, 60)):
+        step.process(blobs if not 20 <= i < 45 else blobs[:0], t, i)
+    (entry,) = [step.vehicle_entry(h) for h in step.finish()]
+    frames = np.array([p['frame'] for p in entry['trajectory']])
+    assert frames.min() == 0 and frames.max() == 59 and np.diff(frames).max() > 1
+    segments, speeds = road_segments(entry)
+    # One segment per pair of consecutive frames, none across the gap.
+    assert len(segments) == len(speeds) == int(np.sum(np.diff(frames) == 1))
+    first = {p['frame']: (p['x'], p['y']) for p in entry['trajectory']}
+    ends = {tuple(np.round(seg[1], 6)) for seg in segments}
+    after_gap = frames[1:][np.diff(frames) > 1][0]
+    assert tuple(np.round(first[after_gap], 6)) not in ends
+    report = build_report('scene.avi', 30.0, 60, None, [entry])
+    assert len(write_plots(report, tmp_path)) == 3
 
 
 def test_plots_never_replace_foreign_files_and_leave_no_temporary(tmp_path, report):

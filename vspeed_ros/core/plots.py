@@ -27,6 +27,38 @@ def _points(vehicle: Mapping[str, Any], *keys: str) -> list[np.ndarray]:
             for k in keys]
 
 
+def _broken_at_gaps(frame: np.ndarray, *series: np.ndarray) -> list[np.ndarray]:
+    # A NaN between frames that are not consecutive (a stitched track's gap) breaks
+    # a line there instead of drawing a straight one across frames it never saw.
+    cut = np.flatnonzero(np.diff(frame) > 1) + 1
+    return [np.insert(values, cut, np.nan) for values in (frame, *series)]
+
+
+def road_segments(vehicle: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Return a vehicle's road trajectory as line segments between consecutive frames.
+
+    Parameters
+    ----------
+    vehicle : mapping
+        A report vehicle.
+
+    Returns
+    -------
+    segments : numpy.ndarray
+        ``(M, 2, 2)`` segments ``[[x_k, y_k], [x_k+1, y_k+1]]`` for every pair
+        of consecutive frames (none across a gap of a stitched track).
+    speeds : numpy.ndarray
+        ``(M,)`` filtered speed in m/s (px/s) at each segment's end.
+
+    """
+    frame, x, y, speed = _points(vehicle, 'frame', 'x', 'y', 'speed_mps')
+    pts = np.stack([x, y], axis=1)
+    consecutive = np.diff(frame) == 1
+    segments = np.stack([pts[:-1], pts[1:]], axis=1)[consecutive]
+    return segments.reshape(-1, 2, 2), speed[1:][consecutive]
+
+
 def _speed_units(report: Mapping[str, Any]) -> tuple[bool, float, str]:
     # Image-space reports (no calibration) stay in px/s; road speeds go m/s -> km/h (x 3.6).
     px = report.get('units') == 'px'
@@ -61,7 +93,7 @@ def plot_trajectory_3d(vehicle: Mapping[str, Any], path: str | Path, *,
         The file written.
 
     """
-    frame, u, v = _points(vehicle, 'frame', 'u', 'v')
+    frame, u, v = _broken_at_gaps(*_points(vehicle, 'frame', 'u', 'v'))
     fig = Figure(figsize=(6, 5))
     ax = fig.add_subplot(projection='3d')
     ax.plot(u, frame, v, marker='.', markersize=3)
@@ -98,10 +130,10 @@ def plot_road_trajectories(report: Mapping[str, Any], path: str | Path, *,
     ax = fig.add_subplot()
     segments, speeds = [], []
     for vehicle in report['vehicles']:
-        x, y, s = _points(vehicle, 'x', 'y', 'speed_mps')
-        pts = np.stack([x, y], axis=1)
-        segments.extend(np.stack([pts[:-1], pts[1:]], axis=1))
-        speeds.extend(s[1:] * factor)
+        vehicle_segments, vehicle_speeds = road_segments(vehicle)
+        segments.extend(vehicle_segments)
+        speeds.extend(vehicle_speeds * factor)
+        x, y = _points(vehicle, 'x', 'y')
         if len(x):
             ax.annotate(str(vehicle['id']), (x[-1], y[-1]), fontsize=8)
     if segments:
@@ -151,11 +183,18 @@ def plot_speed_over_time(report: Mapping[str, Any], path: str | Path, *,
     _, factor, unit = _speed_units(report)
     fig = Figure(figsize=(7, 4))
     ax = fig.add_subplot()
+    shown = []
     for vehicle in report['vehicles']:
-        t, s = _points(vehicle, 't', 'speed_mps')
+        _, t, s = _broken_at_gaps(*_points(vehicle, 'frame', 't', 'speed_mps'))
         ax.plot(t, s * factor, label=f'id {vehicle["id"]}')
+        shown.append(s[np.isfinite(s)] * factor)
     if report['vehicles']:
         ax.legend(fontsize=7, ncol=2)
+    values = np.concatenate(shown) if shown else np.zeros(0)
+    if values.size:
+        # The filtered speed of a track's first frames (a two-point start in the
+        # far field) can be ten times the rest: scale to the 98th percentile.
+        ax.set_ylim(0.0, 1.2 * max(float(np.percentile(values, 98.0)), 1e-6))
     ax.set_xlabel('time [s]')
     ax.set_ylabel(f'speed [{unit}]')
     ax.grid(True, alpha=0.3)
