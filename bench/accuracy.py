@@ -48,6 +48,9 @@ SEED_ERRORS = {'replica_single': 'dissertation: mean 0.986 %',
                'replica_pair': 'dissertation: 1.34 % and 0.57 %'}
 MIN_FULL_FRAMES = 10
 MIN_HEIGHT_PX = 8.0
+# The live speed (the filtered speed a vehicles table carries) is scored from a
+# track's third frame on: the default tracking.min_hits 3 gives it its id there.
+LIVE_FROM = 2
 # Segmentation of the toy-scale (sub-pixel to 3 px/frame) replicas.
 TOY_FLOOR = 0.1
 TOY_REFINE = 0.3
@@ -147,6 +150,13 @@ def evaluate(name: str, variant: str, truth: dict, report: dict, lane_width: flo
                      'computed': est, 'abs_error': abs(est - true),
                      'pct_error': 100.0 * abs(est - true) / true if true else float('nan'),
                      'measurable': measurable(vehicle)})
+    # Live speed: |filtered speed - true speed| on each published frame of a match.
+    live = []
+    for i, j in pairs:
+        true_at = {f['frame']: f['speed_mps'] for f in truth['vehicles'][i]['frames']}
+        live.extend(abs(p['speed_mps'] - true_at[p['frame']]) * factor
+                    for p in report['vehicles'][j]['trajectory'][LIVE_FROM:]
+                    if p['frame'] in true_at and p['speed_mps'] is not None)
     wanted = [v['id'] for v in truth['vehicles'] if measurable(v)]
     found = {r['id'] for r in rows if r['measurable']}
     matched_tracks = {j for _, j in pairs}
@@ -162,6 +172,8 @@ def evaluate(name: str, variant: str, truth: dict, report: dict, lane_width: flo
         'max_abs': float(errors.max()) if errors.size else float('nan'),
         'mean_pct': float(pct.mean()) if pct.size else float('nan'),
         'max_pct': float(pct.max()) if pct.size else float('nan'),
+        'live_p50': float(np.percentile(live, 50)) if live else float('nan'),
+        'live_p95': float(np.percentile(live, 95)) if live else float('nan'),
     }
     summary['false_rate'] = (summary['false_tracks'] / summary['n_tracks']
                              if summary['n_tracks'] else 0.0)
@@ -202,6 +214,8 @@ def print_table(result: dict) -> None:
           f'mean |error| {result["mean_abs"]:.3f} {unit}, max {result["max_abs"]:.3f} {unit}, '
           f'mean {result["mean_pct"]:.2f} %  '
           f'{SEED_ERRORS.get(result["scene"], "")}')
+    print(f'live (filtered) speed |error| per published frame: p50 {result["live_p50"]:.2f}, '
+          f'p95 {result["live_p95"]:.2f} {unit}')
     print('targets: ' + ', '.join(f'{k}: {"ok" if v else "MISSED"}' for k, v in missed.items()))
 
 

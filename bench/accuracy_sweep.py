@@ -159,7 +159,8 @@ def main() -> int:
             print(f'{name:15s} recall {result["n_found"]}/{result["n_true"]} false '
                   f'{result["false_tracks"]}/{result["n_tracks"]} mean {result["mean_abs"]:.2f} '
                   f'max {result["max_abs"]:.2f} {result["unit"]} ({result["mean_pct"]:.2f} % / '
-                  f'max {result["max_pct"]:.2f} %)  {setting}', flush=True)
+                  f'max {result["max_pct"]:.2f} %) live p50/p95 {result["live_p50"]:.1f}/'
+                  f'{result["live_p95"]:.1f}  {setting}', flush=True)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / 'sweep.json').write_text(json.dumps(results, indent=1, default=str))
     return 0

@@ -25,8 +25,10 @@ BLOB_DTYPE = np.dtype([
 
 #: One row per live track. ``x, y, z`` road position of the measured point in
 #: metres (REP-103 road frame, z up, road plane z = 0) or pixels when no
-#: calibration is given; ``vx, vy`` filtered velocity and ``speed`` its norm
-#: in m/s (px/s without calibration); ``heading`` direction of motion in
+#: calibration is given; ``vx, vy`` velocity (a least-squares line fit of the
+#: last second of measured positions, the Kalman filter's until it holds five
+#: measured frames) and ``speed`` its norm in m/s (px/s without calibration);
+#: ``heading`` direction of motion in
 #: radians counter-clockwise from +x; ``id`` stable track id; ``u, v`` tracked
 #: image point; ``age`` seconds since the track was born; ``distance`` path
 #: length travelled so far; ``measured`` 1 when this frame counts for speed.

@@ -57,6 +57,10 @@ _INSIDE_SHARE = 0.6
 _CLIPPED_NOISE_FACTOR = 25.0
 # A clipped blob after this many measured frames means the vehicle is leaving.
 _LEAVING_AFTER = 5
+# Live velocity: a line fit over the measured positions of the last second, once it
+# holds this many measured frames (the filter's velocity before).
+_LIVE_WINDOW_S = 1.0
+_LIVE_MIN_FRAMES = 5
 # Stitching: the along-track tolerance grows by this share of the distance the
 # lost track would have covered in the gap (its speed is known to ~25 %).
 _STITCH_SPEED_SHARE = 0.25
@@ -83,9 +87,13 @@ class TrackHistory:
     x, y : list
         Measured road position (predicted while coasting).
     fx, fy, vx, vy : list
-        Filtered road position and velocity.
+        Filtered road position and velocity (Kalman).
+    live_vx, live_vy : list
+        The live velocity of the frame (:meth:`_Track.live_velocity`: a line
+        fit of the last second of measured positions, else the filter's).
     speed, heading : list
-        Filtered speed and heading (radians, counter-clockwise from +x).
+        Its norm and direction (radians, counter-clockwise from +x): what
+        the vehicles table carried on that frame.
     measured : list of bool
         True where the frame counts for the vehicle's speed: a whole blob,
         not clipped, not merged with another vehicle, not coasting.
@@ -105,6 +113,8 @@ class TrackHistory:
     fy: list = field(default_factory=list)
     vx: list = field(default_factory=list)
     vy: list = field(default_factory=list)
+    live_vx: list = field(default_factory=list)
+    live_vy: list = field(default_factory=list)
     speed: list = field(default_factory=list)
     heading: list = field(default_factory=list)
     measured: list = field(default_factory=list)
@@ -133,8 +143,8 @@ class TrackHistory:
             which becomes ``(N, 4)``.
 
         """
-        names = ('frame', 't', 'u', 'v', 'x', 'y', 'fx', 'fy', 'vx', 'vy',
-                 'speed', 'heading', 'measured')
+        names = ('frame', 't', 'u', 'v', 'x', 'y', 'fx', 'fy', 'vx', 'vy', 'live_vx',
+                 'live_vy', 'speed', 'heading', 'measured')
         out = {name: np.asarray(getattr(self, name)) for name in names}
         out['measured'] = out['measured'].astype(bool)
         out['boxes'] = np.asarray(self.boxes, np.float64).reshape(-1, 4)
@@ -236,11 +246,37 @@ class _Track:
         self.last_stamp = stamp
         self.hits += 1
 
+    def live_velocity(self) -> np.ndarray:
+        """
+        Return the velocity a vehicles table carries now.
+
+        The least-squares slope of the measured positions over the last
+        :data:`_LIVE_WINDOW_S` seconds, ``v = sum (t - t_mean)(p - p_mean) /
+        sum (t - t_mean)^2`` (x and y apart), once :data:`_LIVE_MIN_FRAMES`
+        measured frames are in the window: it has no memory of the track's
+        start, where the filter's two-point velocity of a far-field blob can
+        be several times the speed. Before that, and while coasting without
+        enough measured frames, the filter's velocity.
+        """
+        hist = self.history
+        t_now = hist.t[-1]
+        picked = []
+        for k in range(len(hist) - 1, -1, -1):
+            if t_now - hist.t[k] > _LIVE_WINDOW_S:
+                break
+            if hist.measured[k]:
+                picked.append(k)
+        if len(picked) < _LIVE_MIN_FRAMES:
+            return self.s[2:4].copy()
+        t = np.array([hist.t[k] for k in picked])
+        xy = np.array([(hist.x[k], hist.y[k]) for k in picked])
+        dt = t - t.mean()
+        return (dt @ (xy - xy.mean(axis=0))) / (dt @ dt)
+
     def record(self, frame: int, stamp: float, z: np.ndarray, measured: bool) -> None:
         hist = self.history
         if len(hist):
             self.distance += math.hypot(self.s[0] - hist.fx[-1], self.s[1] - hist.fy[-1])
-        speed = math.hypot(self.s[2], self.s[3])
         hist.frame.append(int(frame))
         hist.t.append(float(stamp))
         hist.u.append(float(self.uv[0]))
@@ -251,10 +287,13 @@ class _Track:
         hist.fy.append(float(self.s[1]))
         hist.vx.append(float(self.s[2]))
         hist.vy.append(float(self.s[3]))
-        hist.speed.append(speed)
-        hist.heading.append(math.atan2(self.s[3], self.s[2]))
         hist.measured.append(bool(measured))
         hist.boxes.append(tuple(float(b) for b in self.box))
+        live = self.live_velocity()
+        hist.live_vx.append(float(live[0]))
+        hist.live_vy.append(float(live[1]))
+        hist.speed.append(math.hypot(live[0], live[1]))
+        hist.heading.append(math.atan2(live[1], live[0]))
 
 
 def _boxes(blobs: np.ndarray) -> np.ndarray:
@@ -571,8 +610,8 @@ class Tracker:
             return False
         self._lost.remove(best)
         old = best.history
-        for name in ('frame', 't', 'u', 'v', 'x', 'y', 'fx', 'fy', 'vx', 'vy', 'speed',
-                     'heading', 'measured', 'boxes'):
+        for name in ('frame', 't', 'u', 'v', 'x', 'y', 'fx', 'fy', 'vx', 'vy', 'live_vx',
+                     'live_vy', 'speed', 'heading', 'measured', 'boxes'):
             setattr(new, name, getattr(old, name) + getattr(new, name))
         new.track_id = old.track_id
         trk.distance += best.distance + math.hypot(new.fx[len(old)] - old.fx[-1],
@@ -720,7 +759,7 @@ class Tracker:
         for row, trk in zip(table, live):
             hist = trk.history
             row['x'], row['y'], row['z'] = trk.s[0], trk.s[1], 0.0
-            row['vx'], row['vy'] = trk.s[2], trk.s[3]
+            row['vx'], row['vy'] = hist.live_vx[-1], hist.live_vy[-1]
             row['speed'] = hist.speed[-1]
             row['heading'] = hist.heading[-1]
             row['id'] = hist.track_id
