@@ -214,7 +214,7 @@ def print_table(result: dict) -> None:
           f'mean |error| {result["mean_abs"]:.3f} {unit}, max {result["max_abs"]:.3f} {unit}, '
           f'mean {result["mean_pct"]:.2f} %  '
           f'{SEED_ERRORS.get(result["scene"], "")}')
-    print(f'live (filtered) speed |error| per published frame: p50 {result["live_p50"]:.2f}, '
+    print(f'live speed |error| per published frame: p50 {result["live_p50"]:.2f}, '
           f'p95 {result["live_p95"]:.2f} {unit}')
     print('targets: ' + ', '.join(f'{k}: {"ok" if v else "MISSED"}' for k, v in missed.items()))
 
