@@ -8,7 +8,7 @@ PNGs), so plotting works headless and in threads.
   frame number in 3D (the seed's figures 17 and 25: u, v and frame);
 * ``road_trajectories.png``: every trajectory on the road plane, top-down, in
   metres (pixels without calibration), coloured by speed;
-* ``speed_over_time.png``: filtered speed against time, one line per vehicle.
+* ``speed_over_time.png``: live speed (what the vehicles table carried) against time, one line per vehicle.
 """
 
 from pathlib import Path
@@ -49,7 +49,7 @@ def road_segments(vehicle: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray]:
         ``(M, 2, 2)`` segments ``[[x_k, y_k], [x_k+1, y_k+1]]`` for every pair
         of consecutive frames (none across a gap of a stitched track).
     speeds : numpy.ndarray
-        ``(M,)`` filtered speed in m/s (px/s) at each segment's end.
+        ``(M,)`` live speed in m/s (px/s) at each segment's end.
 
     """
     frame, x, y, speed = _points(vehicle, 'frame', 'x', 'y', 'speed_mps')
@@ -142,7 +142,7 @@ def plot_road_trajectories(report: Mapping[str, Any], path: str | Path, *,
         finite = values[np.isfinite(values)]
         lines.set_array(np.nan_to_num(values))
         if finite.size:
-            # Colour range from the 2nd..98th percentile: the filtered speed of
+            # Colour range from the 2nd..98th percentile: the speed of
             # a track's first frames (before the filter settles) must not
             # flatten every other vehicle into one colour.
             low, high = np.percentile(finite, [2.0, 98.0])
@@ -163,7 +163,7 @@ def plot_road_trajectories(report: Mapping[str, Any], path: str | Path, *,
 def plot_speed_over_time(report: Mapping[str, Any], path: str | Path, *,
                          overwrite: bool = False) -> Path:
     """
-    Plot each vehicle's filtered speed against time.
+    Plot each vehicle's live speed against time.
 
     Parameters
     ----------
@@ -192,7 +192,7 @@ def plot_speed_over_time(report: Mapping[str, Any], path: str | Path, *,
         ax.legend(fontsize=7, ncol=2)
     values = np.concatenate(shown) if shown else np.zeros(0)
     if values.size:
-        # The filtered speed of a track's first frames (a two-point start in the
+        # The speed of a track's first frames (the filter's two-point start in the
         # far field) can be ten times the rest: scale to the 98th percentile.
         ax.set_ylim(0.0, 1.2 * max(float(np.percentile(values, 98.0)), 1e-6))
     ax.set_xlabel('time [s]')
