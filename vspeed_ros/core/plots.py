@@ -8,7 +8,8 @@ PNGs), so plotting works headless and in threads.
   frame number in 3D (the seed's figures 17 and 25: u, v and frame);
 * ``road_trajectories.png``: every trajectory on the road plane, top-down, in
   metres (pixels without calibration), coloured by speed;
-* ``speed_over_time.png``: live speed (what the vehicles table carried) against time, one line per vehicle.
+* ``speed_over_time.png``: live speed (what the vehicles table carried) against
+  time, one line per vehicle.
 """
 
 from pathlib import Path
