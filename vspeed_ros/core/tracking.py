@@ -39,7 +39,7 @@ Road coordinates are metres when a mapping is given, else the image's own
 pixels (``x = u, y = v``; headings then turn from +u toward +v).
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 import math
 from typing import Any
 
@@ -131,6 +131,21 @@ class TrackHistory:
 
         """
         return len(self.frame)
+
+    def prepend(self, earlier: 'TrackHistory') -> None:
+        """
+        Put the history of the same vehicle's earlier track before this one (stitching).
+
+        Parameters
+        ----------
+        earlier : TrackHistory
+            The lost track's history; its id becomes this one's.
+
+        """
+        for item in fields(self):
+            if item.name != 'track_id':
+                setattr(self, item.name, getattr(earlier, item.name) + getattr(self, item.name))
+        self.track_id = earlier.track_id
 
     def arrays(self) -> dict[str, np.ndarray]:
         """
@@ -610,10 +625,7 @@ class Tracker:
             return False
         self._lost.remove(best)
         old = best.history
-        for name in ('frame', 't', 'u', 'v', 'x', 'y', 'fx', 'fy', 'vx', 'vy', 'live_vx',
-                     'live_vy', 'speed', 'heading', 'measured', 'boxes'):
-            setattr(new, name, getattr(old, name) + getattr(new, name))
-        new.track_id = old.track_id
+        new.prepend(old)
         trk.distance += best.distance + math.hypot(new.fx[len(old)] - old.fx[-1],
                                                    new.fy[len(old)] - old.fy[-1])
         trk.birth_stamp = best.birth_stamp
