@@ -214,7 +214,8 @@ def run(args: argparse.Namespace) -> int:
         try:
             calibration = load_calibration(args.calibration)
         except (ValueError, OSError) as err:
-            raise EstimateError(f'{args.calibration}: {err}') from err
+            # load_calibration's messages already start with the file name.
+            raise EstimateError(str(err)) from err
     truth = None
     if args.truth:
         try:

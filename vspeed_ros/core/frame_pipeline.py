@@ -20,6 +20,7 @@ from vspeed_ros.core.blobs import find_blobs
 from vspeed_ros.core.flow.estimator import make_flow_estimator
 from vspeed_ros.core.flow.validation import to_intensity
 from vspeed_ros.core.frame import Frame
+from vspeed_ros.core.measure_point import plane_height
 from vspeed_ros.core.overlay import draw_overlay
 from vspeed_ros.core.params import group_options, validate_params
 from vspeed_ros.core.report import vehicle_record
@@ -202,9 +203,8 @@ class BlobStep:
         self._roi_mask: np.ndarray | None = None
         #: The calibration mapping used for road-unit thresholds (None: image units).
         self.mapping = mapping if space == 'road' else None
-        self.plane_height = (values['tracking.point_height_m']
-                             if values['tracking.measure_point'] == 'centroid_at_height'
-                             else 0.0)
+        self.plane_height = plane_height(values['tracking.measure_point'],
+                                         values['tracking.point_height_m'])
         self._scale: RoadScale | None = None
 
     def road_scale(self, width: int, height: int) -> RoadScale | None:

@@ -67,6 +67,26 @@ def measure_points(blobs: np.ndarray, method: str = DEFAULT_MEASURE_POINT
     return blobs['u'].astype(np.float64), blobs['v'].astype(np.float64)
 
 
+def plane_height(method: str, height: float) -> float:
+    """
+    Return the height of the road-parallel plane a measured point is mapped onto.
+
+    Parameters
+    ----------
+    method : str
+        A :func:`measure_points` method.
+    height : float
+        ``tracking.point_height_m``, metres.
+
+    Returns
+    -------
+    float
+        ``height`` for ``'centroid_at_height'``, else 0 (the road plane).
+
+    """
+    return float(height) if method == 'centroid_at_height' else 0.0
+
+
 def map_points(mapping: Any, u: np.ndarray, v: np.ndarray, method: str = DEFAULT_MEASURE_POINT,
                height: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """
@@ -95,7 +115,7 @@ def map_points(mapping: Any, u: np.ndarray, v: np.ndarray, method: str = DEFAULT
     """
     if mapping is None:
         return np.asarray(u, np.float64).copy(), np.asarray(v, np.float64).copy()
-    z = height if method == 'centroid_at_height' else 0.0
+    z = plane_height(method, height)
     if len(u) == 0:
         return np.zeros(0), np.zeros(0)
     x, y = mapping.image_to_road(np.asarray(u, np.float64), np.asarray(v, np.float64),

@@ -28,10 +28,26 @@ def _points(vehicle: Mapping[str, Any], *keys: str) -> list[np.ndarray]:
             for k in keys]
 
 
+def _gaps(frame: np.ndarray) -> np.ndarray:
+    # True between two trajectory points whose frames are not consecutive (the
+    # gap of a stitched track, where it was never seen).
+    return np.diff(frame) > 1
+
+
+def _speed_range(values: np.ndarray) -> tuple[float, float] | None:
+    # 2nd and 98th percentiles of the finite speeds: a track's first frames (the
+    # filter's two-point start in the far field) can be ten times the rest and
+    # must not flatten every other vehicle into one colour or one line.
+    finite = values[np.isfinite(values)]
+    if not finite.size:
+        return None
+    low, high = np.percentile(finite, [2.0, 98.0])
+    return float(low), max(float(high), float(low) + 1e-6)
+
+
 def _broken_at_gaps(frame: np.ndarray, *series: np.ndarray) -> list[np.ndarray]:
-    # A NaN between frames that are not consecutive (a stitched track's gap) breaks
-    # a line there instead of drawing a straight one across frames it never saw.
-    cut = np.flatnonzero(np.diff(frame) > 1) + 1
+    # A NaN at each gap breaks a line there instead of drawing a straight one across it.
+    cut = np.flatnonzero(_gaps(frame)) + 1
     return [np.insert(values, cut, np.nan) for values in (frame, *series)]
 
 
@@ -55,7 +71,7 @@ def road_segments(vehicle: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray]:
     """
     frame, x, y, speed = _points(vehicle, 'frame', 'x', 'y', 'speed_mps')
     pts = np.stack([x, y], axis=1)
-    consecutive = np.diff(frame) == 1
+    consecutive = ~_gaps(frame)
     segments = np.stack([pts[:-1], pts[1:]], axis=1)[consecutive]
     return segments.reshape(-1, 2, 2), speed[1:][consecutive]
 
@@ -140,14 +156,10 @@ def plot_road_trajectories(report: Mapping[str, Any], path: str | Path, *,
     if segments:
         lines = LineCollection(segments, cmap='viridis', linewidths=2)
         values = np.asarray(speeds, np.float64)
-        finite = values[np.isfinite(values)]
         lines.set_array(np.nan_to_num(values))
-        if finite.size:
-            # Colour range from the 2nd..98th percentile: the speed of
-            # a track's first frames (before the filter settles) must not
-            # flatten every other vehicle into one colour.
-            low, high = np.percentile(finite, [2.0, 98.0])
-            lines.set_clim(low, max(high, low + 1e-6))
+        colour_range = _speed_range(values)
+        if colour_range is not None:
+            lines.set_clim(*colour_range)
         ax.add_collection(lines)
         fig.colorbar(lines, ax=ax, label=f'speed [{unit}]')
         ax.autoscale()
@@ -188,14 +200,12 @@ def plot_speed_over_time(report: Mapping[str, Any], path: str | Path, *,
     for vehicle in report['vehicles']:
         _, t, s = _broken_at_gaps(*_points(vehicle, 'frame', 't', 'speed_mps'))
         ax.plot(t, s * factor, label=f'id {vehicle["id"]}')
-        shown.append(s[np.isfinite(s)] * factor)
+        shown.append(s * factor)
     if report['vehicles']:
         ax.legend(fontsize=7, ncol=2)
-    values = np.concatenate(shown) if shown else np.zeros(0)
-    if values.size:
-        # The speed of a track's first frames (the filter's two-point start in the
-        # far field) can be ten times the rest: scale to the 98th percentile.
-        ax.set_ylim(0.0, 1.2 * max(float(np.percentile(values, 98.0)), 1e-6))
+    speed_range = _speed_range(np.concatenate(shown) if shown else np.zeros(0))
+    if speed_range is not None:
+        ax.set_ylim(0.0, 1.2 * speed_range[1])
     ax.set_xlabel('time [s]')
     ax.set_ylabel(f'speed [{unit}]')
     ax.grid(True, alpha=0.3)

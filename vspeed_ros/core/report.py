@@ -227,7 +227,7 @@ def write_report_json(path: str | Path, report: Mapping[str, Any], *,
     return write_text_atomic(path, text, overwrite)
 
 
-def vehicles_csv_text(report: Mapping[str, Any]) -> str:
+def vehicles_csv_text(report: Mapping[str, Any], *, header: bool = True) -> str:
     """
     Return the per-vehicle CSV of a report, one row per vehicle.
 
@@ -235,16 +235,20 @@ def vehicles_csv_text(report: Mapping[str, Any]) -> str:
     ----------
     report : mapping
         From :func:`build_report`.
+    header : bool
+        Start with the header line :data:`CSV_COLUMNS` (False: rows to
+        append to a file that has it).
 
     Returns
     -------
     str
-        CSV text with the header :data:`CSV_COLUMNS`; empty cells for null.
+        CSV text; empty cells for null.
 
     """
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator='\n')
-    writer.writerow(CSV_COLUMNS)
+    if header:
+        writer.writerow(CSV_COLUMNS)
     for vehicle in report['vehicles']:
         writer.writerow(['' if vehicle.get(c) is None else vehicle.get(c)
                          for c in CSV_COLUMNS])

@@ -158,9 +158,8 @@ class TrackHistory:
             which becomes ``(N, 4)``.
 
         """
-        names = ('frame', 't', 'u', 'v', 'x', 'y', 'fx', 'fy', 'vx', 'vy', 'live_vx',
-                 'live_vy', 'speed', 'heading', 'measured')
-        out = {name: np.asarray(getattr(self, name)) for name in names}
+        out = {item.name: np.asarray(getattr(self, item.name)) for item in fields(self)
+               if item.name not in ('track_id', 'boxes')}
         out['measured'] = out['measured'].astype(bool)
         out['boxes'] = np.asarray(self.boxes, np.float64).reshape(-1, 4)
         return out
@@ -516,9 +515,9 @@ class Tracker:
             raise ValueError(f'Tracker.update: blobs must have BLOB_DTYPE, got {blobs.dtype}')
         for trk in self._tracks:
             trk.predict(stamp, self.accel_noise, self.lateral_accel_noise)
-        expired = [trk for trk in self._lost if stamp - trk.history.t[-1] > self.stitch_s]
-        self._lost = [trk for trk in self._lost if trk not in expired]
-        self._finished.extend(trk.history for trk in expired)
+        waiting = [trk for trk in self._lost if stamp - trk.history.t[-1] <= self.stitch_s]
+        self._finished.extend(trk.history for trk in self._lost if trk not in waiting)
+        self._lost = waiting
         blobs, coast_only, consumed = self._split_merge(blobs)
         u, v = measure_points(blobs, self.measure_point)
         x, y = map_points(self.mapping, u, v, self.measure_point, self.point_height_m)

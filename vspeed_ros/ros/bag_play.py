@@ -22,11 +22,10 @@ from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
 
 from vspeed_ros.ros.bag_io import BagError, BagReader, deserialize, typestore
-from vspeed_ros.ros.node_common import ros_args_error
+from vspeed_ros.ros.node_common import non_ros_args
 
 #: QoS of played topics unless ``--qos`` says otherwise: reliable, keep last.
 DEFAULT_DEPTH = 100
@@ -485,11 +484,8 @@ def _run(bag: BagReader, topics: dict[str, str], remap: dict[str, str],
         Exit status.
 
     """
-    try:
-        # Parsed first: rclpy.init would log rcl's error and raise a bare RCLError.
-        remove_ros_args(['bag_play', *ros_args])
-    except _rclpy.RCLInvalidROSArgsError as err:
-        print(f'bag_play: invalid ROS arguments: {ros_args_error(err)}', file=sys.stderr)
+    # Parsed first: rclpy.init would log rcl's error and raise a bare RCLError.
+    if non_ros_args('bag_play', ['bag_play', *ros_args]) is None:
         return 1
     rclpy.init(args=['bag_play', *ros_args])
     node = None

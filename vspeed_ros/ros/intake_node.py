@@ -33,7 +33,6 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.task import Future
-from rclpy.utilities import remove_ros_args
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 from std_msgs.msg import Header
 
@@ -44,7 +43,7 @@ from vspeed_ros.ros.codec import camera_info_from_calibration, \
     compressed_to_numpy, DEFAULT_MAX_PIXELS, image_to_numpy, ImageDecodeError, \
     numpy_to_image, to_bgr
 from vspeed_ros.ros.node_common import declare_specs, DIAGNOSTICS_SPECS, format_parameters, \
-    qos_from_values, QOS_SPECS, ros_args_error, table_qos
+    non_ros_args, qos_from_values, QOS_SPECS, table_qos
 
 #: The parameters of intake_node (plus qos.* and diagnostics.period_s).
 INTAKE_SPECS: tuple[ParamSpec, ...] = (
@@ -481,10 +480,8 @@ def main(args: list[str] | None = None) -> int:
 
     """
     argv = list(sys.argv if args is None else args)
-    try:
-        user_args = remove_ros_args(argv)[1:]
-    except _rclpy.RCLInvalidROSArgsError as err:
-        print(f'intake_node: invalid ROS arguments: {ros_args_error(err)}', file=sys.stderr)
+    user_args = non_ros_args('intake_node', argv)
+    if user_args is None:
         return 1
     if user_args:
         if user_args[0] in ('-h', '--help'):

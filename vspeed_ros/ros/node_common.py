@@ -680,6 +680,34 @@ def ros_args_error(err: Exception) -> str:
     return text.split(', at ')[0].strip()
 
 
+def non_ros_args(prog: str, argv: list[str]) -> list[str] | None:
+    """
+    Return the arguments of a command line outside ``--ros-args``, or None if those are bad.
+
+    A missing or unparsable ``--params-file`` (rcl also refuses YAML
+    aliases) is reported as one line, ``PROG: invalid ROS arguments: ...``,
+    on stderr; the caller then exits with status 1.
+
+    Parameters
+    ----------
+    prog : str
+        Program name for the message.
+    argv : list of str
+        Command line including the program name.
+
+    Returns
+    -------
+    list of str or None
+        The non-ROS arguments after the program name; None after an error.
+
+    """
+    try:
+        return remove_ros_args(argv)[1:]
+    except _rclpy.RCLInvalidROSArgsError as err:
+        print(f'{prog}: invalid ROS arguments: {ros_args_error(err)}', file=sys.stderr)
+        return None
+
+
 def shutdown_executor(executor: Executor | None) -> None:
     """
     Shut an executor down while its context still exists.
@@ -745,11 +773,8 @@ def run_nodes(make_nodes: Callable[[], list[Node]], args: list[str] | None, prog
         usage=f'{prog} [-h] [--ros-args [-r from:=to] [-p name:=value] '
               f'[--params-file FILE] ...]',
         formatter_class=argparse.RawDescriptionHelpFormatter)
-    try:
-        own_args = remove_ros_args(argv)[1:]
-    except _rclpy.RCLInvalidROSArgsError as err:
-        # A missing or unparsable --params-file (rcl refuses YAML aliases): one line, exit 1.
-        print(f'{prog}: invalid ROS arguments: {ros_args_error(err)}', file=sys.stderr)
+    own_args = non_ros_args(prog, argv)
+    if own_args is None:
         return 1
     parser.parse_args(own_args)
     rclpy.init(args=argv)

@@ -322,7 +322,7 @@ class SpeedNode(Node):
         if not new:
             return
         # Rows only: the header line is in the file already.
-        text = vehicles_csv_text({'vehicles': new}).split('\n', 1)[1]
+        text = vehicles_csv_text({'vehicles': new}, header=False)
         with open(path, 'a', encoding='utf-8') as stream:
             stream.write(text)
         self._csv_rows += len(new)
