@@ -32,6 +32,7 @@ os.environ.setdefault('NUMBA_NUM_THREADS', _POOL)
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
+from vspeed_ros.core.allocator import keep_freed_memory  # noqa: E402
 from vspeed_ros.core.blobs import find_blobs  # noqa: E402
 from vspeed_ros.core.flow import make_flow_estimator  # noqa: E402
 from vspeed_ros.core.flow.hs_kernels import hs_coefficients, hs_jacobi  # noqa: E402
@@ -323,6 +324,9 @@ def main(argv: list[str] | None = None) -> int:
             print(f'bench/flow.py: --sizes {args.sizes!r}: expected WxH[,WxH...]',
                   file=sys.stderr)
             return 2
+    # As the nodes and estimate do; VSPEED_MALLOC=system measures glibc's default.
+    kept = keep_freed_memory()
+    log(f"[bench] allocator: {'freed memory kept' if kept else 'the C library policy'}")
     log('[bench] memory-copy bandwidth')
     bandwidth = copy_bandwidth()
     jacobi = {}
@@ -337,7 +341,8 @@ def main(argv: list[str] | None = None) -> int:
     flow = speed(sizes, args.repeats, variants)
     log(f'[bench] accuracy at {acc_w}x{acc_h}')
     errors = accuracy(acc_w, acc_h, variants)
-    report = {'threads': int(args.threads), 'copy_bandwidth_gbps': bandwidth,
+    report = {'threads': int(args.threads), 'freed_memory_kept': kept,
+              'copy_bandwidth_gbps': bandwidth,
               'jacobi_bytes_per_pixel': JACOBI_BYTES_PER_PIXEL, 'jacobi': jacobi,
               'segmentation_ms': segmentation, 'flow_ms': flow,
               'accuracy_size': f'{acc_w}x{acc_h}', 'endpoint_error_px': errors,
@@ -362,7 +367,8 @@ def print_table(report: dict, sizes) -> None:
 
     """
     keys = [f'{w}x{h}' for w, h in sizes]
-    print(f"threads: {report['threads']}, memory-copy bandwidth "
+    allocator = 'freed memory kept' if report['freed_memory_kept'] else 'C library policy'
+    print(f"threads: {report['threads']}, allocator: {allocator}, memory-copy bandwidth "
           f"{report['copy_bandwidth_gbps']:.1f} GB/s (read + write)")
     print(f"\n{'ms/frame (best of N)':<20}" + ''.join(f'{k:>12}' for k in keys))
     for label, row in report['flow_ms'].items():
