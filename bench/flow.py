@@ -3,7 +3,8 @@
 Benchmark of the motion core: flow methods, the Jacobi sweep, segmentation.
 
 Not a test. Prints a table (ms/frame per method and size, ms per Jacobi
-iteration against the memory floor, segmentation + blobs, endpoint errors on
+iteration, blocked as the flow runs it and one pass per sweep, against the
+memory floor of one pass per sweep; segmentation + blobs; endpoint errors on
 the synthetic cases) and writes JSON with --json. Single-threaded by default
 (numba and OpenCV threads set to 1) for the one-core targets;
 ``--hs-threads 1,2`` times the Horn-Schunck variants at each of those values
@@ -30,12 +31,14 @@ if '--hs-threads' in sys.argv:
 os.environ.setdefault('NUMBA_NUM_THREADS', _POOL)
 
 import cv2  # noqa: E402
+import numba  # noqa: E402
 import numpy as np  # noqa: E402
 
 from vspeed_ros.core.allocator import keep_freed_memory  # noqa: E402
 from vspeed_ros.core.blobs import find_blobs  # noqa: E402
 from vspeed_ros.core.flow import make_flow_estimator  # noqa: E402
-from vspeed_ros.core.flow.hs_kernels import hs_coefficients, hs_jacobi  # noqa: E402
+from vspeed_ros.core.flow.hs_kernels import (hs_coefficients, hs_jacobi,  # noqa: E402
+                                             hs_jacobi_parallel)
 from vspeed_ros.core.flow.synthetic import (endpoint_error, shifted_pair,  # noqa: E402
                                             side_by_side_pair, vehicle_pair)
 from vspeed_ros.core.segmentation import MotionSegmenter  # noqa: E402
@@ -56,8 +59,10 @@ VARIANTS = (
 #: Methods that take the ``threads`` option (--hs-threads).
 THREADED_METHODS = ('hs', 'hs_pyramid')
 SHIFTS = ((0.5, 0.0), (2.0, 0.0), (1.3, -0.7))
-# Bytes one Jacobi sweep touches per pixel: reads ax, ay, at, u, v and
-# writes u, v, float32 each (neighbours come from cache).
+# Bytes one Jacobi sweep touches per pixel when it is a pass over the image:
+# reads ax, ay, at, u, v and writes u, v, float32 each (neighbours come from
+# cache). The blocked kernel makes one pass per BLOCK_SWEEPS sweeps, so it can
+# beat this floor.
 JACOBI_BYTES_PER_PIXEL = 7 * 4
 
 
@@ -124,7 +129,8 @@ def copy_bandwidth(megabytes: int = 128) -> float:
     return 2 * source.nbytes / (best / 1000.0) / 1e9
 
 
-def jacobi_ms(width: int, height: int, iterations: int = 50) -> float:
+def jacobi_ms(width: int, height: int, iterations: int = 50,
+              blocked: bool = True) -> float:
     """
     Return the time of one Jacobi sweep in ms.
 
@@ -134,6 +140,10 @@ def jacobi_ms(width: int, height: int, iterations: int = 50) -> float:
         Image size.
     iterations : int
         Sweeps per timed call.
+    blocked : bool
+        The serial kernel, ``BLOCK_SWEEPS`` sweeps per pass over the image
+        (what the flow runs); False: one pass per sweep (the row-parallel
+        kernel on one thread), the memory floor's model.
 
     Returns
     -------
@@ -148,7 +158,15 @@ def jacobi_ms(width: int, height: int, iterations: int = 50) -> float:
     ax, ay, at = (np.empty_like(e1) for _ in range(3))
     hs_coefficients(e1, e2, zero, zero, 1e-3, False, ax, ay, at)
     buffers = [np.zeros_like(e1) for _ in range(4)]
-    return timed(lambda: hs_jacobi(ax, ay, at, *buffers, iterations), 5) / iterations
+    if blocked:
+        return timed(lambda: hs_jacobi(ax, ay, at, *buffers, iterations), 5) / iterations
+    previous = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        return timed(lambda: hs_jacobi_parallel(ax, ay, at, *buffers, iterations),
+                     5) / iterations
+    finally:
+        numba.set_num_threads(previous)
 
 
 def segmentation_ms(width: int, height: int) -> float:
@@ -332,8 +350,9 @@ def main(argv: list[str] | None = None) -> int:
     jacobi = {}
     for width, height in sizes:
         measured = jacobi_ms(width, height)
+        plain = jacobi_ms(width, height, blocked=False)
         floor = width * height * JACOBI_BYTES_PER_PIXEL / (bandwidth * 1e9) * 1000.0
-        jacobi[f'{width}x{height}'] = {'ms': measured, 'floor_ms': floor,
+        jacobi[f'{width}x{height}'] = {'ms': measured, 'plain_ms': plain, 'floor_ms': floor,
                                        'ratio': measured / floor}
     log('[bench] segmentation + blobs')
     segmentation = {f'{w}x{h}': segmentation_ms(w, h) for w, h in sizes}
@@ -377,8 +396,8 @@ def print_table(report: dict, sizes) -> None:
         f"{report['segmentation_ms'][k]:>12.2f}" for k in keys))
     print(f"\n{'Jacobi sweep':<20}" + ''.join(
         f'{k:>12}' for k in keys) + f"  ({report['jacobi_bytes_per_pixel']} B/px)")
-    for field, name in (('ms', 'ms/iteration'), ('floor_ms', 'memory floor ms'),
-                        ('ratio', 'ratio to floor')):
+    for field, name in (('ms', 'ms/iteration'), ('plain_ms', 'one pass per sweep'),
+                        ('floor_ms', 'memory floor ms'), ('ratio', 'ratio to floor')):
         print(f'{name:<20}' + ''.join(f"{report['jacobi'][k][field]:>12.3f}" for k in keys))
     cases = list(next(iter(report['endpoint_error_px'].values())))
     print(f"\nendpoint error px at {report['accuracy_size']}")

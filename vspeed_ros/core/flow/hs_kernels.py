@@ -26,6 +26,11 @@ SIXTH = np.float32(1.0 / 6.0)
 TWELFTH = np.float32(1.0 / 12.0)
 QUARTER = np.float32(0.25)
 
+#: Sweeps of the serial Jacobi run per pass over the image (temporal
+#: blocking): the rows in between stay in cache, (BLOCK_SWEEPS - 1) x 3
+#: rows of u and v (170 kB at 1920 px wide).
+BLOCK_SWEEPS = 8
+
 
 @numba.njit(inline='always', **_JIT)
 def _cube(a00, a01, a10, a11, b00, b01, b10, b11, u00, v00, u11, v11, x0, y0, x1, y1,
@@ -154,21 +159,55 @@ def _update(j, jm, jp, ua, ub, uc, va, vb, vc, axr, ayr, atr, du, dv):
 
 
 @numba.njit(**_JIT)
-def _sweep_row(i, ax, ay, at, su, sv, du, dv):
-    # Row i of one Jacobi sweep: reads rows i-1, i, i+1 of the previous flow.
-    height, width = ax.shape
-    im = max(i - 1, 0)
-    ip = min(i + 1, height - 1)
-    ua, ub, uc = su[im], su[i], su[ip]
-    va, vb, vc = sv[im], sv[i], sv[ip]
-    axr, ayr, atr = ax[i], ay[i], at[i]
-    dur, dvr = du[i], dv[i]
+def _row_update(ua, ub, uc, va, vb, vc, axr, ayr, atr, dur, dvr):
+    # One row of a Jacobi sweep from the previous sweep's rows i-1, i, i+1.
+    width = axr.shape[0]
     # Borders replicated: the missing neighbour is the pixel itself.
     _update(0, 0, 1, ua, ub, uc, va, vb, vc, axr, ayr, atr, dur, dvr)
     for j in range(1, width - 1):
         _update(j, j - 1, j + 1, ua, ub, uc, va, vb, vc, axr, ayr, atr, dur, dvr)
     _update(width - 1, width - 2, width - 1, ua, ub, uc, va, vb, vc, axr, ayr, atr,
             dur, dvr)
+
+
+@numba.njit(**_JIT)
+def _sweep_row(i, ax, ay, at, su, sv, du, dv):
+    # Row i of one Jacobi sweep: reads rows i-1, i, i+1 of the previous flow.
+    height = ax.shape[0]
+    im = max(i - 1, 0)
+    ip = min(i + 1, height - 1)
+    _row_update(su[im], su[i], su[ip], sv[im], sv[i], sv[ip], ax[i], ay[i], at[i],
+                du[i], dv[i])
+
+
+@numba.njit(**_JIT)
+def _sweeps_blocked(ax, ay, at, su, sv, du, dv, depth, ring_u, ring_v):
+    # `depth` sweeps in one pass over the rows (temporal blocking). Sweep s
+    # (1..depth) runs one row behind sweep s-1: at step t it computes row
+    # r = t - s + 1, whose neighbours r-1, r, r+1 in sweep s-1 are done. The
+    # rows of the sweeps in between live in rings of three rows (row r in
+    # slot r % 3), so each pixel's coefficients and flow cross main memory
+    # once per `depth` sweeps instead of once per sweep. Every row gets the
+    # arithmetic of a plain sweep: the result equals `depth` calls of _sweep.
+    height = ax.shape[0]
+    for t in range(height + depth - 1):
+        for s in range(1, depth + 1):
+            r = t - s + 1
+            if r < 0 or r >= height:
+                continue
+            rm = max(r - 1, 0)
+            rp = min(r + 1, height - 1)
+            if s == 1:
+                ua, ub, uc, va, vb, vc = su[rm], su[r], su[rp], sv[rm], sv[r], sv[rp]
+            else:
+                pu, pv = ring_u[s - 2], ring_v[s - 2]
+                ua, ub, uc = pu[rm % 3], pu[r % 3], pu[rp % 3]
+                va, vb, vc = pv[rm % 3], pv[r % 3], pv[rp % 3]
+            if s == depth:
+                dur, dvr = du[r], dv[r]
+            else:
+                dur, dvr = ring_u[s - 1][r % 3], ring_v[s - 1][r % 3]
+            _row_update(ua, ub, uc, va, vb, vc, ax[r], ay[r], at[r], dur, dvr)
 
 
 @numba.njit(**_JIT)
@@ -209,10 +248,16 @@ def hs_jacobi(ax: np.ndarray, ay: np.ndarray, at: np.ndarray, u: np.ndarray, v: 
 
     """
     src_u, src_v, dst_u, dst_v = u, v, u_tmp, v_tmp
-    for _ in range(iterations):
-        _sweep(ax, ay, at, src_u, src_v, dst_u, dst_v)
+    depth = max(1, min(iterations, BLOCK_SWEEPS))
+    ring_u = np.empty((depth - 1, 3, ax.shape[1]), np.float32)
+    ring_v = np.empty((depth - 1, 3, ax.shape[1]), np.float32)
+    done = 0
+    while done < iterations:
+        block = min(depth, iterations - done)
+        _sweeps_blocked(ax, ay, at, src_u, src_v, dst_u, dst_v, block, ring_u, ring_v)
         src_u, dst_u = dst_u, src_u
         src_v, dst_v = dst_v, src_v
+        done += block
     return src_u, src_v
 
 
