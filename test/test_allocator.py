@@ -7,8 +7,8 @@ import sys
 
 import pytest
 
-from vspeed_ros.core.allocator import (ENVIRONMENT_SETTINGS, environment_sets_policy,
-                                        keep_freed_memory, OPT_OUT, TUNABLES)
+from vspeed_ros.core.allocator import (environment_sets_policy, ENVIRONMENT_SETTINGS,
+                                       keep_freed_memory, OPT_OUT, TUNABLES)
 
 glibc_only = pytest.mark.skipif(platform.libc_ver()[0] != 'glibc',
                                 reason='the policy is set through glibc mallopt')
