@@ -19,7 +19,7 @@ from typing import Any, Iterable
 import cv2
 
 from vspeed_ros.cli.common import EXIT_INTERRUPTED, run_reporting_errors
-from vspeed_ros.core.allocator import keep_freed_memory
+from vspeed_ros.core.process_setup import setup_frame_process
 from vspeed_ros.core.calibration import check_image_size, load_calibration
 from vspeed_ros.core.frame_pipeline import MotionPipeline
 from vspeed_ros.core.output_files import atomic_output
@@ -336,7 +336,7 @@ def main(argv: list[str] | None = None) -> int:
 
     """
     args = build_parser().parse_args(argv)
-    keep_freed_memory()
+    setup_frame_process()
     # SIGTERM (a service manager, `timeout`) ends the run like Ctrl-C: the report so far
     # is written.
     previous = signal.signal(signal.SIGTERM, _terminate)

@@ -19,7 +19,7 @@ import time
 
 import cv2
 from vspeed_ros.cli.common import run_reporting_errors
-from vspeed_ros.core.allocator import keep_freed_memory
+from vspeed_ros.core.process_setup import setup_frame_process
 from vspeed_ros.core.render.calibration_files import calibration_dict, VARIANTS
 from vspeed_ros.core.render.presets import load_preset, preset_dict, PRESETS
 from vspeed_ros.core.render.render import render_scene, scene_camera
@@ -232,7 +232,7 @@ def main(argv: list | None = None) -> int:
         parser.error('the scene (a preset name or a scene YAML file) is required')
     if not 1 <= args.quality <= 100:
         parser.error(f'--quality: must be in 1..100, got {args.quality}')
-    keep_freed_memory()
+    setup_frame_process()
     return run_reporting_errors('simulate', lambda: render_command(parser, args),
                                 (ValueError,), 2)
 

@@ -24,7 +24,7 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from vspeed_ros.core.allocator import keep_freed_memory
+from vspeed_ros.core.process_setup import setup_frame_process
 from vspeed_ros.ros.bag_io import BagError, BagReader, deserialize, typestore
 from vspeed_ros.ros.node_common import non_ros_args
 
@@ -445,7 +445,7 @@ def main(args: list[str] | None = None) -> int:
     except ValueError as err:
         print(f'bag_play: {err}', file=sys.stderr)
         return 1
-    keep_freed_memory()
+    setup_frame_process()
     with bag:
         try:
             topics = _select_topics(bag, options.topics)

@@ -36,7 +36,7 @@ from rclpy.task import Future
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 from std_msgs.msg import Header
 
-from vspeed_ros.core.allocator import keep_freed_memory
+from vspeed_ros.core.process_setup import setup_frame_process
 from vspeed_ros.core.frame import Frame
 from vspeed_ros.core.params import ParamSpec
 from vspeed_ros.core.sources import FrameSource, open_source, prepare_image, SourceError
@@ -492,7 +492,7 @@ def main(args: list[str] | None = None) -> int:
         print(f'intake_node: unexpected arguments {user_args} (parameters go after '
               f'--ros-args -p name:=value; see --help)', file=sys.stderr)
         return 2
-    keep_freed_memory()
+    setup_frame_process()
     rclpy.init(args=argv)
     node = None
     try:

@@ -43,7 +43,7 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, qos_profile_sensor_data,
 from rclpy.task import Future
 from rclpy.utilities import remove_ros_args
 
-from vspeed_ros.core.allocator import keep_freed_memory
+from vspeed_ros.core.process_setup import setup_frame_process
 from vspeed_ros.core.params import PARAMS, ParamSpec, validate_params
 from vspeed_ros.ros.codec import DEFAULT_MAX_PIXELS, image_to_numpy, ImageDecodeError
 
@@ -778,7 +778,7 @@ def run_nodes(make_nodes: Callable[[], list[Node]], args: list[str] | None, prog
     if own_args is None:
         return 1
     parser.parse_args(own_args)
-    keep_freed_memory()
+    setup_frame_process()
     rclpy.init(args=argv)
     nodes: list[Node] = []
     executor = None
