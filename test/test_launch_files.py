@@ -171,11 +171,10 @@ def test_hd_profile_overrides_known_parameters_with_valid_values():
     document = yaml.safe_load((REPO / 'config' / 'vspeed_hd.yaml').read_text())
     values = flatten(document['/**']['ros__parameters'])
     specs = {spec.name: spec for node_specs in NODE_SPECS.values() for spec in node_specs}
-    assert values == {'qos.depth': 5, 'flow.hs_pyramid.iterations': 5}
+    assert values == {'qos.depth': 5}
     for name, value in values.items():
         spec = specs[name]
         assert type(value) is type(spec.default) and spec.min <= value <= spec.max, name
+    # The core's parameters (qos is the nodes' own): all defaults.
     core = load_params_yaml(REPO / 'config' / 'vspeed_hd.yaml')
-    assert core['flow.hs_pyramid.iterations'] == 5
-    assert {k: v for k, v in core.items() if k != 'flow.hs_pyramid.iterations'} == \
-        {spec.name: spec.default for spec in PARAMS if spec.name != 'flow.hs_pyramid.iterations'}
+    assert core == {spec.name: spec.default for spec in PARAMS}

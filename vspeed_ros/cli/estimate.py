@@ -19,12 +19,12 @@ from typing import Any, Iterable
 import cv2
 
 from vspeed_ros.cli.common import EXIT_INTERRUPTED, run_reporting_errors
-from vspeed_ros.core.process_setup import setup_frame_process
 from vspeed_ros.core.calibration import check_image_size, load_calibration
 from vspeed_ros.core.frame_pipeline import MotionPipeline
 from vspeed_ros.core.output_files import atomic_output
 from vspeed_ros.core.params import load_params_yaml, validate_params
 from vspeed_ros.core.plots import write_plots
+from vspeed_ros.core.process_setup import setup_frame_process
 from vspeed_ros.core.report import accuracy_table, build_report, format_accuracy_table, \
     format_vehicle_table, read_truth, validate_report, write_report_json, \
     write_vehicles_csv

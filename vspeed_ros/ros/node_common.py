@@ -43,8 +43,8 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, qos_profile_sensor_data,
 from rclpy.task import Future
 from rclpy.utilities import remove_ros_args
 
-from vspeed_ros.core.process_setup import setup_frame_process
 from vspeed_ros.core.params import PARAMS, ParamSpec, validate_params
+from vspeed_ros.core.process_setup import setup_frame_process
 from vspeed_ros.ros.codec import DEFAULT_MAX_PIXELS, image_to_numpy, ImageDecodeError
 
 #: QoS of camera-rate subscriptions and image outputs (read-only: fixed at start).
