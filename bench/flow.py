@@ -31,12 +31,12 @@ if '--hs-threads' in sys.argv:
 os.environ.setdefault('NUMBA_NUM_THREADS', _POOL)
 
 import cv2  # noqa: E402
-import numba  # noqa: E402
 import numpy as np  # noqa: E402
 
 from vspeed_ros.core.allocator import keep_freed_memory  # noqa: E402
 from vspeed_ros.core.blobs import find_blobs  # noqa: E402
 from vspeed_ros.core.flow import make_flow_estimator  # noqa: E402
+from vspeed_ros.core.flow.horn_schunck import numba_threads  # noqa: E402
 from vspeed_ros.core.flow.hs_kernels import (hs_coefficients, hs_jacobi,  # noqa: E402
                                              hs_jacobi_parallel)
 from vspeed_ros.core.flow.synthetic import (endpoint_error, shifted_pair,  # noqa: E402
@@ -160,13 +160,9 @@ def jacobi_ms(width: int, height: int, iterations: int = 50,
     buffers = [np.zeros_like(e1) for _ in range(4)]
     if blocked:
         return timed(lambda: hs_jacobi(ax, ay, at, *buffers, iterations), 5) / iterations
-    previous = numba.get_num_threads()
-    numba.set_num_threads(1)
-    try:
+    with numba_threads(1):
         return timed(lambda: hs_jacobi_parallel(ax, ay, at, *buffers, iterations),
                      5) / iterations
-    finally:
-        numba.set_num_threads(previous)
 
 
 def segmentation_ms(width: int, height: int) -> float:

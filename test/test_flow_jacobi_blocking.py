@@ -1,22 +1,18 @@
 """The serial Jacobi runs its sweeps in blocks (temporal blocking): same numbers as one by one."""
 
-import numba
 import numpy as np
 import pytest
 
+from vspeed_ros.core.flow.horn_schunck import numba_threads
 from vspeed_ros.core.flow.hs_kernels import (BLOCK_SWEEPS, hs_coefficients, hs_jacobi,
                                              hs_jacobi_parallel)
 
 
 def one_sweep_at_a_time(coefficients, u0, v0, iterations):
     """Return the flow after ``iterations`` plain sweeps, one pass over the image each."""
-    previous = numba.get_num_threads()
-    numba.set_num_threads(1)
-    try:
+    with numba_threads(1):
         return hs_jacobi_parallel(*coefficients, u0.copy(), v0.copy(), np.empty_like(u0),
                                   np.empty_like(u0), iterations)
-    finally:
-        numba.set_num_threads(previous)
 
 
 @pytest.mark.parametrize('shape', [(1, 9), (2, 7), (5, 2), (40, 33), (97, 131)])

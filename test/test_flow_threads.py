@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from vspeed_ros.core.flow import make_flow_estimator
-from vspeed_ros.core.flow.horn_schunck import kernel_threads
+from vspeed_ros.core.flow.horn_schunck import kernel_threads, numba_threads
 from vspeed_ros.core.flow.hs_edge_kernels import (edge_weights, hs_coefficients_weighted,
                                                   hs_coefficients_weighted_parallel,
                                                   hs_jacobi_weighted,
@@ -28,12 +28,8 @@ def uniform(shape, shift):
 
 def with_threads(count, function, *args):
     """Call ``function(*args)`` with ``count`` numba threads, then restore."""
-    previous = numba.get_num_threads()
-    numba.set_num_threads(count)
-    try:
+    with numba_threads(count):
         return function(*args)
-    finally:
-        numba.set_num_threads(previous)
 
 
 def random_level(shape, seed):
@@ -122,3 +118,15 @@ def test_threads_default_is_serial_and_counts_are_capped_by_the_pool():
 def test_bad_threads_are_refused(value):
     with pytest.raises(ValueError, match='option threads'):
         make_flow_estimator('hs_pyramid', threads=value)
+
+
+@needs_two_threads
+def test_numba_threads_sets_the_count_for_the_body_only():
+    before = numba.get_num_threads()
+    with numba_threads(1):
+        assert numba.get_num_threads() == 1
+    assert numba.get_num_threads() == before
+    with pytest.raises(RuntimeError):
+        with numba_threads(1):
+            raise RuntimeError('body failed')
+    assert numba.get_num_threads() == before

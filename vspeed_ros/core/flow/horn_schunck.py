@@ -13,6 +13,9 @@ same iteration coarse to fine, warping the second frame by the current flow
 (bicubic) at each level and solving for the total flow there.
 """
 
+from contextlib import contextmanager
+from typing import Iterator
+
 import cv2
 import numba
 import numpy as np
@@ -59,6 +62,43 @@ def kernel_threads(threads: int) -> int:
     return pool if threads == 0 else min(threads, pool)
 
 
+@contextmanager
+def numba_threads(count: int) -> Iterator[None]:
+    """
+    Run the body with ``count`` numba threads, then restore the previous count.
+
+    numba's thread count is per calling thread, so this changes it for the
+    body only.
+
+    Parameters
+    ----------
+    count : int
+        Threads, at most ``numba.config.NUMBA_NUM_THREADS``.
+
+    Yields
+    ------
+    None
+        Control, with the count set.
+
+    """
+    previous = numba.get_num_threads()
+    numba.set_num_threads(count)
+    try:
+        yield
+    finally:
+        numba.set_num_threads(previous)
+
+
+def _level_buffers(shape: tuple[int, ...]) -> tuple[np.ndarray, ...]:
+    """Return the coefficient planes ``ax, ay, at`` and two scratch flow planes."""
+    return tuple(np.empty(shape, np.float32) for _ in range(5))
+
+
+def _serial(threads: int, size: int) -> bool:
+    """Tell whether a level of ``size`` pixels runs the serial kernels."""
+    return threads == 1 or size < PARALLEL_MIN_PIXELS
+
+
 def _solve_level(e1: np.ndarray, e2: np.ndarray, u: np.ndarray, v: np.ndarray,
                  alpha: float, iterations: int, linearise: bool,
                  threads: int = 1) -> tuple[np.ndarray, np.ndarray]:
@@ -86,23 +126,13 @@ def _solve_level(e1: np.ndarray, e2: np.ndarray, u: np.ndarray, v: np.ndarray,
         The flow after the iterations.
 
     """
-    shape = e1.shape
-    ax = np.empty(shape, np.float32)
-    ay = np.empty(shape, np.float32)
-    at = np.empty(shape, np.float32)
-    scratch_u = np.empty(shape, np.float32)
-    scratch_v = np.empty(shape, np.float32)
-    if threads == 1 or e1.size < PARALLEL_MIN_PIXELS:
+    ax, ay, at, scratch_u, scratch_v = _level_buffers(e1.shape)
+    if _serial(threads, e1.size):
         hs_coefficients(e1, e2, u, v, alpha * alpha, linearise, ax, ay, at)
         return hs_jacobi(ax, ay, at, u, v, scratch_u, scratch_v, iterations)
-    # numba's thread count is per calling thread: set it for this call only.
-    previous = numba.get_num_threads()
-    numba.set_num_threads(threads)
-    try:
+    with numba_threads(threads):
         hs_coefficients_parallel(e1, e2, u, v, alpha * alpha, linearise, ax, ay, at)
         return hs_jacobi_parallel(ax, ay, at, u, v, scratch_u, scratch_v, iterations)
-    finally:
-        numba.set_num_threads(previous)
 
 
 def _solve_level_edges(e1: np.ndarray, e2: np.ndarray, u: np.ndarray, v: np.ndarray,
@@ -132,24 +162,15 @@ def _solve_level_edges(e1: np.ndarray, e2: np.ndarray, u: np.ndarray, v: np.ndar
         The total flow after the iterations.
 
     """
-    shape = e1.shape
     g, wsum = weights
-    ax = np.empty(shape, np.float32)
-    ay = np.empty(shape, np.float32)
-    at = np.empty(shape, np.float32)
-    scratch_u = np.empty(shape, np.float32)
-    scratch_v = np.empty(shape, np.float32)
-    if threads == 1 or e1.size < PARALLEL_MIN_PIXELS:
+    ax, ay, at, scratch_u, scratch_v = _level_buffers(e1.shape)
+    if _serial(threads, e1.size):
         hs_coefficients_weighted(e1, e2, u, v, alpha * alpha, wsum, ax, ay, at)
         return hs_jacobi_weighted(ax, ay, at, g, wsum, u, v, scratch_u, scratch_v, iterations)
-    previous = numba.get_num_threads()
-    numba.set_num_threads(threads)
-    try:
+    with numba_threads(threads):
         hs_coefficients_weighted_parallel(e1, e2, u, v, alpha * alpha, wsum, ax, ay, at)
         return hs_jacobi_weighted_parallel(ax, ay, at, g, wsum, u, v, scratch_u, scratch_v,
                                            iterations)
-    finally:
-        numba.set_num_threads(previous)
 
 
 def _stack(u: np.ndarray, v: np.ndarray) -> np.ndarray:

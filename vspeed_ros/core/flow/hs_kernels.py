@@ -188,7 +188,8 @@ def _sweeps_blocked(ax, ay, at, su, sv, du, dv, depth, ring_u, ring_v):
     # rows of the sweeps in between live in rings of three rows (row r in
     # slot r % 3), so each pixel's coefficients and flow cross main memory
     # once per `depth` sweeps instead of once per sweep. Every row gets the
-    # arithmetic of a plain sweep: the result equals `depth` calls of _sweep.
+    # arithmetic of a plain sweep (_sweep_row): the result equals `depth`
+    # passes of _sweep_parallel.
     height = ax.shape[0]
     for t in range(height + depth - 1):
         for s in range(1, depth + 1):
@@ -208,12 +209,6 @@ def _sweeps_blocked(ax, ay, at, su, sv, du, dv, depth, ring_u, ring_v):
             else:
                 dur, dvr = ring_u[s - 1][r % 3], ring_v[s - 1][r % 3]
             _row_update(ua, ub, uc, va, vb, vc, ax[r], ay[r], at[r], dur, dvr)
-
-
-@numba.njit(**_JIT)
-def _sweep(ax, ay, at, su, sv, du, dv):
-    for i in range(ax.shape[0]):
-        _sweep_row(i, ax, ay, at, su, sv, du, dv)
 
 
 @numba.njit(**_JIT_PARALLEL)
