@@ -73,3 +73,12 @@ def test_glibc_settings_in_the_environment_take_precedence(monkeypatch, name):
 ])
 def test_which_environments_choose_the_policy(environ, chooses):
     assert environment_sets_policy(environ) is chooses
+
+
+def test_an_unknown_opt_out_value_is_named_and_memory_kept(monkeypatch, capsys):
+    monkeypatch.setenv(OPT_OUT, 'sytem')
+    for name in ENVIRONMENT_SETTINGS + (TUNABLES,):
+        monkeypatch.delenv(name, raising=False)
+    kept = keep_freed_memory()
+    assert f"{OPT_OUT}='sytem': expected 'keep' or 'system'" in capsys.readouterr().err
+    assert kept is (platform.libc_ver()[0] == 'glibc')

@@ -24,8 +24,8 @@ Windows) it does nothing.
 """
 
 import ctypes
-import ctypes.util
 import os
+import sys
 
 #: mallopt parameter numbers from glibc's <malloc.h>.
 M_TRIM_THRESHOLD = -1
@@ -41,7 +41,7 @@ DEFAULT_TRIM_THRESHOLD = 1024 * 1024 * 1024
 ENVIRONMENT_SETTINGS = ('MALLOC_MMAP_THRESHOLD_', 'MALLOC_TRIM_THRESHOLD_')
 #: ``glibc.malloc.*`` tunables in this variable are glibc's settings too.
 TUNABLES = 'GLIBC_TUNABLES'
-#: ``VSPEED_MALLOC=system``: leave the C library's policy as it is.
+#: ``VSPEED_MALLOC=system``: leave the C library's policy as it is (``keep``: the default).
 OPT_OUT = 'VSPEED_MALLOC'
 
 
@@ -66,12 +66,20 @@ def environment_sets_policy(environ: dict[str, str] | None = None) -> bool:
             or environ.get(OPT_OUT, '').strip().lower() == 'system')
 
 
+def _check_opt_out(environ: dict[str, str]) -> None:
+    """Warn on stderr about a ``VSPEED_MALLOC`` value other than ``keep`` or ``system``."""
+    value = environ.get(OPT_OUT)
+    if value is not None and value.strip().lower() not in ('keep', 'system'):
+        print(f"{OPT_OUT}={value!r}: expected 'keep' or 'system'; freed memory is kept",
+              file=sys.stderr)
+
+
 def _mallopt():
     """Return glibc's ``mallopt`` function, or None without one."""
-    name = ctypes.util.find_library('c')
     try:
-        libc = ctypes.CDLL(name) if name else ctypes.CDLL(None)
-        mallopt = libc.mallopt
+        # The interpreter's own symbols include its C library's (no search
+        # for the library file, which spawns ldconfig).
+        mallopt = ctypes.CDLL(None).mallopt
     except (OSError, AttributeError):
         return None
     mallopt.argtypes = (ctypes.c_int, ctypes.c_int)
@@ -100,6 +108,7 @@ def keep_freed_memory(mmap_threshold: int = DEFAULT_MMAP_THRESHOLD,
         or the C library has no ``mallopt``.
 
     """
+    _check_opt_out(os.environ)
     if environment_sets_policy():
         return False
     mallopt = _mallopt()

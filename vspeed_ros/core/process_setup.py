@@ -13,10 +13,13 @@ once, before its first frame:
   step took the same 30 ms with two threads as with one, and 39 ms of CPU
   instead of 31. A ROS graph already runs a process per node, so the cores
   are better spent on the other nodes. ``OPENCV_FOR_THREADS_NUM`` in the
-  environment (OpenCV's own setting) takes precedence.
+  environment (OpenCV's own setting) takes precedence; a value that is not
+  a thread count (OpenCV would throw ``stoull`` at its first parallel call)
+  is removed with a warning on stderr, and the default applies.
 """
 
 import os
+import sys
 
 import cv2
 
@@ -41,6 +44,13 @@ def setup_frame_process() -> dict[str, object]:
 
     """
     kept = keep_freed_memory()
-    if OPENCV_THREADS_VARIABLE not in os.environ:
+    value = os.environ.get(OPENCV_THREADS_VARIABLE)
+    if value is not None and not value.strip().isdigit():
+        print(f'{OPENCV_THREADS_VARIABLE}={value!r} is not a thread count (0, 1, 2, ...): '
+              f'ignored, OpenCV runs {DEFAULT_OPENCV_THREADS} thread', file=sys.stderr)
+        # Unset before OpenCV reads it (at its first parallel call).
+        del os.environ[OPENCV_THREADS_VARIABLE]
+        value = None
+    if value is None:
         cv2.setNumThreads(DEFAULT_OPENCV_THREADS)
     return {'freed_memory_kept': kept, 'opencv_threads': cv2.getNumThreads()}
