@@ -143,6 +143,11 @@ def run(duration: float, sample: float, warmup: float, folder: Path) -> dict:
         rclpy.try_shutdown()
         for log in logs.values():
             log.close()
+        for name, code in status.items():
+            if code != 0:
+                # The log lives in the temporary folder: show why before it goes.
+                tail = (folder / f'{name}.log').read_text(errors='replace')[-3000:]
+                print(f'soak: {name} exited {code}; end of its log:\n{tail}', file=sys.stderr)
     return {'samples': samples, 'exit_status': status, 'summary': summarize(samples, warmup)}
 
 

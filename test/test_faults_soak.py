@@ -31,7 +31,8 @@ def test_soak_60_s_memory_flat_and_no_queue_growth(tmp_path):
     assert result.returncode == 0, result.stderr[-3000:]
     document = json.loads(out.read_text())
     summary = document['summary']
-    assert document['exit_status'] == dict.fromkeys(document['exit_status'], 0)
+    assert document['exit_status'] == dict.fromkeys(document['exit_status'], 0), \
+        result.stderr[-3000:]
     assert all(g <= MAX_GROWTH_MB for g in summary['rss_growth_mb'].values()), summary
     assert summary['lag_frames']['end'] - summary['lag_frames']['warmup'] <= MAX_LAG_GROWTH
     assert summary['fps_windows'] and all(f > 0 for f in summary['fps_windows']), summary

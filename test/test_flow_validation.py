@@ -76,3 +76,28 @@ def test_magnitude_and_complex():
     assert complex_v.shape == (2, 2) and complex_v[0, 1] == 3.0 - 4.0j
     with pytest.raises(ValueError, match='expected shape'):
         magnitude_squared(np.zeros((2, 2), np.float32))
+
+
+def test_an_interrupt_numba_wrapped_in_system_error_comes_out_as_the_interrupt(monkeypatch):
+    # What CPython makes of a KeyboardInterrupt raised while numba boxes a
+    # kernel's result (seen on Ctrl-C in flow_node): a SystemError caused by it.
+    estimator = make_flow_estimator('hs_pyramid')
+
+    def interrupted(first, second, initial):
+        raise SystemError('CPUDispatcher(hs_jacobi) returned a result with an exception '
+                          'set') from KeyboardInterrupt()
+
+    monkeypatch.setattr(estimator, '_compute', interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        estimator.compute(GOOD, GOOD)
+
+
+def test_any_other_system_error_stays_one(monkeypatch):
+    estimator = make_flow_estimator('hs_pyramid')
+
+    def broken(first, second, initial):
+        raise SystemError('a bug') from ValueError('cause')
+
+    monkeypatch.setattr(estimator, '_compute', broken)
+    with pytest.raises(SystemError, match='a bug'):
+        estimator.compute(GOOD, GOOD)

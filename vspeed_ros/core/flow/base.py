@@ -166,6 +166,9 @@ class FlowEstimator:
         ------
         ValueError
             If a frame is invalid or the sizes differ.
+        KeyboardInterrupt
+            When a signal interrupts the computation (also where numba would
+            wrap it in a ``SystemError``).
 
         """
         first, second = validate_pair(prev, next_)
@@ -173,7 +176,16 @@ class FlowEstimator:
         if self._options.get('warm_start') and self._previous is not None \
                 and self._previous.shape[:2] == first.shape:
             initial = self._previous
-        flow = self._compute(first, second, initial)
+        try:
+            flow = self._compute(first, second, initial)
+        except SystemError as err:
+            # Ctrl-C (or estimate's SIGTERM) whose KeyboardInterrupt is raised
+            # while numba boxes a kernel's result comes out as "SystemError:
+            # CPUDispatcher(...) returned a result with an exception set", the
+            # interrupt as its cause: give the callers the interrupt they handle.
+            if isinstance(err.__cause__, KeyboardInterrupt):
+                raise err.__cause__ from None
+            raise
         self._previous = flow
         return flow
 
