@@ -17,6 +17,24 @@ holds), so ``simulate --dump-scene`` shows a user a starting point:
 * ``hd`` (1280x720, 30 fps): 3 + 3 lanes seen from a gantry.
 * ``demo`` (640x480, 30 fps, 10 s): a few vehicles in both directions.
 
+Robustness set, scenes with the disturbances of a real camera (a sky
+gradient with drifting clouds, swaying vegetation, sensor noise, JPEG,
+correlated camera shake, a cloud shadow, dense traffic):
+
+* ``robust_highway`` (640x480, 30 fps): 3 + 3 lanes, a textureless sky with
+  clouds in the far field, trees and bushes swaying beside the road, noise
+  sigma 3, JPEG 50, correlated shake 0.3 px, a cloud shadow sweeping the
+  road; side-by-side pairs, 14 and 16 m trucks hiding the next lane, a
+  motorbike, a car at 20 km/h.
+* ``robust_urban`` (640x360, 25 fps): a two-lane one-way street between
+  swaying trees, lens distortion, noise sigma 4, JPEG 45, a side-by-side
+  pair, a motorbike, a car at 20 km/h.
+* ``robust_shake`` (640x480, 30 fps): a still, strongly textured scene
+  (bushes, trees) with strong correlated shake (0.5 px) and few vehicles.
+* ``replica_single_real``, ``replica_pair_real``: the replicas filmed the
+  way a real camera films them: noise sigma 2 (flat regions included), JPEG
+  50, correlated shake 0.15 px.
+
 A vehicle's ``x0`` is its centre's road x at time ``t0``: ``_enter`` places
 it at the entry point of its direction at its entry time.
 """
@@ -294,6 +312,177 @@ def demo() -> dict:
     }
 
 
+def _real_camera(noise: float, jpeg: int, shake_px: float, corr_s: float) -> dict:
+    """
+    Effects block of a real camera: noise, JPEG, correlated shake.
+
+    Parameters
+    ----------
+    noise : float
+        Sensor noise sigma, grey levels.
+    jpeg : int
+        JPEG quality.
+    shake_px : float
+        Shake sigma, pixels.
+    corr_s : float
+        Shake correlation time, seconds.
+
+    Returns
+    -------
+    dict
+        ``effects`` block.
+
+    """
+    return {'noise_std': noise, 'jpeg_quality': jpeg, 'shake_px': shake_px,
+            'shake_corr_s': corr_s}
+
+
+#: A blue sky: horizon and zenith colours (BGR).
+_SKY = {'horizon': [215, 200, 185], 'zenith': [225, 165, 115], 'gradient_deg': 25.0}
+
+
+def robust_highway() -> dict:
+    """
+    Highway with the disturbances of a real camera and dense traffic.
+
+    Returns
+    -------
+    dict
+        Scene dict.
+
+    """
+    f_in, b_in = -30.0, 150.0
+    kmh = 1.0 / 3.6
+    vehicles = [
+        # A pair side by side at the same speed, forward lanes 0 and 1.
+        _enter(1, 100 * kmh, 'forward', 0.0, f_in, lane=0),
+        _enter(2, 100 * kmh, 'forward', 0.0, f_in, lane=1),
+        _enter(3, 110 * kmh, 'forward', 1.0, f_in, lane=2, kind='motorbike'),
+        # A 14 m truck in lane 0 hides the car passing it in lane 1.
+        _enter(4, 80 * kmh, 'forward', 2.0, f_in, lane=0, kind='truck', size=[14.0, 2.5, 4.0]),
+        _enter(5, 95 * kmh, 'forward', 2.6, f_in, lane=1),
+        _enter(6, 120 * kmh, 'forward', 5.0, f_in, lane=2),
+        _enter(7, 70 * kmh, 'forward', 6.0, f_in, lane=1, kind='van'),
+        # A car at 20 km/h in the outer backward lane, in view from the start.
+        _enter(8, 20 * kmh, 'backward', 0.0, 60.0, lane=0),
+        # A pair side by side at the same speed, backward lanes 1 and 2.
+        _enter(9, 90 * kmh, 'backward', 1.0, b_in, lane=1),
+        _enter(10, 90 * kmh, 'backward', 1.0, b_in, lane=2),
+        # A 16 m truck in the lane nearest the camera hides the car in lane 1.
+        _enter(11, 80 * kmh, 'backward', 3.0, b_in, lane=2, kind='truck',
+               size=[16.0, 2.55, 4.0]),
+        _enter(12, 110 * kmh, 'backward', 4.0, b_in, lane=1),
+    ]
+    return {
+        'name': 'robust_highway', 'width': 640, 'height': 480, 'fps': 30.0, 'frames': 300,
+        'seed': 11, 'supersample': 2,
+        'camera': {'position': [-8.0, -16.0, 12.0], 'target': [45.0, 0.0, 0.0],
+                   'focal_px': 560.0},
+        'road': {'lanes_forward': 3, 'lanes_backward': 3, 'lane_width': 3.6, 'median': 3.0,
+                 'shoulder': 2.5, 'roadside': 25.0, 'x_range': [-60.0, 300.0], 'texel': 0.05},
+        'sun': {'azimuth_deg': 150.0, 'elevation_deg': 55.0},
+        'effects': _real_camera(3.0, 50, 0.3, 0.5),
+        'sky': dict(_SKY, clouds=5, cloud_size_px=28.0, cloud_speed_px_s=5.0),
+        'vegetation': {'sides': ['forward', 'backward'], 'offset_m': 1.0, 'depth_m': 6.0,
+                       'height_m': 9.0, 'cover': 0.6, 'sway_px': 1.5, 'sway_hz': 0.7},
+        'cloud_shadow': {'strength': 0.35, 'radius_m': 30.0, 'softness': 0.6,
+                         'start': [25.0, -45.0], 'velocity': [1.0, 7.0]},
+        'vehicles': vehicles,
+    }
+
+
+def robust_urban() -> dict:
+    """
+    Two-lane one-way street between swaying trees, noisy and compressed.
+
+    Returns
+    -------
+    dict
+        Scene dict.
+
+    """
+    f_in = -25.0
+    kmh = 1.0 / 3.6
+    vehicles = [
+        # A pair side by side at the same speed.
+        _enter(1, 40 * kmh, 'forward', 0.5, f_in, lane=0),
+        _enter(2, 40 * kmh, 'forward', 0.5, f_in, lane=1),
+        _enter(3, 20 * kmh, 'forward', 2.5, f_in, lane=1),
+        _enter(4, 45 * kmh, 'forward', 3.0, f_in, lane=0, kind='motorbike'),
+        _enter(5, 35 * kmh, 'forward', 6.5, f_in, lane=0, kind='van'),
+        _enter(6, 50 * kmh, 'forward', 8.5, f_in, lane=0),
+    ]
+    return {
+        'name': 'robust_urban', 'width': 640, 'height': 360, 'fps': 25.0, 'frames': 300,
+        'seed': 12, 'supersample': 2,
+        'camera': {'position': [-4.0, -9.0, 6.5], 'target': [18.0, 0.0, 0.0],
+                   'focal_px': 380.0, 'dist_coeffs': [-0.2, 0.05, 0.0, 0.0, 0.0]},
+        'road': {'lanes_forward': 2, 'lanes_backward': 0, 'lane_width': 3.3, 'median': 0.0,
+                 'shoulder': 2.5, 'roadside': 15.0, 'x_range': [-50.0, 150.0], 'texel': 0.03,
+                 'verge': [150, 150, 155]},
+        'sun': {'azimuth_deg': 60.0, 'elevation_deg': 45.0},
+        'effects': _real_camera(4.0, 45, 0.15, 0.3),
+        'sky': dict(_SKY, clouds=3),
+        'vegetation': {'sides': ['forward', 'backward'], 'offset_m': 1.0, 'depth_m': 4.0,
+                       'height_m': 8.0, 'cover': 0.7, 'sway_px': 1.5, 'sway_hz': 0.8,
+                       'sway_scale_px': 40.0},
+        'vehicles': vehicles,
+    }
+
+
+def robust_shake() -> dict:
+    """
+    Still, strongly textured scene under strong correlated shake, few vehicles.
+
+    Returns
+    -------
+    dict
+        Scene dict.
+
+    """
+    f_in, b_in = -25.0, 110.0
+    kmh = 1.0 / 3.6
+    vehicles = [
+        _enter(1, 70 * kmh, 'forward', 0.5, f_in),
+        _enter(2, 60 * kmh, 'backward', 2.0, b_in - 30.0),
+        _enter(3, 50 * kmh, 'forward', 5.0, f_in, kind='van'),
+    ]
+    return {
+        'name': 'robust_shake', 'width': 640, 'height': 480, 'fps': 30.0, 'frames': 300,
+        'seed': 13, 'supersample': 2,
+        'camera': {'position': [-6.0, -12.0, 9.0], 'target': [22.0, 0.0, 0.0],
+                   'focal_px': 520.0},
+        'road': {'lanes_forward': 1, 'lanes_backward': 1, 'lane_width': 3.5, 'median': 0.0,
+                 'shoulder': 1.5, 'roadside': 20.0, 'x_range': [-50.0, 200.0], 'texel': 0.04},
+        'effects': _real_camera(2.0, 55, 0.5, 0.3),
+        'sky': dict(_SKY),
+        'vegetation': {'sides': ['forward', 'backward'], 'offset_m': 0.5, 'depth_m': 8.0,
+                       'height_m': 7.0, 'cover': 0.8, 'sway_px': 0.0},
+        'vehicles': vehicles,
+    }
+
+
+def replica_real(kind: str) -> dict:
+    """
+    A replica filmed like a real camera: noise sigma 2, JPEG 50, correlated shake.
+
+    Parameters
+    ----------
+    kind : str
+        ``'single'`` or ``'pair'``.
+
+    Returns
+    -------
+    dict
+        Scene dict.
+
+    """
+    scene = replica_single() if kind == 'single' else replica_pair()
+    scene['name'] = f'replica_{kind}_real'
+    scene['effects'] = _real_camera(2.0, 50, 0.15, 0.3)
+    return scene
+
+
 def _builders() -> dict:
     """
     Preset name -> function returning its scene dict.
@@ -310,7 +499,16 @@ def _builders() -> dict:
         names[f'replica_single_{run}'] = (lambda r=run: replica_single(r))
     for run in range(1, 6):
         names[f'replica_pair_{run}'] = (lambda r=run: replica_pair(r))
+    names.update({'robust_highway': robust_highway, 'robust_urban': robust_urban,
+                  'robust_shake': robust_shake,
+                  'replica_single_real': lambda: replica_real('single'),
+                  'replica_pair_real': lambda: replica_real('pair')})
     return names
+
+
+#: The robustness set: scenes with the disturbances of a real camera.
+ROBUST_PRESETS = ('robust_highway', 'robust_urban', 'robust_shake', 'replica_single_real',
+                  'replica_pair_real')
 
 
 #: Names accepted by :func:`load_preset`.

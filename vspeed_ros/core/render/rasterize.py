@@ -306,7 +306,7 @@ def project_vehicle(camera: CameraModel, geometry: VehicleGeometry, vehicle: Veh
     return ProjectedVehicle(vehicle, state, depth, tuple(polygons), hull, shadow)
 
 
-def _fixed_point(uv: np.ndarray, supersample: int, offset: tuple) -> np.ndarray:
+def fixed_point(uv: np.ndarray, supersample: int, offset: tuple) -> np.ndarray:
     """
     Image points to fixed-point canvas coordinates of a region.
 
@@ -355,13 +355,17 @@ def draw_vehicles(canvas: np.ndarray, projected: list, supersample: int, offset:
     if shadows and shadow_strength > 0.0:
         mask = np.zeros(canvas.shape[:2], dtype=np.uint8)
         for shadow in shadows:
-            cv2.fillConvexPoly(mask, _fixed_point(shadow, supersample, offset), 1,
+            cv2.fillConvexPoly(mask, fixed_point(shadow, supersample, offset), 1,
                                cv2.LINE_8, SHIFT)
-        darker = (canvas * (1.0 - shadow_strength)).astype(np.uint8)
-        np.copyto(canvas, darker, where=mask[:, :, None].astype(bool))
+        # Darken only the shadows' bounding box (the same bytes, less work).
+        x, y, w, h = cv2.boundingRect(mask)
+        if w > 0 and h > 0:
+            part = canvas[y:y + h, x:x + w]
+            darker = (part * (1.0 - shadow_strength)).astype(np.uint8)
+            np.copyto(part, darker, where=mask[y:y + h, x:x + w, None].astype(bool))
     for item in order:
         for quad, color in item.polygons:
-            cv2.fillConvexPoly(canvas, _fixed_point(quad, supersample, offset), color,
+            cv2.fillConvexPoly(canvas, fixed_point(quad, supersample, offset), color,
                                cv2.LINE_8, SHIFT)
 
 

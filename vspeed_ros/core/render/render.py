@@ -3,13 +3,19 @@ Render a scene frame by frame, with its ground truth and image effects.
 
 Frame ``k`` is the scene at ``t = k / fps``. The road is rendered once (the
 camera is fixed); each frame copies it and redraws only the canvas region the
-vehicles and their shadows cover. Effects follow, in the order a camera
-applies them: motion blur (mean of sub-frame renders over the shutter
-``[t - e/2, t + e/2]``, ``e = shutter / fps``), camera shake (a per-frame image
-translation), global gain ``g(t) = 1 + A sin(2 pi t / T)``, additive Gaussian
-noise, JPEG compression. Every random draw of frame ``k`` comes from a
-generator seeded with ``(seed, k)``, so any frame renders the same alone or in
-a sequence.
+vehicles and their shadows cover. A scene with disturbances of a real
+camera (:mod:`.environment`: sky gradient and clouds, vegetation, a cloud
+shadow) is rendered from its still canvas, the swaying foliage and the
+clouds drawn in before the vehicles, the cloud shadow applied after. Effects
+follow, in the order a camera applies them: motion blur (mean of sub-frame
+renders over the shutter ``[t - e/2, t + e/2]``, ``e = shutter / fps``),
+camera shake (a per-frame image translation: independent per frame, or
+correlated frame to frame as an AR(1) process with ``effects.shake_corr_s``),
+global gain ``g(t) = 1 + A sin(2 pi t / T)``, additive Gaussian noise, JPEG
+compression. Every random draw of frame ``k`` comes from a generator seeded
+with ``(seed, k)`` (the correlated shake: from generators seeded with
+``(seed, block)`` for blocks of frames, the process run from frame 0), so any
+frame renders the same alone or in a sequence.
 """
 
 from typing import Iterable, Iterator
@@ -19,13 +25,17 @@ import numpy as np
 
 from vspeed_ros.core.camera import CameraModel
 from vspeed_ros.core.frame import Frame
+from vspeed_ros.core.render.environment import Environment
 from vspeed_ros.core.render.rasterize import (
-    draw_region, draw_vehicles, fold_radius2, project_vehicle, render_background,
-    vehicle_geometry)
+    draw_region, draw_vehicles, fixed_point, fold_radius2, project_vehicle,
+    render_background, SHIFT, vehicle_geometry)
 from vspeed_ros.core.render.scene import Scene
 from vspeed_ros.core.render.textures import road_texture
 from vspeed_ros.core.render.truth import frame_truth, FrameTruth
 from vspeed_ros.core.render.vehicles import vehicle_state
+
+#: Frames per block of innovations of the correlated shake.
+_SHAKE_BLOCK = 1024
 
 
 def scene_camera(scene: Scene) -> CameraModel:
@@ -71,9 +81,19 @@ class SceneRenderer:
         self.camera = scene_camera(scene)
         self.S = scene.supersample
         self.texture = road_texture(scene.road, scene.seed)
-        self.background = render_background(self.camera, scene.road, self.texture, self.S)
-        self.background_image = cv2.resize(self.background, (scene.width, scene.height),
-                                           interpolation=cv2.INTER_AREA)
+        self.environment = None
+        if not scene.sky.default or scene.vegetation.sides or scene.cloud_shadow.strength > 0:
+            self.environment = Environment(scene, self.camera, self.texture, self.S)
+            self.background = self.environment.background
+        else:
+            self.background = render_background(self.camera, scene.road, self.texture, self.S)
+        self._dynamic = self.environment is not None
+        self._shake = np.zeros((0, 2))
+        if self.environment is not None:
+            self.background_image = self.environment.background_image
+        else:
+            self.background_image = cv2.resize(self.background, (scene.width, scene.height),
+                                               interpolation=cv2.INTER_AREA)
         self._geometry = {v.id: vehicle_geometry(v) for v in scene.vehicles}
         # Draw only where the lens model is sane: inside the fold radius and
         # 1.5 times the radius of the image corners.
@@ -107,6 +127,51 @@ class SceneRenderer:
                 projected.append(item)
         return projected
 
+    def shake_at(self, index: int) -> tuple:
+        """
+        Camera shake of frame ``index``.
+
+        Independent draws (``effects.shake_corr_s == 0``) come from the
+        frame's own generator; a correlated shake is the AR(1) process
+        ``s_k = r s_(k-1) + sqrt(1 - r^2) sigma e_k``, ``s_0 = sigma e_0``,
+        ``r = exp(-1 / (fps shake_corr_s))``, run from frame 0 (kept).
+
+        Parameters
+        ----------
+        index : int
+            0-based frame index.
+
+        Returns
+        -------
+        tuple of float
+            ``(du, dv)`` image translation, pixels.
+
+        """
+        effects = self.scene.effects
+        if effects.shake_px <= 0.0:
+            return (0.0, 0.0)
+        if effects.shake_corr_s <= 0.0:
+            rng = np.random.default_rng([self.scene.seed, index])
+            du, dv = rng.normal(0.0, effects.shake_px, size=2)
+            return (float(du), float(dv))
+        r = float(np.exp(-1.0 / (self.scene.fps * effects.shake_corr_s)))
+        gain = effects.shake_px * float(np.sqrt(1.0 - r * r))
+        while len(self._shake) <= index:
+            block = len(self._shake) // _SHAKE_BLOCK
+            rng = np.random.default_rng([self.scene.seed, 0x5AE, block])
+            steps = rng.standard_normal((_SHAKE_BLOCK, 2))
+            values = np.empty_like(steps)
+            previous = None if block == 0 else self._shake[-1]
+            for k in range(_SHAKE_BLOCK):
+                if previous is None:
+                    previous = effects.shake_px * steps[0]
+                else:
+                    previous = r * previous + gain * steps[k]
+                values[k] = previous
+            self._shake = np.vstack([self._shake, values])
+        du, dv = self._shake[index]
+        return (float(du), float(dv))
+
     def render_instant(self, t: float, shake: tuple = (0.0, 0.0),
                        projected: list | None = None) -> np.ndarray:
         """
@@ -130,6 +195,8 @@ class SceneRenderer:
         S, scene = self.S, self.scene
         if projected is None:
             projected = self.project(t)
+        if self._dynamic:
+            return self._render_disturbed(t, shake, projected)
         size = (scene.width, scene.height)
         if shake != (0.0, 0.0):
             canvas = self.background.copy()
@@ -148,6 +215,62 @@ class SceneRenderer:
         draw_vehicles(canvas, projected, S, (x0, y0), scene.sun.shadow)
         image[y0 // S:y1 // S, x0 // S:x1 // S] = cv2.resize(
             canvas, ((x1 - x0) // S, (y1 - y0) // S), interpolation=cv2.INTER_AREA)
+        return image
+
+    def _render_disturbed(self, t: float, shake: tuple, projected: list) -> np.ndarray:
+        """
+        Render an instant of a scene with disturbances (:mod:`.environment`).
+
+        The still image gets the swaying foliage and the clouds; the vehicles
+        are drawn on the canvas over the still background as usual, and put
+        over the moving image by their coverage ``a`` (the area average of
+        their silhouettes): ``out = vehicles + (1 - a) (moving - still)``.
+        The shake translates the image (bilinear), the cloud shadow scales it.
+
+        Parameters
+        ----------
+        t : float
+            Time in seconds.
+        shake : tuple of float
+            Image translation ``(du, dv)`` in pixels.
+        projected : list of ProjectedVehicle
+            The vehicles at ``t``.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``(H, W, 3)`` uint8 BGR image.
+
+        """
+        S, scene, env = self.S, self.scene, self.environment
+        image = self.background_image.copy()
+        env.apply_image(image, t)
+        region = draw_region(projected, S, self.background.shape[:2])
+        if region is not None:
+            x0, y0, x1, y1 = region
+            canvas = self.background[y0:y1, x0:x1].copy()
+            draw_vehicles(canvas, projected, S, (x0, y0), scene.sun.shadow)
+            cover = np.zeros(canvas.shape[:2], dtype=np.uint8)
+            for item in projected:
+                cv2.fillConvexPoly(cover, fixed_point(item.hull, S, (x0, y0)), 255,
+                                   cv2.LINE_8, SHIFT)
+            size = ((x1 - x0) // S, (y1 - y0) // S)
+            drawn = cv2.resize(canvas, size, interpolation=cv2.INTER_AREA)
+            cover = cv2.resize(cover, size, interpolation=cv2.INTER_AREA)
+            u0, v0 = x0 // S, y0 // S
+            part = image[v0:v0 + size[1], u0:u0 + size[0]]
+            still = self.background_image[v0:v0 + size[1], u0:u0 + size[0]]
+            moving = part.astype(np.float32) - still
+            keep = (255.0 - cover.astype(np.float32)) / 255.0
+            out = drawn + moving * keep[:, :, None]
+            part[:] = np.clip(out + 0.5, 0.0, 255.0).astype(np.uint8)
+        if shake != (0.0, 0.0):
+            warp = np.array([[1.0, 0.0, shake[0]], [0.0, 1.0, shake[1]]])
+            image = cv2.warpAffine(image, warp, (scene.width, scene.height),
+                                   flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT_101)
+        gain = env.shadow_gain(t, shake)
+        if gain is not None:
+            image = cv2.multiply(image, cv2.merge([gain, gain, gain]), dtype=cv2.CV_8U)
         return image
 
     def render_frame(self, index: int) -> tuple:
@@ -171,8 +294,11 @@ class SceneRenderer:
         projected = self.project(t)
         shake = (0.0, 0.0)
         if effects.shake_px > 0.0:
-            du, dv = rng.normal(0.0, effects.shake_px, size=2)
-            shake = (float(du), float(dv))
+            if effects.shake_corr_s > 0.0:
+                shake = self.shake_at(index)
+            else:
+                du, dv = rng.normal(0.0, effects.shake_px, size=2)
+                shake = (float(du), float(dv))
         if effects.motion_blur > 1 and effects.shutter > 0.0:
             # Sub-frame times spread evenly over the exposure, centred on t.
             n = effects.motion_blur
@@ -189,10 +315,15 @@ class SceneRenderer:
             # Global gain g(t) = 1 + A sin(2 pi t / T).
             phase = 2.0 * np.pi * t / effects.drift_period_s
             gain = 1.0 + effects.brightness_drift * np.sin(phase)
-            image *= gain
+            if gain != 1.0:
+                image *= gain
             if effects.noise_std > 0.0:
-                image += effects.noise_std * rng.standard_normal(image.shape, dtype=np.float32)
-            image = np.clip(image + 0.5, 0.0, 255.0).astype(np.uint8)
+                # In place, the same values as image += sigma * N(0, 1).
+                noise = rng.standard_normal(image.shape, dtype=np.float32)
+                noise *= np.float32(effects.noise_std)
+                image += noise
+            image += 0.5
+            image = np.clip(image, 0.0, 255.0, out=image).astype(np.uint8)
         if effects.jpeg_quality is not None:
             ok, encoded = cv2.imencode('.jpg', image,
                                        [cv2.IMWRITE_JPEG_QUALITY, effects.jpeg_quality])

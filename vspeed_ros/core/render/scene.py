@@ -3,11 +3,13 @@ Scene description of a synthetic traffic video: dataclasses, YAML, validation.
 
 A scene is a fixed camera over a straight road (REP-103 road frame: x along
 the road, y across it to the left, z up, the road plane z = 0), vehicles
-moving along lanes at known speeds, a sun, and optional image effects. Every
-number in it is exact ground truth. A scene file is YAML with the keys of
-:class:`Scene` (nested blocks ``camera``, ``road``, ``sun``, ``effects`` and a
-list ``vehicles``); unknown keys and bad values are refused with a message
-that names them.
+moving along lanes at known speeds, a sun, and optional image effects and disturbances of a real camera (a sky
+with drifting clouds, swaying vegetation, a cloud shadow, correlated camera
+shake; all off by default). Every number in it is exact ground truth. A
+scene file is YAML with the keys of :class:`Scene` (nested blocks
+``camera``, ``road``, ``sun``, ``effects``, ``sky``, ``vegetation``,
+``cloud_shadow`` and a list ``vehicles``); unknown keys and bad values are
+refused with a message that names them.
 """
 
 from dataclasses import asdict, dataclass, field, fields, replace
@@ -25,7 +27,15 @@ VEHICLE_SIZES = {
     'van': (5.2, 2.0, 2.2),
     'truck': (11.0, 2.5, 3.5),
     'toy': (0.20, 0.09, 0.065),
+    'motorbike': (2.1, 0.8, 1.4),
 }
+
+#: Sky colour (BGR) at the horizon by default (the flat sky of scenes without
+#: a gradient; distant ground fades into it).
+SKY_HORIZON = (215, 200, 185)
+
+#: Sides of the road a vegetation band may line.
+SIDES = ('forward', 'backward')
 
 #: Body colours (BGR) given to vehicles that name none, chosen by id.
 PALETTE = (
@@ -253,7 +263,7 @@ class VehicleSpec:
     accel_mps2 : float
         Constant acceleration along the direction of travel.
     kind : str
-        ``'car'``, ``'van'``, ``'truck'`` or ``'toy'``.
+        ``'car'``, ``'van'``, ``'truck'``, ``'motorbike'`` or ``'toy'``.
     size : tuple of float or None
         ``(length, width, height)`` in metres; None: the kind's default.
     color : tuple of int or None
@@ -389,6 +399,12 @@ class EffectsSpec:
     shake_px : float
         Standard deviation of the camera shake, pixels (a per-frame image
         translation; truth image positions include it).
+    shake_corr_s : float
+        Correlation time of the shake, seconds. 0: independent draws per
+        frame; > 0: each axis is a stationary AR(1) process
+        ``s_k = r s_(k-1) + sqrt(1 - r^2) shake_px e_k``, ``r = exp(-1 / (fps
+        shake_corr_s))``, so the shake has std ``shake_px`` and lag-1
+        correlation ``r``.
     motion_blur : int
         Number of sub-frame renders averaged over the shutter (1: none).
     shutter : float
@@ -405,9 +421,11 @@ class EffectsSpec:
     motion_blur: int = 1
     shutter: float = 0.5
     jpeg_quality: int | None = None
+    shake_corr_s: float = 0.0
 
     def __post_init__(self) -> None:
         """Validate the effects block."""
+        _check_range(self.shake_corr_s, 0.0, 3600.0, 'effects.shake_corr_s')
         _check_range(self.noise_std, 0.0, 100.0, 'effects.noise_std')
         _check_range(self.brightness_drift, 0.0, 0.9, 'effects.brightness_drift')
         _check_positive(self.drift_period_s, 'effects.drift_period_s')
@@ -421,6 +439,196 @@ class EffectsSpec:
                 not isinstance(self.jpeg_quality, int) or not 1 <= self.jpeg_quality <= 100):
             raise ValueError(f'effects.jpeg_quality: must be null or an integer in 1..100, '
                              f'got {self.jpeg_quality!r}')
+
+
+@dataclass(frozen=True)
+class SkySpec:
+    """
+    The sky above the horizon: a smooth gradient and drifting clouds.
+
+    The sky is textureless (flat): its colour depends only on the elevation
+    of the viewing ray, from ``horizon`` at 0 degrees to ``zenith`` at
+    ``gradient_deg`` and above. Clouds are soft bright blobs in the image,
+    drifting sideways at ``cloud_speed_px_s`` (the sky is at infinity: a fixed
+    camera sees it move in the image only as the clouds move), drawn behind
+    vehicles and trees.
+
+    Attributes
+    ----------
+    horizon : tuple of int
+        BGR colour at the horizon (also what distant ground fades into).
+    zenith : tuple of int or None
+        BGR colour at ``gradient_deg`` above the horizon; None: a flat sky
+        of the ``horizon`` colour (the default look).
+    gradient_deg : float
+        Elevation over which the colour goes from horizon to zenith, degrees.
+    clouds : int
+        Number of clouds (0: none).
+    cloud_size_px : float
+        Typical radius (Gaussian sigma) of a cloud, image pixels.
+    cloud_speed_px_s : float
+        Drift speed of the clouds across the image, pixels per second.
+    cloud_opacity : float
+        Largest share of a cloud's colour over the sky, 0..1.
+    cloud_color : tuple of int
+        BGR colour of the clouds.
+
+    """
+
+    horizon: tuple = SKY_HORIZON
+    zenith: tuple | None = None
+    gradient_deg: float = 20.0
+    clouds: int = 0
+    cloud_size_px: float = 30.0
+    cloud_speed_px_s: float = 4.0
+    cloud_opacity: float = 0.5
+    cloud_color: tuple = (245, 245, 245)
+
+    def __post_init__(self) -> None:
+        """Validate the sky block."""
+        _check_color(self.horizon, 'sky.horizon')
+        if self.zenith is not None:
+            _check_color(self.zenith, 'sky.zenith')
+        _check_range(self.gradient_deg, 1.0, 90.0, 'sky.gradient_deg')
+        if (not isinstance(self.clouds, int) or isinstance(self.clouds, bool)
+                or not 0 <= self.clouds <= 64):
+            raise ValueError(f'sky.clouds: must be an integer in 0..64, got {self.clouds!r}')
+        _check_range(self.cloud_size_px, 1.0, 1000.0, 'sky.cloud_size_px')
+        _check_range(self.cloud_speed_px_s, -1000.0, 1000.0, 'sky.cloud_speed_px_s')
+        _check_range(self.cloud_opacity, 0.0, 1.0, 'sky.cloud_opacity')
+        _check_color(self.cloud_color, 'sky.cloud_color')
+
+    @property
+    def default(self) -> bool:
+        """
+        Tell whether the sky is the plain one of scenes without a sky block.
+
+        Returns
+        -------
+        bool
+            True for a flat sky of the default colour and no clouds.
+
+        """
+        return (self.zenith is None and tuple(self.horizon) == SKY_HORIZON
+                and self.clouds == 0)
+
+
+@dataclass(frozen=True)
+class VegetationSpec:
+    """
+    Leafy vegetation beside the road: bushes on the verge and a tree line.
+
+    On each side in ``sides``, a band of bushes on the ground starts
+    ``offset_m`` beyond the shoulder's outer edge and is ``depth_m`` wide
+    (``cover`` of it covered by clumps of foliage); at its outer edge stands a
+    tree line up to ``height_m`` tall (a vertical wall of foliage with an
+    uneven top; 0: bushes only). The foliage sways: its texture is displaced
+    by ``sway_px * sin(2 pi sway_hz t + phi(p)) (cos th(p), sin th(p))``,
+    a phase ``phi`` and a direction ``th`` (mostly horizontal) varying
+    smoothly over ``sway_scale_px``; the road and the verge around the
+    foliage stay still.
+
+    Attributes
+    ----------
+    sides : tuple of str
+        ``'forward'`` (the y < 0 side) and/or ``'backward'`` (y > 0); empty:
+        no vegetation.
+    offset_m, depth_m : float
+        Gap from the shoulder to the band, and the band's width, metres.
+    height_m : float
+        Height of the tree line, metres (0: none).
+    cover : float
+        Share of the band covered by bushes, 0..1.
+    color : tuple of int
+        Mean BGR colour of the foliage.
+    sway_px : float
+        Amplitude of the sway, image pixels (0: still).
+    sway_hz : float
+        Frequency of the sway, Hz.
+    sway_scale_px : float
+        Correlation length of the sway's phase and direction, image pixels.
+
+    """
+
+    sides: tuple = ()
+    offset_m: float = 1.0
+    depth_m: float = 6.0
+    height_m: float = 8.0
+    cover: float = 0.6
+    color: tuple = (45, 100, 60)
+    sway_px: float = 1.5
+    sway_hz: float = 0.7
+    sway_scale_px: float = 60.0
+
+    def __post_init__(self) -> None:
+        """Validate the vegetation block."""
+        if (not isinstance(self.sides, (tuple, list))
+                or any(s not in SIDES for s in self.sides)
+                or len(set(self.sides)) != len(self.sides)):
+            raise ValueError(f'vegetation.sides: must be a list of distinct values of '
+                             f'{SIDES}, got {self.sides!r}')
+        object.__setattr__(self, 'sides', tuple(self.sides))
+        _check_non_negative(self.offset_m, 'vegetation.offset_m')
+        _check_range(self.depth_m, 0.1, 1000.0, 'vegetation.depth_m')
+        _check_range(self.height_m, 0.0, 100.0, 'vegetation.height_m')
+        _check_range(self.cover, 0.0, 1.0, 'vegetation.cover')
+        _check_color(self.color, 'vegetation.color')
+        _check_range(self.sway_px, 0.0, 20.0, 'vegetation.sway_px')
+        _check_range(self.sway_hz, 0.0, 50.0, 'vegetation.sway_hz')
+        _check_range(self.sway_scale_px, 4.0, 10000.0, 'vegetation.sway_scale_px')
+
+    @property
+    def swaying(self) -> bool:
+        """
+        Tell whether there is vegetation and it moves.
+
+        Returns
+        -------
+        bool
+            True with a side, ``sway_px > 0`` and ``sway_hz > 0``.
+
+        """
+        return bool(self.sides) and self.sway_px > 0.0 and self.sway_hz > 0.0
+
+
+@dataclass(frozen=True)
+class CloudShadowSpec:
+    """
+    The shadow of a cloud sweeping the scene: a large soft dark disc on the road.
+
+    Its centre moves on the road plane as ``(x, y) = start + velocity t``;
+    light is reduced by ``strength`` inside ``radius_m * (1 - softness)`` and
+    smoothly less out to ``radius_m``. It darkens the ground and the vehicles
+    (by the ground point behind each pixel), not the sky.
+
+    Attributes
+    ----------
+    strength : float
+        Fraction of light removed at the centre, 0..1 (0: no cloud shadow).
+    radius_m : float
+        Radius of the shadow, metres.
+    softness : float
+        Share of the radius over which the edge fades, 0..1.
+    start : tuple of float
+        Road ``(x, y)`` of the centre at t = 0, metres.
+    velocity : tuple of float
+        Road velocity ``(vx, vy)`` of the centre, m/s.
+
+    """
+
+    strength: float = 0.0
+    radius_m: float = 20.0
+    softness: float = 0.6
+    start: tuple = (0.0, -40.0)
+    velocity: tuple = (2.0, 6.0)
+
+    def __post_init__(self) -> None:
+        """Validate the cloud_shadow block."""
+        _check_range(self.strength, 0.0, 1.0, 'cloud_shadow.strength')
+        _check_range(self.radius_m, 0.01, 100000.0, 'cloud_shadow.radius_m')
+        _check_range(self.softness, 0.0, 1.0, 'cloud_shadow.softness')
+        _check_vector(self.start, 2, 'cloud_shadow.start')
+        _check_vector(self.velocity, 2, 'cloud_shadow.velocity')
 
 
 @dataclass(frozen=True)
@@ -446,6 +654,9 @@ class Scene:
     camera, road, sun, effects : dataclass
         See :class:`CameraSpec`, :class:`RoadSpec`, :class:`SunSpec`,
         :class:`EffectsSpec`.
+    sky, vegetation, cloud_shadow : dataclass
+        See :class:`SkySpec`, :class:`VegetationSpec`,
+        :class:`CloudShadowSpec` (all off by default).
     vehicles : tuple of VehicleSpec
         The vehicles.
 
@@ -463,6 +674,9 @@ class Scene:
     sun: SunSpec = field(default_factory=SunSpec)
     effects: EffectsSpec = field(default_factory=EffectsSpec)
     vehicles: tuple = ()
+    sky: SkySpec = field(default_factory=SkySpec)
+    vegetation: VegetationSpec = field(default_factory=VegetationSpec)
+    cloud_shadow: CloudShadowSpec = field(default_factory=CloudShadowSpec)
 
     def __post_init__(self) -> None:
         """Validate the scene and check its lanes and ids."""
@@ -482,6 +696,17 @@ class Scene:
                 self.road.lane_center(vehicle.direction, vehicle.lane)
             except ValueError as err:
                 raise ValueError(f'vehicles[id={vehicle.id}]: {err}') from err
+        if self.vegetation.height_m > 0.0:
+            # A tree line between the camera and the road would hide vehicles
+            # that are still drawn over it: it must stand beyond the camera.
+            cam_y = self.camera.position[1]
+            for side in self.vegetation.sides:
+                wall = tree_line_y(self.road, self.vegetation, side)
+                if (side == 'forward' and cam_y < wall) or (side == 'backward' and cam_y > wall):
+                    raise ValueError(
+                        f'vegetation.sides: the {side} tree line (y = {wall:g} m) stands '
+                        f'between the camera (y = {cam_y:g} m) and the road; drop that side '
+                        f'or set vegetation.height_m to 0')
 
     def with_overrides(self, **changes: Any) -> 'Scene':
         """
@@ -499,6 +724,55 @@ class Scene:
 
         """
         return replace(self, **changes)
+
+
+def vegetation_band(road: RoadSpec, vegetation: VegetationSpec, side: str) -> tuple:
+    """
+    Road ``y`` extent of the bush band on one side.
+
+    Parameters
+    ----------
+    road : RoadSpec
+        The road.
+    vegetation : VegetationSpec
+        The vegetation.
+    side : str
+        ``'forward'`` (y < 0) or ``'backward'`` (y > 0).
+
+    Returns
+    -------
+    tuple of float
+        ``(y_lo, y_hi)`` metres, ``y_lo < y_hi``.
+
+    """
+    if side == 'forward':
+        inner = road.half_width_forward + road.shoulder + vegetation.offset_m
+        return -(inner + vegetation.depth_m), -inner
+    inner = road.half_width_backward + road.shoulder + vegetation.offset_m
+    return inner, inner + vegetation.depth_m
+
+
+def tree_line_y(road: RoadSpec, vegetation: VegetationSpec, side: str) -> float:
+    """
+    Road ``y`` of the tree line on one side (the outer edge of its band).
+
+    Parameters
+    ----------
+    road : RoadSpec
+        The road.
+    vegetation : VegetationSpec
+        The vegetation.
+    side : str
+        ``'forward'`` or ``'backward'``.
+
+    Returns
+    -------
+    float
+        ``y`` in metres.
+
+    """
+    lo, hi = vegetation_band(road, vegetation, side)
+    return lo if side == 'forward' else hi
 
 
 # ----------------------------------------------------------------- validation
@@ -730,7 +1004,8 @@ def scene_from_dict(data: Any) -> Scene:
     Parameters
     ----------
     data : Mapping
-        Scene fields; ``camera``, ``road``, ``sun``, ``effects`` are mappings,
+        Scene fields; ``camera``, ``road``, ``sun``, ``effects``, ``sky``,
+        ``vegetation``, ``cloud_shadow`` are mappings,
         ``vehicles`` a list of mappings (``speed_kmh`` may replace
         ``speed_mps``).
 
@@ -749,7 +1024,8 @@ def scene_from_dict(data: Any) -> Scene:
     if not isinstance(data, Mapping):
         raise ValueError(f'scene: must be a mapping, got {type(data).__name__}')
     data = dict(data)
-    blocks = {'camera': CameraSpec, 'road': RoadSpec, 'sun': SunSpec, 'effects': EffectsSpec}
+    blocks = {'camera': CameraSpec, 'road': RoadSpec, 'sun': SunSpec, 'effects': EffectsSpec,
+              'sky': SkySpec, 'vegetation': VegetationSpec, 'cloud_shadow': CloudShadowSpec}
     for key, cls in blocks.items():
         if key in data:
             data[key] = _build(cls, data[key] or {}, key)

@@ -173,6 +173,20 @@ def vehicle_boxes(vehicle: VehicleSpec) -> tuple:
                      ('rear', (0.1, 0.3, 0.1, 0.2), TAILLIGHT),
                      ('rear', (0.7, 0.9, 0.1, 0.2), TAILLIGHT)))
         return (cab, cargo)
+    if vehicle.kind == 'motorbike':
+        # A narrow bike (wheels, tank, seat: 45 % of the width, 65 % of the
+        # height) and a rider over its middle (the full width and height).
+        bike_w, rider_lo, rider_hi = 0.225 * width, -0.3 * length, 0.1 * length
+        bike = Box((-hl, -bike_w, 0.0), (hl, bike_w, 0.65 * height), TYRE,
+                   (('left', (0.3, 0.75, 0.45, 0.95), body),
+                    ('right', (0.25, 0.7, 0.45, 0.95), body),
+                    ('top', (0.3, 0.75, 0.0, 1.0), body),
+                    ('front', (0.2, 0.8, 0.65, 0.9), HEADLIGHT),
+                    ('rear', (0.2, 0.8, 0.65, 0.9), TAILLIGHT)))
+        rider = Box((rider_lo, -hw, 0.55 * height), (rider_hi, hw, height), (60, 60, 70),
+                    (('top', (0.2, 0.8, 0.3, 0.7), body),
+                     ('front', (0.3, 0.7, 0.7, 1.0), GLASS)))
+        return (bike, rider)
     if vehicle.kind == 'van':
         split, cabin_lo, cabin_hi, cabin_w = 0.5, -hl, hl - 0.18 * length, 0.47 * width
     else:
