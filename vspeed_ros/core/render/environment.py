@@ -167,6 +167,10 @@ class Environment:
     ----------
     background : numpy.ndarray
         ``(S H, S W, 3)`` uint8 still canvas (sky, road, foliage).
+    background_image : numpy.ndarray
+        ``(H, W, 3)`` uint8: its area average, the still image.
+    foliage_image, sky_image : numpy.ndarray
+        ``(H, W)`` float32 share of each pixel covered by foliage, by sky.
     dynamic : bool
         True when something moves (clouds, sway or a cloud shadow).
 
@@ -219,14 +223,15 @@ class Environment:
             return image * (1.0 - fog) + horizon * fog
 
         bare = np.where(ground[:, :, None], ground_rgb(texture), sky_rgb)
-        full = bare if bush_mask is None else np.where(ground[:, :, None],
-                                                      ground_rgb(bush_texture), sky_rgb)
+        full = bare
+        if bush_mask is not None:
+            full = np.where(ground[:, :, None], ground_rgb(bush_texture), sky_rgb)
         foliage = np.zeros((height, width), dtype=np.float32)
         if bush_mask is not None:
             foliage = cv2.remap(bush_mask, col, row, cv2.INTER_LINEAR,
                                 borderMode=cv2.BORDER_REFLECT_101).astype(np.float32) / 255.0
             foliage *= ground
-        del col, row, distance
+        del distance
         # Tree lines: walls of foliage at y = tree_line_y, nearer than the ground.
         sky = ~ground
         if veg.sides and veg.height_m > 0.0:
@@ -250,8 +255,8 @@ class Environment:
                 tops = np.interp(fine, knots, crowns)
                 tops = np.convolve(tops, np.ones(5) / 5.0, mode='same')
                 px = np.where(np.isfinite(px), px, x_lo)
-                top = veg.height_m * (0.7 + 0.3 * np.interp(_reflect(px, x_lo, x_hi),
-                                                              fine, tops))
+                crown = np.interp(_reflect(px, x_lo, x_hi), fine, tops)
+                top = veg.height_m * (0.7 + 0.3 * crown)
                 with np.errstate(invalid='ignore'):
                     hit = (np.isfinite(s_wall) & (pz >= 0.0) & (pz <= top)
                            & (s_wall < s_ground) & (s_wall < nearest))
@@ -279,12 +284,12 @@ class Environment:
         # for the vehicles): the area average of each canvas layer.
         size = (scene.width, scene.height)
         self.background_image = cv2.resize(self.background, size, interpolation=cv2.INTER_AREA)
+        self.foliage_image = cv2.resize(foliage, size, interpolation=cv2.INTER_AREA)
+        self.sky_image = cv2.resize(sky.astype(np.float32), size, interpolation=cv2.INTER_AREA)
         self._sway = self._prepare_sway(
-            cv2.resize(foliage, size, interpolation=cv2.INTER_AREA),
+            self.foliage_image,
             cv2.resize(bare_u8, size, interpolation=cv2.INTER_AREA)) if veg.swaying else None
-        self._clouds = self._prepare_clouds(
-            cv2.resize(sky.astype(np.float32), size, interpolation=cv2.INTER_AREA)) \
-            if self.sky.clouds > 0 else None
+        self._clouds = self._prepare_clouds(self.sky_image) if self.sky.clouds > 0 else None
         self._shadow = self._prepare_shadow(camera) if self.cloud_shadow.strength > 0.0 \
             else None
         self.dynamic = any(x is not None for x in (self._sway, self._clouds, self._shadow))

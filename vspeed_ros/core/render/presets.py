@@ -464,7 +464,7 @@ def robust_shake() -> dict:
 
 def replica_real(kind: str) -> dict:
     """
-    A replica filmed like a real camera: noise sigma 2, JPEG 50, correlated shake.
+    Build a replica filmed like a real camera: noise sigma 2, JPEG 50, shake.
 
     Parameters
     ----------

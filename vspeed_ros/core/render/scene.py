@@ -3,13 +3,14 @@ Scene description of a synthetic traffic video: dataclasses, YAML, validation.
 
 A scene is a fixed camera over a straight road (REP-103 road frame: x along
 the road, y across it to the left, z up, the road plane z = 0), vehicles
-moving along lanes at known speeds, a sun, and optional image effects and disturbances of a real camera (a sky
-with drifting clouds, swaying vegetation, a cloud shadow, correlated camera
-shake; all off by default). Every number in it is exact ground truth. A
-scene file is YAML with the keys of :class:`Scene` (nested blocks
-``camera``, ``road``, ``sun``, ``effects``, ``sky``, ``vegetation``,
-``cloud_shadow`` and a list ``vehicles``); unknown keys and bad values are
-refused with a message that names them.
+moving along lanes at known speeds, a sun, and optional image effects and
+disturbances of a real camera (a sky with drifting clouds, swaying
+vegetation, a cloud shadow, correlated camera shake; all off by default).
+Every number in it is exact ground truth. A scene file is YAML with the
+keys of :class:`Scene` (nested blocks ``camera``, ``road``, ``sun``,
+``effects``, ``sky``, ``vegetation``, ``cloud_shadow`` and a list
+``vehicles``); unknown keys and bad values are refused with a message that
+names them.
 """
 
 from dataclasses import asdict, dataclass, field, fields, replace
