@@ -2,7 +2,8 @@
 Benchmark: speed accuracy of ``estimate`` on the simulate presets.
 
     python bench/accuracy.py [--out DIR] [--frames N] [--variants ...]
-                             [--set NAME=VALUE ...] [--roi] [PRESET ...]
+                             [--set NAME=VALUE ...] [--roi] [--suite issue|robust]
+                             [PRESET ...]
 
 For every preset (default: all the issue's scenes) and calibration variant
 (default: ``extrinsics`` and ``points``), renders the scene with ``simulate``,
@@ -25,6 +26,15 @@ inside the image, at least 8 px tall, for 10 frames or more. Results are
 also written to ``DIR/accuracy.json``. ``--roi`` restricts the blobs to the
 road region ``simulate`` writes (``roi.yaml``, ``blobs.roi``), as a real
 deployment sets ``blobs.roi`` to its road.
+
+``--suite robust`` runs the robustness set instead (``ROBUST_PRESETS``:
+``robust_highway``, ``robust_urban``, ``robust_shake``,
+``replica_single_real``, ``replica_pair_real``: scenes with the disturbances
+of a real camera), every scene with the default parameters only (no
+toy-scale parameter file, only ``--set`` / ``--roi`` if given), against the
+robustness targets: recall >= 95 %, false tracks <= 5 %, mean |error| <=
+2 km/h, none over 5 km/h; the replicas every vehicle found and mean <= 1 %.
+A summary table of every run closes the output.
 """
 
 import argparse
@@ -39,11 +49,14 @@ from scipy.optimize import linear_sum_assignment
 from vspeed_ros.cli.simulate import ROI_HEIGHT_M, ROI_MARGIN_M, simulate
 from vspeed_ros.core.params import default_params, load_params_yaml, validate_params
 from vspeed_ros.core.render import load_preset
+from vspeed_ros.core.render.presets import ROBUST_PRESETS
 from vspeed_ros.core.render.render import scene_camera
 from vspeed_ros.core.render.road_region import road_polygon
 import yaml
 
 SCENES = ('replica_single', 'replica_pair', 'highway', 'urban', 'hd')
+#: Named sets of scenes for --suite.
+SUITES = {'issue': SCENES, 'robust': ROBUST_PRESETS}
 SEED_ERRORS = {'replica_single': 'dissertation: mean 0.986 %',
                'replica_pair': 'dissertation: 1.34 % and 0.57 %'}
 MIN_FULL_FRAMES = 10
@@ -114,7 +127,8 @@ def match(truth: dict, report: dict, lane_width: float) -> list:
     return [(int(r), int(c)) for r, c in zip(rows, cols) if np.isfinite(cost[r, c])]
 
 
-def evaluate(name: str, variant: str, truth: dict, report: dict, lane_width: float) -> dict:
+def evaluate(name: str, variant: str, truth: dict, report: dict, lane_width: float,
+             robust: bool = False) -> dict:
     """
     Score one estimate run against the truth.
 
@@ -130,6 +144,8 @@ def evaluate(name: str, variant: str, truth: dict, report: dict, lane_width: flo
         Estimate report.
     lane_width : float
         Lane width, metres.
+    robust : bool
+        Score against the robustness targets (``--suite robust``).
 
     Returns
     -------
@@ -177,7 +193,15 @@ def evaluate(name: str, variant: str, truth: dict, report: dict, lane_width: flo
     }
     summary['false_rate'] = (summary['false_tracks'] / summary['n_tracks']
                              if summary['n_tracks'] else 0.0)
-    if replica:
+    if robust and replica:
+        checks = {'every vehicle found': summary['recall'] == 1.0,
+                  'mean <= 1 %': summary['mean_pct'] <= 1.0}
+    elif robust:
+        checks = {'recall >= 95 %': summary['recall'] >= 0.95,
+                  'false tracks <= 5 %': summary['false_rate'] <= 0.05,
+                  'mean <= 2 km/h': summary['mean_abs'] <= 2.0,
+                  'max <= 5 km/h': summary['max_abs'] <= 5.0}
+    elif replica:
         checks = {'every vehicle found': summary['recall'] == 1.0,
                   'mean <= 0.5 %': summary['mean_pct'] <= 0.5,
                   'none over 1.5 %': summary['max_pct'] <= 1.5}
@@ -217,6 +241,28 @@ def print_table(result: dict) -> None:
     print(f'live speed |error| per published frame: p50 {result["live_p50"]:.2f}, '
           f'p95 {result["live_p95"]:.2f} {unit}')
     print('targets: ' + ', '.join(f'{k}: {"ok" if v else "MISSED"}' for k, v in missed.items()))
+
+
+def print_summary(results: list) -> None:
+    """
+    Print one line per run: recall, false tracks, errors, targets.
+
+    Parameters
+    ----------
+    results : list of dict
+        From :func:`evaluate`.
+
+    """
+    if not results:
+        return
+    print(f'\n{"scene":<22} {"calibration":<11} {"recall":>8} {"false":>7} {"mean":>8} '
+          f'{"max":>8} {"mean %":>7}  targets')
+    for r in results:
+        missed = [k for k, ok in r['targets'].items() if not ok]
+        print(f'{r["scene"]:<22} {r["variant"]:<11} {r["n_found"]:>3}/{r["n_true"]:<4} '
+              f'{r["false_tracks"]:>3}/{r["n_tracks"]:<3} {r["mean_abs"]:8.2f} '
+              f'{r["max_abs"]:8.2f} {r["mean_pct"]:7.2f}  '
+              f'{"all met" if not missed else "MISSED " + ", ".join(missed)}  ({r["unit"]})')
 
 
 def write_scale_params(scene: object, path: Path) -> Path | None:
@@ -398,7 +444,13 @@ def main() -> int:
     """
     parser = argparse.ArgumentParser(description='Speed accuracy of estimate on the '
                                                  'simulate presets.')
-    parser.add_argument('presets', nargs='*', default=SCENES)
+    parser.add_argument('presets', nargs='*', default=None,
+                        help="presets to run (default: the suite's)")
+    parser.add_argument('--suite', choices=sorted(SUITES), default='issue',
+                        help='named set of scenes and its targets: issue (default; the '
+                             "issue's scenes, toy-scale parameters for the replicas) or "
+                             'robust (the disturbances of a real camera, default parameters '
+                             'only)')
     parser.add_argument('--out', type=Path, default=Path('out/accuracy'),
                         help='work directory (default out/accuracy)')
     parser.add_argument('--frames', type=int, default=None,
@@ -417,8 +469,10 @@ def main() -> int:
         validate_params(extra)
     except ValueError as err:
         parser.error(f'--set: {err}')
+    robust = args.suite == 'robust'
+    presets = args.presets or SUITES[args.suite]
     results, failures = [], 0
-    for name in args.presets:
+    for name in presets:
         scene = load_preset(name)
         if args.frames is not None:
             scene = scene.with_overrides(frames=min(args.frames, scene.frames))
@@ -428,8 +482,9 @@ def main() -> int:
         truth = json.loads((directory / 'truth.json').read_text())
         scene_extra = dict(extra, **{'blobs.roi': scene_roi(scene, directory)}) if args.roi \
             else extra
-        params = add_params(write_scale_params(scene, directory / 'params.yaml'), scene_extra,
-                            directory / 'params_set.yaml')
+        # The robustness set runs on the defaults: no toy-scale parameter file.
+        scale = None if robust else write_scale_params(scene, directory / 'params.yaml')
+        params = add_params(scale, scene_extra, directory / 'params_set.yaml')
         for variant in args.variants:
             report_path = directory / f'report_{variant}.json'
             print(f'accuracy: estimate {name} with {variant} calibration', file=sys.stderr)
@@ -441,9 +496,10 @@ def main() -> int:
                 failures += 1
                 continue
             report = json.loads(report_path.read_text())
-            result = evaluate(name, variant, truth, report, scene.road.lane_width)
+            result = evaluate(name, variant, truth, report, scene.road.lane_width, robust)
             print_table(result)
             results.append(result)
+    print_summary(results)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / 'accuracy.json').write_text(json.dumps(results, indent=1))
     return 1 if failures else 0
