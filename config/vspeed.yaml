@@ -182,7 +182,45 @@
 
 /**/blob_node:
   ros__parameters:
+    # image_raw frames kept to pair each flow with its frame by stamp (motion evidence). Range [1,
+    # 1000]. Read-only.
+    image_buffer: 30
     segmentation:
+      # Motion mask from flow: evidence (camera-motion compensation, per-pixel noise, background-
+      # model shapes confirmed by flow; for real cameras) or seed (the dissertation: |V|^2 against
+      # its running mean, then the filters). One of: evidence, seed.
+      mode: evidence
+      evidence:
+        # Evidence: subtract the dominant camera motion (a similarity fitted by RANSAC to tracked
+        # corners) from the flow before thresholding.
+        compensate: true
+        # Evidence: a pixel moves where its squared residual flow is at least this multiple of its
+        # own running median (swaying trees, flicker); 0: off. Range [0, 1000].
+        noise_k: 6.0
+        # Evidence: time constant of the per-pixel running median, in frames. Range [1, 100000].
+        noise_frames: 50.0
+        # Evidence: lowest squared residual flow counted as motion, in (px/frame)^2. Range [0,
+        # 1e+06].
+        floor: 0.04
+        # Evidence: take the shape of moving regions from a MOG2 background model (shadows
+        # excluded) where the flow confirms motion; false: flow alone, on textured pixels.
+        background: true
+        # Evidence: frames of history of the background model. Range [1, 100000].
+        background_history: 500
+        # Evidence: squared Mahalanobis distance from the background model above which a pixel is
+        # foreground (MOG2 varThreshold). Range [1, 10000].
+        background_var: 16.0
+        # Evidence without a background model: flow counts only where the image texture (smaller
+        # structure-tensor eigenvalue) is at least this multiple of the image noise variance; 0:
+        # everywhere. Range [0, 10000].
+        confidence: 3.0
+        # Evidence: within each moving region keep the pixels whose residual flow is at least this
+        # share of the region peak (0: off). Range [0, 0.99].
+        refine_fraction: 0.5
+        # Evidence: a camera motion larger than this at the image corners, in px/frame, that most
+        # tracked corners follow, resets the noise and background models (a PTZ move). Range [0.01,
+        # 10000].
+        reset_px: 4.0
       # Threshold on |V|^2 as a multiple of its running mean (the seed: 0.5). Range [0, 1000].
       factor: 0.5
       # Lowest threshold on |V|^2, in (px/frame)^2 (keeps a static scene, whose mean is noise, from

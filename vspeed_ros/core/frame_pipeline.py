@@ -21,6 +21,7 @@ from vspeed_ros.core.flow.estimator import make_flow_estimator
 from vspeed_ros.core.flow.validation import to_intensity
 from vspeed_ros.core.frame import Frame
 from vspeed_ros.core.measure_point import plane_height
+from vspeed_ros.core.motion_evidence import MotionEvidence
 from vspeed_ros.core.overlay import draw_overlay
 from vspeed_ros.core.params import group_options, validate_params
 from vspeed_ros.core.report import vehicle_record
@@ -191,13 +192,22 @@ class BlobStep:
 
     def __init__(self, params: Mapping[str, Any] | None = None, mapping: Any = None) -> None:
         values = _params(params)
-        opts = group_options(values, 'segmentation')
+        opts = {name: value for name, value in group_options(values, 'segmentation').items()
+                if '.' not in name}
         # running_weight 0 stands for the seed's mean over all frames (None).
         opts['running_weight'] = opts['running_weight'] or None
         space = opts.pop('space')
+        self.mode = opts.pop('mode')
         self.roi = values['blobs.roi']
         polygon = np.asarray(self.roi, np.float64).reshape(-1, 2) if self.roi else None
         self.segmenter = MotionSegmenter(roi=polygon, **opts)
+        #: The motion-evidence stage (``segmentation.mode: evidence``), else None.
+        self.evidence = None
+        if self.mode == 'evidence':
+            self.evidence = MotionEvidence(
+                median_size=opts['median_size'], close_size=opts['close_size'],
+                open_size=opts['open_size'],
+                **group_options(values, 'segmentation.evidence'))
         self.min_area = values['blobs.min_area']
         self.max_area = values['blobs.max_area']
         self._roi_mask: np.ndarray | None = None
@@ -229,8 +239,14 @@ class BlobStep:
                                                  plane_height=self.plane_height)
         return self._scale
 
-    def process(self, flow: np.ndarray, dt: float | None = None
-                ) -> tuple[np.ndarray, np.ndarray]:
+    def reset(self) -> None:
+        """Forget the running statistics and models (a new sequence starts)."""
+        self.segmenter.reset()
+        if self.evidence is not None:
+            self.evidence.reset()
+
+    def process(self, flow: np.ndarray, dt: float | None = None,
+                image: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """
         Segment a flow field and find its blobs.
 
@@ -240,7 +256,12 @@ class BlobStep:
             ``(H, W, 2)`` float32 flow in px/frame.
         dt : float, optional
             Time between the flow's two frames, seconds (their stamps'
-            difference); needed for road-unit thresholds.
+            difference); needed for road-unit thresholds (seed mode).
+        image : numpy.ndarray, optional
+            The flow's second frame (mono or BGR uint8), for the motion
+            evidence's camera motion and background model; without it the
+            evidence mode uses the flow alone (no camera-motion
+            compensation).
 
         Returns
         -------
@@ -260,6 +281,10 @@ class BlobStep:
         height, width = flow.shape[:2]
         if self.roi and (self._roi_mask is None or self._roi_mask.shape != (height, width)):
             self._roi_mask = roi_mask_from_polygon(self.roi, width, height)
+        if self.evidence is not None:
+            mask = self.evidence.process(flow, image)
+            return mask, find_blobs(mask, flow, min_area=self.min_area, max_area=self.max_area,
+                                    roi_mask=self._roi_mask)
         scale = self.road_scale(width, height)
         road_speed2 = None
         if scale is not None:
@@ -493,10 +518,12 @@ class MotionPipeline:
             return PipelineResult(frame, verdict)
         if verdict is StampVerdict.RESET:
             self.flow.reset()
+            self.blobs.reset()
         flow = self.flow.process(frame.image)
         # The flow spans the previous used frame to this one: dt = their stamps' difference.
         dt, self._flow_stamp = frame.stamp - self._flow_stamp, frame.stamp
-        mask, blobs = (None, empty_blobs()) if flow is None else self.blobs.process(flow, dt)
+        mask, blobs = ((None, empty_blobs()) if flow is None
+                       else self.blobs.process(flow, dt, frame.image))
         vehicles = self.tracking.process(blobs, frame.stamp, frame.index)
         return PipelineResult(frame, verdict, flow, mask, blobs, vehicles,
                               self.tracking.pop_finished())

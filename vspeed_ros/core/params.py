@@ -173,6 +173,45 @@ PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('segmentation.noise_step', 0.02,
               'Step per frame of the per-pixel running median of |V|^2, in (px/frame)^2.',
               min=1e-6, max=1e3),
+    # Motion evidence (the default mode; docs/motion.md, core/motion_evidence.py).
+    ParamSpec('segmentation.mode', 'evidence',
+              'Motion mask from flow: evidence (camera-motion compensation, per-pixel noise, '
+              'background-model shapes confirmed by flow; for real cameras) or seed (the '
+              'dissertation: |V|^2 against its running mean, then the filters).',
+              choices=('evidence', 'seed')),
+    ParamSpec('segmentation.evidence.compensate', True,
+              'Evidence: subtract the dominant camera motion (a similarity fitted by RANSAC '
+              'to tracked corners) from the flow before thresholding.'),
+    ParamSpec('segmentation.evidence.noise_k', 6.0,
+              'Evidence: a pixel moves where its squared residual flow is at least this '
+              'multiple of its own running median (swaying trees, flicker); 0: off.',
+              min=0.0, max=1e3),
+    ParamSpec('segmentation.evidence.noise_frames', 50.0,
+              'Evidence: time constant of the per-pixel running median, in frames.',
+              min=1.0, max=1e5),
+    ParamSpec('segmentation.evidence.floor', 0.04,
+              'Evidence: lowest squared residual flow counted as motion, in (px/frame)^2.',
+              min=0.0, max=1e6),
+    ParamSpec('segmentation.evidence.background', True,
+              'Evidence: take the shape of moving regions from a MOG2 background model '
+              '(shadows excluded) where the flow confirms motion; false: flow alone, on '
+              'textured pixels.'),
+    ParamSpec('segmentation.evidence.background_history', 500,
+              'Evidence: frames of history of the background model.', min=1, max=100_000),
+    ParamSpec('segmentation.evidence.background_var', 16.0,
+              'Evidence: squared Mahalanobis distance from the background model above '
+              'which a pixel is foreground (MOG2 varThreshold).', min=1.0, max=1e4),
+    ParamSpec('segmentation.evidence.confidence', 3.0,
+              'Evidence without a background model: flow counts only where the image '
+              'texture (smaller structure-tensor eigenvalue) is at least this multiple of '
+              'the image noise variance; 0: everywhere.', min=0.0, max=1e4),
+    ParamSpec('segmentation.evidence.refine_fraction', 0.5,
+              'Evidence: within each moving region keep the pixels whose residual flow is '
+              'at least this share of the region peak (0: off).', min=0.0, max=0.99),
+    ParamSpec('segmentation.evidence.reset_px', 4.0,
+              'Evidence: a camera motion larger than this at the image corners, in '
+              'px/frame, that most tracked corners follow, resets the noise and '
+              'background models (a PTZ move).', min=0.01, max=1e4),
     # Blob analysis.
     ParamSpec('blobs.min_area', 40,
               'Smallest blob kept, in pixels.', min=1, max=10_000_000),

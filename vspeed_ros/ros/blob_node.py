@@ -1,16 +1,21 @@
 """
-blob_node: flow -> motion_mask (mono8) and blobs (sensor_msgs/PointCloud2 table).
+blob_node: flow (+ image_raw) -> motion_mask (mono8) and blobs (PointCloud2 table).
 
 Each ``flow`` image (32FC2, px/frame) is segmented by the core
-(:class:`vspeed_ros.core.frame_pipeline.BlobStep`: threshold of ``|V|^2``,
-median filter, morphology) into a motion mask, 255 where moving, and its
+(:class:`vspeed_ros.core.frame_pipeline.BlobStep`: the motion evidence of
+flow and image by default, or the seed's threshold of ``|V|^2``; median
+filter, morphology) into a motion mask, 255 where moving, and its
 blobs into a table of :data:`vspeed_ros.core.tables.BLOB_DTYPE`, one
 PointCloud2 point per blob (fields u, v, x0, y0, w, h, area, flow_u,
 flow_v, clipped). Both keep the flow's header. The ``segmentation.*`` and
 ``blobs.*`` parameters (threshold, filters, areas, region of interest) can
-be changed at run time.
+be changed at run time. The ``image_raw`` frame of the flow's stamp (kept
+for ``image_buffer`` frames) gives the evidence its camera motion and
+background model; a flow whose frame has not arrived is segmented from the
+flow alone and counted (``flows_without_image``).
 """
 
+from collections import OrderedDict
 import sys
 from typing import Any
 
@@ -19,12 +24,18 @@ from rclpy.node import Node
 from sensor_msgs.msg import Image, PointCloud2
 
 from vspeed_ros.core.frame_pipeline import BlobStep
-from vspeed_ros.ros.codec import numpy_to_image, table_to_cloud
+from vspeed_ros.core.params import ParamSpec
+from vspeed_ros.ros.codec import CAMERA_ENCODINGS, numpy_to_image, table_to_cloud, to_bgr
 from vspeed_ros.ros.node_common import core_specs, CoreParameters, declare_specs, \
     decode_image, Diagnostics, DIAGNOSTICS_SPECS, Fanout, INPUT_SPECS, qos_from_values, \
-    QOS_SPECS, run_nodes, subscription_events, table_qos
+    QOS_SPECS, run_nodes, stamp_key, subscription_events, table_qos
 
-LOCAL_SPECS = INPUT_SPECS + QOS_SPECS + DIAGNOSTICS_SPECS
+BLOB_NODE_SPECS = (
+    ParamSpec('image_buffer', 30,
+              'image_raw frames kept to pair each flow with its frame by stamp (motion '
+              'evidence).', min=1, max=1000, read_only=True),
+)
+LOCAL_SPECS = BLOB_NODE_SPECS + INPUT_SPECS + QOS_SPECS + DIAGNOSTICS_SPECS
 CORE_SPECS = core_specs(('segmentation', 'blobs'))
 ALL_SPECS = CORE_SPECS + LOCAL_SPECS
 DESCRIPTION = ('Motion segmentation and blob analysis of each flow image: publishes '
@@ -58,9 +69,12 @@ class BlobNode(Node):
         local = declare_specs(self, LOCAL_SPECS)
         self.local = local
         self.step: BlobStep | None = None
+        self._images: OrderedDict[int, np.ndarray] = OrderedDict()
+        #: Flows segmented without their image_raw frame (not yet or never received).
+        self.flows_without_image = 0
         self.parameters = CoreParameters(self, CORE_SPECS, self._configure)
         qos = qos_from_values(local)
-        self.diagnostics = Diagnostics(self, local['diagnostics.period_s'])
+        self.diagnostics = Diagnostics(self, local['diagnostics.period_s'], self._extra)
         self.mask_out = Fanout(self.create_publisher(Image, 'motion_mask', qos))
         # Tables are small: reliable, so best-effort and reliable subscribers both match.
         self.blobs_out = Fanout(self.create_publisher(
@@ -69,6 +83,53 @@ class BlobNode(Node):
             self.create_subscription(Image, 'flow', self.on_flow, qos,
                                      event_callbacks=subscription_events(
                                          self, 'flow', self.diagnostics.drops))
+            self.create_subscription(Image, 'image_raw', self.on_image, qos,
+                                     event_callbacks=subscription_events(
+                                         self, 'image_raw', self.diagnostics.drops))
+
+    def _extra(self) -> dict[str, Any]:
+        """Return blob_node's own diagnostics values (the camera motion among them)."""
+        evidence = None if self.step is None else self.step.evidence
+        values: dict[str, Any] = {'flows_without_image': self.flows_without_image}
+        if evidence is not None:
+            values.update({'camera_shake_u_px': round(evidence.shake[0], 4),
+                           'camera_shake_v_px': round(evidence.shake[1], 4),
+                           'camera_motion_resets': evidence.resets})
+        return values
+
+    def on_image(self, msg: Image) -> None:
+        """
+        Decode an ``image_raw`` frame and keep it for the flow of its stamp.
+
+        Parameters
+        ----------
+        msg : sensor_msgs.msg.Image
+            The frame.
+
+        """
+        image = decode_image(msg, self.diagnostics.drops, cause='image',
+                             max_pixels=self.local['max_pixels'], encodings=CAMERA_ENCODINGS)
+        if image is not None:
+            eight_bit = msg.encoding in ('bgr8', 'mono8')
+            self.remember_image(image if eight_bit else to_bgr(image, msg.encoding), msg.header)
+
+    def remember_image(self, image: np.ndarray, header: Any) -> None:
+        """
+        Keep a frame for the flow of the same stamp.
+
+        Parameters
+        ----------
+        image : numpy.ndarray
+            Mono or BGR uint8 frame.
+        header : std_msgs.msg.Header
+            Its header.
+
+        """
+        if self.step is None or self.step.evidence is None:
+            return
+        self._images[stamp_key(header.stamp)] = image
+        while len(self._images) > self.local['image_buffer']:
+            self._images.popitem(last=False)
 
     def _configure(self, values: dict[str, Any]) -> None:
         """
@@ -111,8 +172,11 @@ class BlobNode(Node):
             Frame index, passed on to in-process listeners.
 
         """
+        image = self._images.pop(stamp_key(header.stamp), None)
+        if image is None:
+            self.flows_without_image += 1
         try:
-            mask, blobs = self.step.process(flow)
+            mask, blobs = self.step.process(flow, image=image)
         except ValueError as err:
             self.diagnostics.drops.drop('flow', str(err))
             return

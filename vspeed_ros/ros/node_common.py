@@ -406,6 +406,24 @@ class Fanout:
             listener(*payload)
 
 
+def stamp_key(stamp: Any) -> int:
+    """
+    Return a stamp as integer nanoseconds (a dictionary key).
+
+    Parameters
+    ----------
+    stamp : builtin_interfaces.msg.Time
+        A header stamp.
+
+    Returns
+    -------
+    int
+        ``sec * 10^9 + nanosec``.
+
+    """
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
 def decode_image(msg: Any, drops: 'DropCounter', *, max_pixels: int,
                  encodings: tuple[str, ...] | None = None, cause: str = 'decode') -> Any:
     """

@@ -38,7 +38,7 @@ from vspeed_ros.ros.codec import CAMERA_ENCODINGS, cloud_to_table, numpy_to_imag
 from vspeed_ros.ros.markers import VehicleMarkers
 from vspeed_ros.ros.node_common import core_specs, CoreParameters, declare_specs, \
     decode_image, Diagnostics, DIAGNOSTICS_SPECS, Fanout, INPUT_SPECS, qos_from_values, \
-    QOS_SPECS, run_nodes, subscription_events, table_qos
+    QOS_SPECS, run_nodes, stamp_key, subscription_events, table_qos
 
 #: speed_node's own parameters (all fixed at start).
 SPEED_NODE_SPECS: tuple[ParamSpec, ...] = (
@@ -378,7 +378,7 @@ class SpeedNode(Node):
             Its frame index; by default the count of images seen.
 
         """
-        key = _stamp_key(header.stamp)
+        key = stamp_key(header.stamp)
         self._indices[key] = self._image_count if index is None else index
         self._image_count += 1
         while len(self._indices) > _INDEX_MEMORY:
@@ -448,7 +448,7 @@ class SpeedNode(Node):
             image_raw frame of the same stamp, else the next one.
 
         """
-        key = _stamp_key(header.stamp)
+        key = stamp_key(header.stamp)
         if index is None:
             index = self._indices.get(key, self._last_index + 1)
         stamp = stamp_to_seconds(header.stamp)
@@ -480,11 +480,6 @@ class SpeedNode(Node):
                     self._pending.popitem(last=False)
         self._report(self.step.pop_finished())
         self.diagnostics.frame_done(header.stamp)
-
-
-def _stamp_key(stamp: Any) -> int:
-    """Return a stamp as integer nanoseconds (a dictionary key)."""
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
 def vehicle_line(entry: dict[str, Any], units: str) -> str:

@@ -1,0 +1,440 @@
+"""
+Motion evidence: from a flow field and its image to a motion mask that holds on a real camera.
+
+The seed thresholds ``|V|^2`` against the frame mean
+(:class:`vspeed_ros.core.segmentation.MotionSegmenter`, kept as the ``seed``
+mode). On footage nobody tuned to that floods: flow over flat sky and road is
+noise, trees sway, a pole shakes the whole image, compression changes every
+frame. :class:`MotionEvidence` puts four cues between the flow and the mask,
+each one measured against something the frame itself shows:
+
+1. **Camera motion.** The dominant background motion is a similarity
+   transform ``p -> A p + b`` (4 degrees of freedom) fitted by least median
+   of squares (``cv2.estimateAffinePartial2D``, LMedS, robust to up to half
+   outliers) to the flow at textured pixels outside the last frame's mask::
+
+       q_i = p_i + V(p_i)          (where each sample moved to)
+       V_cam(p) = A p + b - p      (the camera's flow field)
+       R = V - V_cam               (the residual: motion against the scene)
+
+   A frame whose camera motion exceeds ``reset_px`` (a PTZ move, a bump)
+   resets the noise and background models, which no longer describe the
+   view.
+2. **Confidence.** Flow is only measured where the image has texture: the
+   smaller eigenvalue ``lambda_min`` of the structure tensor over a 5x5 block
+   (Shi and Tomasi, 1994; ``cv2.cornerMinEigenVal``) against the image noise
+   ``sigma`` (Immerkaer, 1996, with a median for robustness to texture)::
+
+       sigma = 1.4826 median |I * N| / 6,  N = [[1,-2,1],[-2,4,-2],[1,-2,1]]
+       confident = lambda_min >= confidence * sigma^2
+
+   For pure noise ``lambda_min`` has median ``0.5 sigma^2`` and rarely
+   exceeds ``2 sigma^2`` (measured), so flat sky, grass and road carry no
+   motion, and neither does the flow that Horn-Schunck's smoothness term
+   spreads from a vehicle onto the flat road around it.
+3. **Per-pixel noise.** Each pixel's squared residual ``r = |R|^2`` has a
+   running mean ``m`` and variance ``s^2`` (exponential, time constant
+   ``noise_frames``; a pixel in the mask learns ten times slower, so passing
+   vehicles barely raise it), and a pixel moves only against its own
+   history::
+
+       strong = confident and r >= max(floor, m + noise_k s)
+
+   Swaying leaves, flicker and a flag raise ``m`` and ``s`` where they are.
+4. **Background.** OpenCV's MOG2 subtractor (Zivkovic, 2004) with shadow
+   detection gives the pixels that differ from the learnt background, the
+   uniform body of a vehicle included, where flow sees only edges. It is a
+   weak cue: a foreground region counts only where it holds strong flow
+   evidence (hysteresis, :func:`hysteresis_mask`), so shake edges and
+   lighting changes alone never make a vehicle::
+
+       mask = regions of (strong or foreground) that hold strong pixels
+
+followed by a median filter, a closing and an opening, as the seed filters.
+"""
+
+import cv2
+import numpy as np
+
+from vspeed_ros.core.segmentation import hysteresis_mask, refine_half_max
+
+# A camera motion beyond reset_px is believed when this share of the corners fits it.
+_RESET_SUPPORT = 0.6
+# Immerkaer's noise kernel: a difference of two Laplacians, zero on planes; its
+# L2 norm is 6.
+_NOISE_KERNEL = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], np.float32)
+# Scale of the median absolute deviation to a Gaussian sigma.
+_MAD_TO_SIGMA = 1.4826
+# Camera motion: at most this many corners.
+_SAMPLES = 400
+# A camera-motion fit needs this many tracked corners.
+_MIN_SAMPLES = 30
+
+
+def image_noise_sigma(gray: np.ndarray) -> float:
+    """
+    Estimate the standard deviation of an image's additive noise.
+
+    Parameters
+    ----------
+    gray : numpy.ndarray
+        ``(H, W)`` grey image, uint8 or float32, at least 3x3.
+
+    Returns
+    -------
+    float
+        ``sigma`` in grey levels: ``1.4826 median |I * N| / 6`` with
+        Immerkaer's kernel ``N`` (zero on any plane, so shading does not
+        count; the median keeps edges and texture from counting).
+
+    Raises
+    ------
+    ValueError
+        For an image that is not 2-D or smaller than 3x3.
+
+    """
+    if gray.ndim != 2 or gray.shape[0] < 3 or gray.shape[1] < 3:
+        raise ValueError(f'gray: expected an (H, W) image of at least 3x3, got {gray.shape}')
+    response = cv2.filter2D(gray.astype(np.float32, copy=False), -1, _NOISE_KERNEL)
+    return float(_MAD_TO_SIGMA * np.median(np.abs(response[1:-1, 1:-1])) / 6.0)
+
+
+def camera_flow(transform: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """
+    Return the flow field of a camera motion.
+
+    Parameters
+    ----------
+    transform : numpy.ndarray
+        ``(2, 3)`` affine map ``[A | b]`` of image points, frame k-1 to k.
+    shape : tuple of int
+        ``(H, W)``.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(H, W, 2)`` float32, ``A p + b - p`` at every pixel ``p = (u, v)``.
+
+    """
+    height, width = shape
+    a = np.asarray(transform, np.float64)
+    u = np.arange(width, dtype=np.float32)
+    v = np.arange(height, dtype=np.float32)
+    out = np.empty((height, width, 2), np.float32)
+    # V_cam(u, v) = (a00 - 1) u + a01 v + b0, a10 u + (a11 - 1) v + b1: separable sums.
+    out[:, :, 0] = ((a[0, 0] - 1.0) * u)[None, :] + (a[0, 1] * v + a[0, 2])[:, None]
+    out[:, :, 1] = (a[1, 0] * u)[None, :] + ((a[1, 1] - 1.0) * v + a[1, 2])[:, None]
+    return out
+
+
+def fit_camera_motion(prev_gray: np.ndarray, gray: np.ndarray,
+                      usable: np.ndarray | None = None) -> tuple[np.ndarray, float]:
+    """
+    Fit the dominant (background) motion between two frames from tracked corners.
+
+    Dense Horn-Schunck flow cannot give it: its smoothness term carries a
+    large vehicle's motion over a flat road, so over asphalt most of the
+    field moves with the vehicle. Corners spread over the frame
+    (Shi-Tomasi, ``cv2.goodFeaturesToTrack``, at least ``W / 25`` apart)
+    are tracked by pyramidal Lucas-Kanade (``cv2.calcOpticalFlowPyrLK``)
+    and a similarity ``q = A p + b`` is fitted to them by RANSAC
+    (``cv2.estimateAffinePartial2D``, 0.3 px), so the background, which
+    holds most corners of a fixed camera's view, wins over any one vehicle.
+
+    Parameters
+    ----------
+    prev_gray, gray : numpy.ndarray
+        ``(H, W)`` uint8 grey frames k-1 and k.
+    usable : numpy.ndarray, optional
+        ``(H, W)`` uint8, non-zero where corners may be taken in frame k-1
+        (outside the moving regions); None: everywhere.
+
+    Returns
+    -------
+    transform : numpy.ndarray
+        ``(2, 3)`` similarity ``[A | b]`` mapping frame k-1 points to frame
+        k; the identity when fewer than 30 corners are tracked or the fit
+        fails.
+    support : float
+        Share of the tracked corners that fit it (0 for the identity
+        returned for lack of corners).
+
+    """
+    identity = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    height, width = gray.shape
+    spacing = max(3.0, width / 25.0)
+    corners = cv2.goodFeaturesToTrack(prev_gray, maxCorners=_SAMPLES, qualityLevel=0.001,
+                                      minDistance=spacing, mask=usable, blockSize=5)
+    if corners is None or len(corners) < _MIN_SAMPLES:
+        return identity, 0.0
+    moved, status, _ = cv2.calcOpticalFlowPyrLK(prev_gray, gray, corners, None,
+                                                winSize=(15, 15), maxLevel=3)
+    ok = status.ravel() == 1
+    if ok.sum() < _MIN_SAMPLES:
+        return identity, 0.0
+    p, q = corners[ok].reshape(-1, 2), moved[ok].reshape(-1, 2)
+    transform, inliers = cv2.estimateAffinePartial2D(p, q, method=cv2.RANSAC,
+                                                     ransacReprojThreshold=0.3)
+    if transform is None or not np.isfinite(transform).all():
+        return identity, 0.0
+    return transform, float(inliers.mean())
+
+
+class MotionEvidence:
+    """
+    Motion masks from flow and image, one frame after another.
+
+    Parameters
+    ----------
+    compensate : bool
+        Subtract the fitted camera motion from the flow (cue 1).
+    confidence : float
+        Texture a pixel needs for its flow to count, as a multiple of the
+        image noise variance ``sigma^2`` (cue 2); 0: every pixel.
+    noise_k : float
+        A pixel moves where ``r >= m + noise_k s`` of its own residual
+        history (cue 3); 0: off.
+    noise_frames : float
+        Time constant of the per-pixel statistics, frames.
+    floor : float
+        Lowest squared residual flow counted as motion, (px/frame)^2.
+    background : bool
+        Fuse the MOG2 foreground as the weak cue (cue 4).
+    background_history : int
+        MOG2 history, frames.
+    background_var : float
+        MOG2 variance threshold (squared Mahalanobis distance).
+    reset_px : float
+        Camera motion, px/frame at the image corners, that resets the models.
+    refine_fraction : float
+        Within each foreground region keep the pixels whose residual flow
+        ``|R|`` is at least this share of the region's peak (90th
+        percentile; :func:`refine_half_max`); 0: off.
+    median_size : int
+        Median filter side of the mask (odd; 1: off).
+    close_size, open_size : int
+        Closing and opening structuring element sides (0 or 1: off).
+
+    Raises
+    ------
+    ValueError
+        On an out-of-range parameter.
+
+    """
+
+    def __init__(self, *, compensate: bool = True, confidence: float = 3.0,
+                 noise_k: float = 6.0, noise_frames: float = 50.0, floor: float = 0.04,
+                 background: bool = True, background_history: int = 500,
+                 background_var: float = 16.0, reset_px: float = 4.0,
+                 refine_fraction: float = 0.5, median_size: int = 5, close_size: int = 5,
+                 open_size: int = 3) -> None:
+        for name, value in (('confidence', confidence), ('noise_k', noise_k),
+                            ('floor', floor), ('background_var', background_var)):
+            if not np.isfinite(value) or value < 0:
+                raise ValueError(f'{name} must be finite and >= 0, got {value}')
+        if not np.isfinite(noise_frames) or noise_frames < 1:
+            raise ValueError(f'noise_frames must be >= 1, got {noise_frames}')
+        if not np.isfinite(reset_px) or reset_px <= 0:
+            raise ValueError(f'reset_px must be > 0, got {reset_px}')
+        if int(background_history) != background_history or background_history < 1:
+            raise ValueError(f'background_history must be an integer >= 1, got '
+                             f'{background_history}')
+        if int(median_size) != median_size or median_size < 1 or median_size % 2 == 0:
+            raise ValueError(f'median_size must be an odd integer >= 1, got {median_size}')
+        for name, size in (('close_size', close_size), ('open_size', open_size)):
+            if int(size) != size or size < 0:
+                raise ValueError(f'{name} must be an integer >= 0, got {size}')
+        self.compensate = bool(compensate)
+        self.confidence = float(confidence)
+        self.noise_k = float(noise_k)
+        self.noise_frames = float(noise_frames)
+        self.floor = float(floor)
+        self.background = bool(background)
+        self.background_history = int(background_history)
+        self.background_var = float(background_var)
+        self.reset_px = float(reset_px)
+        if not 0.0 <= refine_fraction < 1.0:
+            raise ValueError(f'refine_fraction must be in [0, 1), got {refine_fraction}')
+        self.refine_fraction = float(refine_fraction)
+        self.median_size = int(median_size)
+        self._close = _kernel(int(close_size))
+        self._open = _kernel(int(open_size))
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget every model (a new sequence, or the camera moved)."""
+        #: Per-pixel running median of the squared residual flow, (px/frame)^2.
+        self._level: np.ndarray | None = None
+        self._frames = 0
+        self._subtractor = None
+        self._last_mask: np.ndarray | None = None
+        self._prev_gray: np.ndarray | None = None
+        #: Camera motion of the last frame, ``(2, 3)`` ``[A | b]``.
+        self.transform = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+        #: Camera motion of the last frame at the image centre, ``(du, dv)`` px/frame.
+        self.shake = (0.0, 0.0)
+        #: Image noise of the last frame, grey levels.
+        self.noise_sigma = float('nan')
+        #: Model resets for large camera motion since construction.
+        self.resets = 0
+
+    @staticmethod
+    def _gray(image: np.ndarray) -> np.ndarray:
+        """Return a frame as uint8 grey."""
+        if image.ndim == 3:
+            return cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+        return image
+
+    def _foreground(self, image: np.ndarray) -> np.ndarray:
+        """Return MOG2's foreground (shadows, 127, count as background)."""
+        if self._subtractor is None:
+            self._subtractor = cv2.createBackgroundSubtractorMOG2(
+                history=self.background_history, varThreshold=self.background_var,
+                detectShadows=True)
+        fg = self._subtractor.apply(image)
+        return cv2.compare(fg, 200, cv2.CMP_GT)
+
+    def _noise_threshold(self, r: np.ndarray) -> np.ndarray:
+        """Return ``max(floor, noise_k B)``, ``B`` the history before this frame."""
+        if self._level is None or self._level.shape != r.shape:
+            # No history yet: the first frame is the noise (nothing moves on it).
+            self._level = np.maximum(r, np.float32(self.floor / self.noise_k))
+            self._frames = 1
+            return np.full_like(r, np.inf)
+        return np.maximum(self._level * np.float32(self.noise_k), np.float32(self.floor))
+
+    def _learn_noise(self, r: np.ndarray) -> None:
+        """Step the per-pixel running median ``B`` of ``r`` (multiplicative steps)."""
+        self._frames += 1
+        # B <- B exp(+eta / 2) where r >= B, B exp(-eta / 2) elsewhere: a median
+        # tracker whose step is a share of B, so it is scale-free; eta = 2/k
+        # while the history is short, then 2 / noise_frames.
+        eta = 2.0 / min(self._frames, self.noise_frames)
+        up, down = np.float32(np.exp(0.5 * eta)), np.float32(np.exp(-0.5 * eta))
+        self._level *= np.where(r >= self._level, up, down)
+        np.maximum(self._level, np.float32(1e-3 * self.floor), out=self._level)
+
+    def confident(self, gray: np.ndarray) -> np.ndarray:
+        """
+        Return where an image has the texture to measure flow (cue 2).
+
+        Parameters
+        ----------
+        gray : numpy.ndarray
+            ``(H, W)`` uint8 grey frame.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``(H, W)`` uint8, 255 where ``lambda_min >= confidence sigma^2``
+            (``sigma`` at least half a grey level, the quantisation's).
+
+        """
+        self.noise_sigma = image_noise_sigma(gray)
+        # Float input: OpenCV scales 8-bit derivatives by 1/255.
+        texture = cv2.cornerMinEigenVal(gray.astype(np.float32), 5, 3)
+        level = self.confidence * max(self.noise_sigma, 0.5) ** 2
+        return cv2.compare(texture, level, cv2.CMP_GE)
+
+    def _compensate(self, flow: np.ndarray, gray: np.ndarray) -> np.ndarray:
+        """Fit the camera motion since the last frame; return the flow less it."""
+        shape = gray.shape
+        if self._prev_gray is None or self._prev_gray.shape != shape:
+            return flow
+        usable = None
+        if self._last_mask is not None and self._last_mask.shape == shape:
+            usable = cv2.bitwise_not(cv2.dilate(self._last_mask, _kernel(9)))
+        transform, support = fit_camera_motion(self._prev_gray, gray, usable)
+        cam = camera_flow(transform, shape)
+        h, w = shape
+        corners = cam[[0, 0, h - 1, h - 1], [0, w - 1, 0, w - 1]]
+        if np.hypot(corners[:, 0], corners[:, 1]).max() > self.reset_px:
+            if support < _RESET_SUPPORT:
+                # A large motion only part of the view makes: vehicles, not the camera.
+                return flow
+            # The view moved (a PTZ move, a bump): the models no longer describe it.
+            self.resets += 1
+            self._level = None
+            self._subtractor = None
+        self.transform = transform
+        centre = cam[h // 2, w // 2]
+        self.shake = (float(centre[0]), float(centre[1]))
+        return flow - cam
+
+    def process(self, flow: np.ndarray, image: np.ndarray | None = None) -> np.ndarray:
+        """
+        Turn one frame's flow (and image) into a motion mask.
+
+        Parameters
+        ----------
+        flow : numpy.ndarray
+            ``(H, W, 2)`` float32 flow from the previous frame to this one,
+            px/frame.
+        image : numpy.ndarray, optional
+            This frame, ``(H, W)`` mono or ``(H, W, 3)`` BGR uint8. Without it
+            there is no confidence and no background cue.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``(H, W)`` uint8 mask, 255 where moving.
+
+        Raises
+        ------
+        ValueError
+            On a flow that is not ``(H, W, 2)`` float or an image of another
+            size.
+
+        """
+        if (not isinstance(flow, np.ndarray) or flow.ndim != 3 or flow.shape[2] != 2
+                or flow.dtype.kind != 'f' or 0 in flow.shape):
+            raise ValueError(f'flow: expected a non-empty (H, W, 2) float array, got '
+                             f'{getattr(flow, "shape", type(flow).__name__)}')
+        shape = flow.shape[:2]
+        if image is not None and image.shape[:2] != shape:
+            raise ValueError(f'image: size {image.shape[:2]} differs from the flow {shape}')
+        flow = np.nan_to_num(flow.astype(np.float32, copy=False), nan=0.0, posinf=0.0,
+                             neginf=0.0)
+        if image is not None and image.dtype != np.uint8:
+            raise ValueError(f'image: expected uint8 pixels, got {image.dtype}')
+        gray = None if image is None else self._gray(image)
+        residual = flow
+        if self.compensate and gray is not None:
+            residual = self._compensate(flow, gray)
+        # Without this frame the next fit would span two frames: start again.
+        self._prev_gray = gray
+        r = residual[:, :, 0] * residual[:, :, 0] + residual[:, :, 1] * residual[:, :, 1]
+        threshold = self._noise_threshold(r) if self.noise_k > 0 else np.float32(self.floor)
+        moving = (r >= threshold).view(np.uint8) * np.uint8(255)
+        if self.background and image is not None:
+            # The shape is the foreground's, the motion the flow's: keep each
+            # foreground region that holds moving pixels.
+            foreground = self._foreground(image)
+            if self.median_size > 1:
+                foreground = cv2.medianBlur(foreground, self.median_size)
+            mask = hysteresis_mask(cv2.bitwise_and(moving, foreground), foreground)
+            if self.refine_fraction > 0.0:
+                # Horn-Schunck spreads a vehicle's flow over the foreground beside
+                # it (compression blocks, a ghost): keep |R| >= fraction * peak.
+                mask = refine_half_max(mask, r, fraction=self.refine_fraction)
+                if self.median_size > 1:
+                    mask = cv2.medianBlur(mask, self.median_size)
+        else:
+            if gray is not None and self.confidence > 0.0:
+                moving = cv2.bitwise_and(moving, self.confident(gray))
+            mask = cv2.medianBlur(moving, self.median_size) if self.median_size > 1 else moving
+        if self._close is not None:
+            mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, self._close)
+        if self._open is not None:
+            mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, self._open)
+        if self.noise_k > 0:
+            self._learn_noise(r)
+        self._last_mask = mask
+        return mask
+
+
+def _kernel(size: int) -> np.ndarray | None:
+    """Return a square structuring element, or None for sizes 0 and 1."""
+    if size <= 1:
+        return None
+    return cv2.getStructuringElement(cv2.MORPH_RECT, (size, size))
