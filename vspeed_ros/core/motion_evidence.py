@@ -33,22 +33,23 @@ each one measured against something the frame itself shows:
    motion, and neither does the flow that Horn-Schunck's smoothness term
    spreads from a vehicle onto the flat road around it.
 3. **Per-pixel noise.** Each pixel's squared residual ``r = |R|^2`` has a
-   running mean ``m`` and variance ``s^2`` (exponential, time constant
-   ``noise_frames``; a pixel in the mask learns ten times slower, so passing
-   vehicles barely raise it), and a pixel moves only against its own
-   history::
+   running median ``B`` (multiplicative steps, so it needs no scale; time
+   constant ``noise_frames``), learnt only away from the moving regions, so
+   passing vehicles and the flow spread around them never raise it, and a
+   pixel moves only against its own history::
 
-       strong = confident and r >= max(floor, m + noise_k s)
+       B <- B exp(+eta / 2) if r >= B else B exp(-eta / 2)
+       moving = r >= max(floor, noise_k B)
 
-   Swaying leaves, flicker and a flag raise ``m`` and ``s`` where they are.
+   Swaying leaves, flicker and a flag raise ``B`` where they are.
 4. **Background.** OpenCV's MOG2 subtractor (Zivkovic, 2004) with shadow
    detection gives the pixels that differ from the learnt background, the
    uniform body of a vehicle included, where flow sees only edges. It is a
-   weak cue: a foreground region counts only where it holds strong flow
+   second cue: a foreground region counts only where it holds moving flow
    evidence (hysteresis, :func:`hysteresis_mask`), so shake edges and
    lighting changes alone never make a vehicle::
 
-       mask = regions of (strong or foreground) that hold strong pixels
+       mask = regions of foreground that hold moving pixels
 
 followed by a median filter, a closing and an opening, as the seed filters.
 """
@@ -180,6 +181,40 @@ def fit_camera_motion(prev_gray: np.ndarray, gray: np.ndarray,
     return transform, float(inliers.mean())
 
 
+def hulls_by_region(points: np.ndarray, regions: np.ndarray) -> np.ndarray:
+    """
+    Fill, within each region, the convex hull of the marked pixels it holds.
+
+    Parameters
+    ----------
+    points : numpy.ndarray
+        ``(H, W)`` uint8, non-zero at the marked pixels.
+    regions : numpy.ndarray
+        ``(H, W)`` uint8 mask whose 8-connected regions group the marks.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(H, W)`` uint8, 255 inside the convex hull of each region's marks
+        (regions without marks give nothing).
+
+    """
+    out = np.zeros_like(regions)
+    count, labels = cv2.connectedComponents(regions, connectivity=8, ltype=cv2.CV_32S)
+    vs, us = np.nonzero(points)
+    if count <= 1 or len(vs) == 0:
+        return out
+    label_of = labels[vs, us]
+    order = np.argsort(label_of, kind='stable')
+    label_of, coords = label_of[order], np.stack([us, vs], axis=1)[order].astype(np.int32)
+    starts = np.flatnonzero(np.r_[True, label_of[1:] != label_of[:-1]])
+    for start, end in zip(starts, np.r_[starts[1:], len(label_of)]):
+        if label_of[start] == 0:
+            continue
+        cv2.fillConvexPoly(out, cv2.convexHull(coords[start:end]), 255)
+    return out
+
+
 class MotionEvidence:
     """
     Motion masks from flow and image, one frame after another.
@@ -303,15 +338,21 @@ class MotionEvidence:
             return np.full_like(r, np.inf)
         return np.maximum(self._level * np.float32(self.noise_k), np.float32(self.floor))
 
-    def _learn_noise(self, r: np.ndarray) -> None:
-        """Step the per-pixel running median ``B`` of ``r`` (multiplicative steps)."""
+    def _learn_noise(self, r: np.ndarray, mask: np.ndarray) -> None:
+        """Step the per-pixel running median ``B`` of ``r`` outside the moving regions."""
         self._frames += 1
         # B <- B exp(+eta / 2) where r >= B, B exp(-eta / 2) elsewhere: a median
         # tracker whose step is a share of B, so it is scale-free; eta = 2/k
         # while the history is short, then 2 / noise_frames.
         eta = 2.0 / min(self._frames, self.noise_frames)
         up, down = np.float32(np.exp(0.5 * eta)), np.float32(np.exp(-0.5 * eta))
-        self._level *= np.where(r >= self._level, up, down)
+        step = np.where(r >= self._level, up, down)
+        # Vehicles and the flow Horn-Schunck spreads around them are not noise:
+        # on a busy lane they would otherwise be half of every pixel's history.
+        width = mask.shape[1]
+        near = cv2.dilate(mask, _kernel(max(5, width // 32) | 1))
+        step[near > 0] = 1.0
+        self._level *= step
         np.maximum(self._level, np.float32(1e-3 * self.floor), out=self._level)
 
     def confident(self, gray: np.ndarray) -> np.ndarray:
@@ -415,10 +456,14 @@ class MotionEvidence:
             mask = hysteresis_mask(cv2.bitwise_and(moving, foreground), foreground)
             if self.refine_fraction > 0.0:
                 # Horn-Schunck spreads a vehicle's flow over the foreground beside
-                # it (compression blocks, a ghost): keep |R| >= fraction * peak.
-                mask = refine_half_max(mask, r, fraction=self.refine_fraction)
+                # it (compression blocks, a ghost): keep |R| >= fraction * peak,
+                # then the foreground inside the hull of what is kept, so a slow,
+                # uniform vehicle whose flow is strong only at its front and back
+                # edges stays whole.
+                refined = refine_half_max(mask, r, fraction=self.refine_fraction)
                 if self.median_size > 1:
-                    mask = cv2.medianBlur(mask, self.median_size)
+                    refined = cv2.medianBlur(refined, self.median_size)
+                mask = cv2.bitwise_and(hulls_by_region(refined, mask), mask)
         else:
             if gray is not None and self.confidence > 0.0:
                 moving = cv2.bitwise_and(moving, self.confident(gray))
@@ -428,7 +473,7 @@ class MotionEvidence:
         if self._open is not None:
             mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, self._open)
         if self.noise_k > 0:
-            self._learn_noise(r)
+            self._learn_noise(r, mask)
         self._last_mask = mask
         return mask
 
