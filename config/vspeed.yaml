@@ -186,10 +186,11 @@
     # 1000]. Read-only.
     image_buffer: 30
     segmentation:
-      # Motion mask from flow: evidence (camera-motion compensation, per-pixel noise, background-
-      # model shapes confirmed by flow; for real cameras) or seed (the dissertation: |V|^2 against
-      # its running mean, then the filters). One of: evidence, seed.
-      mode: evidence
+      # Motion mask from flow: seed (the dissertation: |V|^2 against its running mean, then the
+      # filters) or evidence (camera-motion compensation, per-pixel noise, background-model shapes
+      # confirmed by flow; finds far more vehicles on real footage, see docs/motion.md). One of:
+      # evidence, seed.
+      mode: seed
       evidence:
         # Evidence: subtract the dominant camera motion (a similarity fitted by RANSAC to tracked
         # corners) from the flow before thresholding.

@@ -12,6 +12,8 @@ from vspeed_ros.core.segmentation import MotionSegmenter
 
 H, W = 120, 160
 MIN_AREA = 40
+#: The mode under test (the default is the seed's).
+EVIDENCE = {'segmentation.mode': 'evidence'}
 
 
 def texture(seed: int, shape: tuple[int, int] = (H, W), blur: float = 1.5) -> np.ndarray:
@@ -38,7 +40,8 @@ def to_u8(image: np.ndarray) -> np.ndarray:
 
 
 def run(frames: list[np.ndarray], params: dict | None = None) -> tuple[list, BlobStep]:
-    """Run flow and blobs (the defaults) over frames; return each frame's blobs."""
+    """Run flow and blobs (evidence mode, else defaults) over frames; return the blobs."""
+    params = {**EVIDENCE, **(params or {})}
     flow_step, blob_step = FlowStep(params), BlobStep(params)
     out = []
     for frame in frames:
@@ -92,7 +95,7 @@ def test_static_textured_scene_under_shake_gives_no_blob_and_the_shake():
         offset = 0.8 * offset + 0.18 * rng.standard_normal(2)
         offsets.append(offset.copy())
     frames = [to_u8(shifted(base, *o)) for o in offsets]
-    blobs, step = [], BlobStep()
+    blobs, step = [], BlobStep(EVIDENCE)
     flow_step = FlowStep()
     shakes = []
     for frame in frames:

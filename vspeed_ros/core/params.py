@@ -174,10 +174,11 @@ PARAMS: tuple[ParamSpec, ...] = (
               'Step per frame of the per-pixel running median of |V|^2, in (px/frame)^2.',
               min=1e-6, max=1e3),
     # Motion evidence (the default mode; docs/motion.md, core/motion_evidence.py).
-    ParamSpec('segmentation.mode', 'evidence',
-              'Motion mask from flow: evidence (camera-motion compensation, per-pixel noise, '
-              'background-model shapes confirmed by flow; for real cameras) or seed (the '
-              'dissertation: |V|^2 against its running mean, then the filters).',
+    ParamSpec('segmentation.mode', 'seed',
+              'Motion mask from flow: seed (the dissertation: |V|^2 against its running '
+              'mean, then the filters) or evidence (camera-motion compensation, per-pixel '
+              'noise, background-model shapes confirmed by flow; finds far more vehicles '
+              'on real footage, see docs/motion.md).',
               choices=('evidence', 'seed')),
     ParamSpec('segmentation.evidence.compensate', True,
               'Evidence: subtract the dominant camera motion (a similarity fitted by RANSAC '
