@@ -1,4 +1,4 @@
-"""Motion evidence on scenes with a known answer: shake, swaying leaves, side-by-side and slow vehicles."""
+"""Motion evidence on known answers: shake, swaying leaves, side-by-side and slow vehicles."""
 
 import cv2
 import numpy as np
@@ -120,7 +120,7 @@ def test_a_pan_resets_the_models_once():
 
 
 def swaying_scene(frames: int, rng: np.random.Generator) -> list[np.ndarray]:
-    """A road under noise beside leaves that sway 1.5 px at 0.7 Hz (25 fps)."""
+    """Render a road under noise beside leaves that sway 1.5 px at 0.7 Hz (25 fps)."""
     road = texture(7, blur=4.0) * 0.3 + 90.0
     leaves = texture(8, blur=1.0)
     rows = np.arange(H, dtype=np.float32)[:, None]
@@ -147,7 +147,7 @@ def test_swaying_leaves_and_noise_give_no_blob_after_the_warm_up():
 
 
 def vehicle_scene(boxes_at, frames: int, textured: bool, seed: int = 11) -> list[np.ndarray]:
-    """A static road with vehicles whose boxes (u0, v0, w, h) at frame k are boxes_at(k)."""
+    """Render a static road with vehicles whose boxes (u0, v0, w, h) are boxes_at(k)."""
     road = texture(seed, blur=2.0) * 0.5 + 64.0
     body = texture(seed + 1, shape=(H, W), blur=1.0) if textured else None
     out = []
