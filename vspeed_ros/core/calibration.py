@@ -18,6 +18,7 @@ refused with a ``ValueError`` naming the field.
 """
 
 from dataclasses import dataclass, field
+import math
 from pathlib import Path
 from typing import Any, Callable
 
@@ -220,8 +221,8 @@ def _positive_int(d: dict, key: str) -> int:
     if key not in d:
         raise ValueError(f'{key}: missing (the image size is required)')
     value = d[key]
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or value != int(value) \
-            or value <= 0:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) \
+            or not math.isfinite(value) or value != int(value) or value <= 0:
         raise ValueError(f'{key}: must be a positive integer, got {value!r}')
     return int(value)
 
