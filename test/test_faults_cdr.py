@@ -145,12 +145,8 @@ def test_tampered_cdr_on_every_input_topic(context):
         # Every node still processes good input after the tampered one.
         assert wait_for(lambda: flow.diagnostics.frames >= 1 and blobs.diagnostics.frames >= 1
                         and speed.diagnostics.frames >= 2, 20, spin=spin)
-        # The lying clouds that decoded were counted (the valid one was processed):
-        # as lies, or as late when blob_node's own table of the good flow (stamp
-        # 2 s, blob_node now also waits on image_raw) was taken first.
-        counts = speed.diagnostics.drops.counts
-        assert counts.get('blobs', 0) + counts.get('stamp_backward', 0) >= \
-            len(_lying_clouds()) - 1
+        # The lying clouds that decoded were counted (the valid one was processed).
+        assert speed.diagnostics.drops.counts.get('blobs', 0) >= len(_lying_clouds()) - 1
     finally:
         executor.shutdown()
         for node in (flow, blobs, speed, peer):

@@ -197,13 +197,13 @@ class BlobStep:
         # running_weight 0 stands for the seed's mean over all frames (None).
         opts['running_weight'] = opts['running_weight'] or None
         space = opts.pop('space')
-        self.mode = opts.pop('mode')
+        mode = opts.pop('mode')
         self.roi = values['blobs.roi']
         polygon = np.asarray(self.roi, np.float64).reshape(-1, 2) if self.roi else None
         self.segmenter = MotionSegmenter(roi=polygon, **opts)
         #: The motion-evidence stage (``segmentation.mode: evidence``), else None.
         self.evidence = None
-        if self.mode == 'evidence':
+        if mode == 'evidence':
             self.evidence = MotionEvidence(
                 median_size=opts['median_size'], close_size=opts['close_size'],
                 open_size=opts['open_size'],

@@ -57,8 +57,12 @@ followed by a median filter, a closing and an opening, as the seed filters.
 import cv2
 import numpy as np
 
-from vspeed_ros.core.segmentation import hysteresis_mask, refine_half_max
+from vspeed_ros.core.segmentation import hysteresis_mask, refine_half_max, \
+    structuring_element
 
+# No camera motion, [A | b] = [I | 0] (read-only).
+_IDENTITY = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+_IDENTITY.flags.writeable = False
 # A camera motion beyond reset_px is believed when this share of the corners fits it.
 _RESET_SUPPORT = 0.6
 # Immerkaer's noise kernel: a difference of two Laplacians, zero on planes; its
@@ -161,9 +165,8 @@ def fit_camera_motion(prev_gray: np.ndarray, gray: np.ndarray,
         returned for lack of corners).
 
     """
-    identity = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
-    height, width = gray.shape
-    spacing = max(3.0, width / 25.0)
+    identity = _IDENTITY.copy()
+    spacing = max(3.0, gray.shape[1] / 25.0)
     corners = cv2.goodFeaturesToTrack(prev_gray, maxCorners=_SAMPLES, qualityLevel=0.001,
                                       minDistance=spacing, mask=usable, blockSize=5)
     if corners is None or len(corners) < _MIN_SAMPLES:
@@ -224,17 +227,18 @@ class MotionEvidence:
     compensate : bool
         Subtract the fitted camera motion from the flow (cue 1).
     confidence : float
-        Texture a pixel needs for its flow to count, as a multiple of the
-        image noise variance ``sigma^2`` (cue 2); 0: every pixel.
+        Without the background cue: texture a pixel needs for its flow to
+        count, as a multiple of the image noise variance ``sigma^2`` (cue
+        2); 0: every pixel.
     noise_k : float
-        A pixel moves where ``r >= m + noise_k s`` of its own residual
-        history (cue 3); 0: off.
+        A pixel moves where ``r >= noise_k B``, ``B`` the running median of
+        its own squared residual flow (cue 3); 0: off.
     noise_frames : float
-        Time constant of the per-pixel statistics, frames.
+        Time constant of the running median, frames.
     floor : float
         Lowest squared residual flow counted as motion, (px/frame)^2.
     background : bool
-        Fuse the MOG2 foreground as the weak cue (cue 4).
+        Take the shapes of moving regions from the MOG2 foreground (cue 4).
     background_history : int
         MOG2 history, frames.
     background_var : float
@@ -279,6 +283,8 @@ class MotionEvidence:
         for name, size in (('close_size', close_size), ('open_size', open_size)):
             if int(size) != size or size < 0:
                 raise ValueError(f'{name} must be an integer >= 0, got {size}')
+        if not 0.0 <= refine_fraction < 1.0:
+            raise ValueError(f'refine_fraction must be in [0, 1), got {refine_fraction}')
         self.compensate = bool(compensate)
         self.confidence = float(confidence)
         self.noise_k = float(noise_k)
@@ -288,12 +294,10 @@ class MotionEvidence:
         self.background_history = int(background_history)
         self.background_var = float(background_var)
         self.reset_px = float(reset_px)
-        if not 0.0 <= refine_fraction < 1.0:
-            raise ValueError(f'refine_fraction must be in [0, 1), got {refine_fraction}')
         self.refine_fraction = float(refine_fraction)
         self.median_size = int(median_size)
-        self._close = _kernel(int(close_size))
-        self._open = _kernel(int(open_size))
+        self._close = structuring_element(int(close_size))
+        self._open = structuring_element(int(open_size))
         self.reset()
 
     def reset(self) -> None:
@@ -304,11 +308,12 @@ class MotionEvidence:
         self._subtractor = None
         self._last_mask: np.ndarray | None = None
         self._prev_gray: np.ndarray | None = None
-        #: Camera motion of the last frame, ``(2, 3)`` ``[A | b]``.
-        self.transform = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+        #: Camera motion of the last frame, ``(2, 3)`` ``[A | b]`` (the identity
+        #: when none was fitted).
+        self.transform = _IDENTITY
         #: Camera motion of the last frame at the image centre, ``(du, dv)`` px/frame.
         self.shake = (0.0, 0.0)
-        #: Image noise of the last frame, grey levels.
+        #: Image noise of the last frame the confidence cue saw, grey levels.
         self.noise_sigma = float('nan')
         #: Model resets for large camera motion since construction.
         self.resets = 0
@@ -350,7 +355,7 @@ class MotionEvidence:
         # Vehicles and the flow Horn-Schunck spreads around them are not noise:
         # on a busy lane they would otherwise be half of every pixel's history.
         width = mask.shape[1]
-        near = cv2.dilate(mask, _kernel(max(5, width // 32) | 1))
+        near = cv2.dilate(mask, structuring_element(max(5, width // 32) | 1))
         step[near > 0] = 1.0
         self._level *= step
         np.maximum(self._level, np.float32(1e-3 * self.floor), out=self._level)
@@ -380,11 +385,12 @@ class MotionEvidence:
     def _compensate(self, flow: np.ndarray, gray: np.ndarray) -> np.ndarray:
         """Fit the camera motion since the last frame; return the flow less it."""
         shape = gray.shape
+        self.transform, self.shake = _IDENTITY, (0.0, 0.0)
         if self._prev_gray is None or self._prev_gray.shape != shape:
             return flow
         usable = None
         if self._last_mask is not None and self._last_mask.shape == shape:
-            usable = cv2.bitwise_not(cv2.dilate(self._last_mask, _kernel(9)))
+            usable = cv2.bitwise_not(cv2.dilate(self._last_mask, structuring_element(9)))
         transform, support = fit_camera_motion(self._prev_gray, gray, usable)
         cam = camera_flow(transform, shape)
         h, w = shape
@@ -413,7 +419,8 @@ class MotionEvidence:
             px/frame.
         image : numpy.ndarray, optional
             This frame, ``(H, W)`` mono or ``(H, W, 3)`` BGR uint8. Without it
-            there is no confidence and no background cue.
+            there is no camera-motion compensation, confidence or background
+            cue.
 
         Returns
         -------
@@ -476,10 +483,3 @@ class MotionEvidence:
             self._learn_noise(r, mask)
         self._last_mask = mask
         return mask
-
-
-def _kernel(size: int) -> np.ndarray | None:
-    """Return a square structuring element, or None for sizes 0 and 1."""
-    if size <= 1:
-        return None
-    return cv2.getStructuringElement(cv2.MORPH_RECT, (size, size))

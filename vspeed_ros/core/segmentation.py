@@ -158,17 +158,11 @@ class MotionSegmenter:
         self.refine_percentile = float(refine_percentile)
         self.running_weight = running_weight
         self.median_size = int(median_size)
-        self._close = self._kernel(int(close_size))
-        self._open = self._kernel(int(open_size))
+        self._close = structuring_element(int(close_size))
+        self._open = structuring_element(int(open_size))
         self.roi = None if roi is None else self._check_polygon(roi)
         self._roi_cache: tuple[tuple[int, int], np.ndarray] | None = None
         self.reset()
-
-    @staticmethod
-    def _kernel(size: int) -> np.ndarray | None:
-        if size <= 1:
-            return None
-        return cv2.getStructuringElement(cv2.MORPH_RECT, (size, size))
 
     @staticmethod
     def _check_polygon(roi) -> np.ndarray:
@@ -329,6 +323,26 @@ class MotionSegmenter:
         if magnitude.shape[0] == 0 or magnitude.shape[1] == 0:
             raise ValueError(f'flow: empty field (shape {flow.shape})')
         return magnitude
+
+
+def structuring_element(size: int) -> np.ndarray | None:
+    """
+    Return a square structuring element for a closing or opening.
+
+    Parameters
+    ----------
+    size : int
+        Side in pixels.
+
+    Returns
+    -------
+    numpy.ndarray or None
+        ``(size, size)`` uint8 ones, or None for sizes 0 and 1 (off).
+
+    """
+    if size <= 1:
+        return None
+    return cv2.getStructuringElement(cv2.MORPH_RECT, (size, size))
 
 
 def hysteresis_mask(strong: np.ndarray, weak: np.ndarray) -> np.ndarray:

@@ -2,15 +2,16 @@
 blob_node: flow (+ image_raw) -> motion_mask (mono8) and blobs (PointCloud2 table).
 
 Each ``flow`` image (32FC2, px/frame) is segmented by the core
-(:class:`vspeed_ros.core.frame_pipeline.BlobStep`: the motion evidence of
-flow and image by default, or the seed's threshold of ``|V|^2``; median
+(:class:`vspeed_ros.core.frame_pipeline.BlobStep`: the seed's threshold of
+``|V|^2`` by default, or the motion evidence of flow and image; median
 filter, morphology) into a motion mask, 255 where moving, and its
 blobs into a table of :data:`vspeed_ros.core.tables.BLOB_DTYPE`, one
 PointCloud2 point per blob (fields u, v, x0, y0, w, h, area, flow_u,
 flow_v, clipped). Both keep the flow's header. The ``segmentation.*`` and
 ``blobs.*`` parameters (threshold, filters, areas, region of interest) can
-be changed at run time. The ``image_raw`` frame of the flow's stamp (kept
-for ``image_buffer`` frames) gives the evidence its camera motion and
+be changed at run time. In evidence mode (only then is ``image_raw``
+subscribed) the frame of the flow's stamp (kept for ``image_buffer``
+frames) gives the evidence its camera motion and
 background model; a flow whose frame has not arrived is segmented from the
 flow alone and counted (``flows_without_image``).
 """
@@ -25,7 +26,7 @@ from sensor_msgs.msg import Image, PointCloud2
 
 from vspeed_ros.core.frame_pipeline import BlobStep
 from vspeed_ros.core.params import ParamSpec
-from vspeed_ros.ros.codec import CAMERA_ENCODINGS, numpy_to_image, table_to_cloud, to_bgr
+from vspeed_ros.ros.codec import CAMERA_ENCODINGS, numpy_to_image, table_to_cloud, to_uint8
 from vspeed_ros.ros.node_common import core_specs, CoreParameters, declare_specs, \
     decode_image, Diagnostics, DIAGNOSTICS_SPECS, Fanout, INPUT_SPECS, qos_from_values, \
     QOS_SPECS, run_nodes, stamp_key, subscription_events, table_qos
@@ -72,9 +73,11 @@ class BlobNode(Node):
         self._images: OrderedDict[int, np.ndarray] = OrderedDict()
         #: Flows segmented without their image_raw frame (not yet or never received).
         self.flows_without_image = 0
-        self.parameters = CoreParameters(self, CORE_SPECS, self._configure)
-        qos = qos_from_values(local)
+        self._subscribe = subscribe
+        self._qos = qos = qos_from_values(local)
+        self._image_sub = None
         self.diagnostics = Diagnostics(self, local['diagnostics.period_s'], self._extra)
+        self.parameters = CoreParameters(self, CORE_SPECS, self._configure)
         self.mask_out = Fanout(self.create_publisher(Image, 'motion_mask', qos))
         # Tables are small: reliable, so best-effort and reliable subscribers both match.
         self.blobs_out = Fanout(self.create_publisher(
@@ -83,9 +86,19 @@ class BlobNode(Node):
             self.create_subscription(Image, 'flow', self.on_flow, qos,
                                      event_callbacks=subscription_events(
                                          self, 'flow', self.diagnostics.drops))
-            self.create_subscription(Image, 'image_raw', self.on_image, qos,
-                                     event_callbacks=subscription_events(
-                                         self, 'image_raw', self.diagnostics.drops))
+
+    @property
+    def wants_images(self) -> bool:
+        """
+        Tell whether the segmentation uses the frames (evidence mode).
+
+        Returns
+        -------
+        bool
+            True when ``segmentation.mode`` is ``evidence``.
+
+        """
+        return self.step is not None and self.step.evidence is not None
 
     def _extra(self) -> dict[str, Any]:
         """Return blob_node's own diagnostics values (the camera motion among them)."""
@@ -110,8 +123,7 @@ class BlobNode(Node):
         image = decode_image(msg, self.diagnostics.drops, cause='image',
                              max_pixels=self.local['max_pixels'], encodings=CAMERA_ENCODINGS)
         if image is not None:
-            eight_bit = msg.encoding in ('bgr8', 'mono8')
-            self.remember_image(image if eight_bit else to_bgr(image, msg.encoding), msg.header)
+            self.remember_image(to_uint8(image, msg.encoding), msg.header)
 
     def remember_image(self, image: np.ndarray, header: Any) -> None:
         """
@@ -125,8 +137,6 @@ class BlobNode(Node):
             Its header.
 
         """
-        if self.step is None or self.step.evidence is None:
-            return
         self._images[stamp_key(header.stamp)] = image
         while len(self._images) > self.local['image_buffer']:
             self._images.popitem(last=False)
@@ -142,6 +152,17 @@ class BlobNode(Node):
 
         """
         self.step = BlobStep(values)
+        # image_raw only while the evidence mode uses it: in seed mode no frame
+        # is copied into this process.
+        if not self.wants_images:
+            self._images.clear()
+        if self._subscribe and self.wants_images and self._image_sub is None:
+            self._image_sub = self.create_subscription(
+                Image, 'image_raw', self.on_image, self._qos,
+                event_callbacks=subscription_events(self, 'image_raw', self.diagnostics.drops))
+        elif not self.wants_images and self._image_sub is not None:
+            self.destroy_subscription(self._image_sub)
+            self._image_sub = None
 
     def on_flow(self, msg: Image) -> None:
         """

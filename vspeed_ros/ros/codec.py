@@ -179,6 +179,26 @@ def numpy_to_image(arr: np.ndarray, encoding: str, header: Any = None) -> Any:
     return msg
 
 
+def to_uint8(image: np.ndarray, encoding: str) -> np.ndarray:
+    """
+    Return a decoded camera frame as 8-bit mono or BGR, for the motion evidence.
+
+    Parameters
+    ----------
+    image : numpy.ndarray
+        As :func:`image_to_numpy` returns.
+    encoding : str
+        Its encoding: mono8, bgr8, rgb8 or mono16.
+
+    Returns
+    -------
+    numpy.ndarray
+        The input itself for mono8 and bgr8, else :func:`to_bgr` of it.
+
+    """
+    return image if encoding in ('mono8', 'bgr8') else to_bgr(image, encoding)
+
+
 def to_bgr(image: np.ndarray, encoding: str) -> np.ndarray:
     """
     Return an 8-bit BGR view of a decoded image, for display and overlays.

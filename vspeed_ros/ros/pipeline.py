@@ -23,7 +23,7 @@ from rclpy.task import Future
 
 from vspeed_ros.core.params import PARAMS
 from vspeed_ros.ros.blob_node import BLOB_NODE_SPECS, BlobNode
-from vspeed_ros.ros.codec import CAMERA_ENCODINGS, to_bgr
+from vspeed_ros.ros.codec import CAMERA_ENCODINGS, to_bgr, to_uint8
 from vspeed_ros.ros.flow_node import FLOW_NODE_SPECS, FlowNode
 from vspeed_ros.ros.intake_node import INTAKE_SPECS, IntakeNode
 from vspeed_ros.ros.node_common import decode_image, DIAGNOSTICS_SPECS, QOS_SPECS, run_nodes
@@ -265,9 +265,8 @@ class Pipeline:
         if self.speed.overlay_out.wanted():
             overlay_image = to_bgr(image, msg.encoding)
         self.speed.remember_image(overlay_image, msg.header, index)
-        eight_bit = msg.encoding in ('bgr8', 'mono8')
-        self.blobs.remember_image(image if eight_bit else to_bgr(image, msg.encoding),
-                                  msg.header)
+        if self.blobs.wants_images:
+            self.blobs.remember_image(to_uint8(image, msg.encoding), msg.header)
         self.flow.process_image(image, msg.header, index)
 
     def _check_done(self) -> None:
