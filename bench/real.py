@@ -59,10 +59,12 @@ import time
 
 import cv2
 import numpy as np
+from vspeed_ros.core.report import validate_report
 
 BENCH_DIR = Path(__file__).resolve().parent
 TRUTH_DIR = BENCH_DIR / 'real_truth'
-CLIPS_DIR = Path('/work/shared/data/traffic')
+# The shared clips, beside the project root (../shared/data/traffic).
+CLIPS_DIR = BENCH_DIR.parent.parent / 'shared' / 'data' / 'traffic'
 MARGIN_PX = 2.0
 TARGET_RECALL = 0.90
 TARGET_PRECISION = 0.90
@@ -600,7 +602,8 @@ def load_report(path: Path) -> dict:
     Raises
     ------
     RealError
-        Missing, not JSON, or without ``vehicles``.
+        Missing, not JSON, or not of the report schema
+        (:func:`vspeed_ros.core.report.validate_report`).
 
     """
     try:
@@ -609,8 +612,10 @@ def load_report(path: Path) -> dict:
         raise RealError(f'{path}: cannot read the report ({err.strerror})') from err
     except ValueError as err:
         raise RealError(f'{path}: report is not JSON ({err})') from err
-    if not isinstance(report, dict) or not isinstance(report.get('vehicles'), list):
-        raise RealError(f'{path}: not an estimate report (no "vehicles" list)')
+    try:
+        validate_report(report)
+    except (TypeError, ValueError) as err:
+        raise RealError(f'{path}: not an estimate report ({err})') from err
     return report
 
 
