@@ -67,16 +67,24 @@ class Observer:
         self.node.create_subscription(PointCloud2, 'vehicles', self.vehicles.append, qos)
         self.speed_frames = -1
         self.speed_status: dict[str, str] = {}
+        #: The last status of every node, by its name.
+        self.status: dict[str, dict[str, str]] = {}
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._diagnostics, 50)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
 
     def _diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
+            values = {kv.key: kv.value for kv in status.values}
+            self.status[status.name] = values
             if status.name.endswith('speed_node'):
-                values = {kv.key: kv.value for kv in status.values}
                 self.speed_status = values
                 self.speed_frames = int(values['frames'])
+
+    def linked(self, outputs: dict[str, str]) -> bool:
+        """Tell whether each node's output has a matched subscription (its diagnostics)."""
+        return all(int(self.status.get(node, {}).get(f'subscribers_{topic}', 0)) >= 1
+                   for node, topic in outputs.items())
 
     def spin(self, seconds: float) -> None:
         """Process callbacks for up to ``seconds``."""
@@ -115,6 +123,13 @@ def test_separate_processes(tmp_path, estimate_speeds):
                              node.count_publishers('vehicles') >= 1, 90.0,
                              spin=observer.spin)
             assert ready, 'the nodes did not come up'
+            # Every link matched from the writer's side too: a reader that joins a
+            # transient-local writer late does not always get its history (Fast DDS
+            # issue 3822), and flow_node -> blob_node then carried no frame at all.
+            linked = wait_for(lambda: observer.linked({'/flow_node': 'flow',
+                                                       '/blob_node': 'blobs'}), 60.0,
+                              spin=observer.spin)
+            assert linked, f'the node links did not match: {observer.status}'
             for k, image in enumerate(frames()):
                 header = Header(stamp=seconds_to_stamp(500.0 + k / FPS), frame_id='road_cam')
                 observer.image_pub.publish(numpy_to_image(image, 'mono8', header))
@@ -126,7 +141,7 @@ def test_separate_processes(tmp_path, estimate_speeds):
                 logs = {name: (stop(proc), proc.stderr.read()[-1500:])
                         for name, proc in zip(names, (flow, blobs, speed))}
                 pytest.fail(f'speed_node saw {observer.speed_frames} of {FRAMES - 1} frames: '
-                            f'{observer.speed_status}; {logs}')
+                            f'{observer.status}; {logs}')
             assert all(m.header.frame_id == 'road_cam' for m in observer.vehicles)
             for proc in (flow, blobs, speed):
                 assert stop(proc, signal.SIGINT) == 0, proc.stderr.read()[-2000:]

@@ -81,7 +81,8 @@ class BlobNode(Node):
         self.mask_out = Fanout(self.create_publisher(Image, 'motion_mask', qos))
         # Tables are small: reliable, so best-effort and reliable subscribers both match.
         self.blobs_out = Fanout(self.create_publisher(
-            PointCloud2, 'blobs', table_qos(local)))
+            PointCloud2, 'blobs', table_qos(local),
+            event_callbacks=self.diagnostics.matched_events('blobs')))
         if subscribe:
             self.create_subscription(Image, 'flow', self.on_flow, qos,
                                      event_callbacks=subscription_events(

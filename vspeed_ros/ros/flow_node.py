@@ -72,7 +72,8 @@ class FlowNode(Node):
         self.parameters = CoreParameters(self, CORE_SPECS, self._configure)
         qos = qos_from_values(local)
         self.diagnostics = Diagnostics(self, local['diagnostics.period_s'])
-        self.flow_out = Fanout(self.create_publisher(Image, 'flow', qos))
+        self.flow_out = Fanout(self.create_publisher(
+            Image, 'flow', qos, event_callbacks=self.diagnostics.matched_events('flow')))
         self.magnitude_out = Fanout(self.create_publisher(Image, 'flow_magnitude', qos))
         self.viz_out = Fanout(self.create_publisher(Image, 'flow_viz', qos))
         if subscribe:

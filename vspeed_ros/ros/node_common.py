@@ -31,7 +31,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 import rclpy
-from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.exceptions import InvalidHandle, InvalidParameterTypeException, \
     InvalidParameterValueException, ParameterUninitializedException
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
@@ -571,6 +571,8 @@ class Diagnostics:
         self._extra = extra
         self.drops = DropCounter(node.get_logger())
         self.frames = 0
+        #: Subscriptions matched by each watched output (:meth:`matched_events`).
+        self.subscribers: dict[str, int] = {}
         self._times: deque[float] = deque(maxlen=window)
         self._latencies: deque[float] = deque(maxlen=window)
         self._drops_reported = 0
@@ -592,6 +594,30 @@ class Diagnostics:
         self._times.append(now_ns * 1e-9)
         stamp_ns = int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
         self._latencies.append((now_ns - stamp_ns) * 1e-9)
+
+    def matched_events(self, topic: str) -> PublisherEventCallbacks:
+        """
+        Return publisher event callbacks that count an output's matched subscriptions.
+
+        Parameters
+        ----------
+        topic : str
+            The output; reported as ``subscribers_<topic>`` in the status, so
+            a user (or a test) sees that a link of the graph is up before any
+            frame relies on it.
+
+        Returns
+        -------
+        rclpy.event_handler.PublisherEventCallbacks
+            ``matched`` keeps :attr:`subscribers` current.
+
+        """
+        self.subscribers[topic] = 0
+
+        def on_matched(event: Any) -> None:
+            self.subscribers[topic] = int(event.current_count)
+
+        return PublisherEventCallbacks(matched=on_matched)
 
     def rate_hz(self) -> float:
         """
@@ -625,6 +651,8 @@ class Diagnostics:
             values['latency_max_ms'] = f'{1e3 * latencies[-1]:.1f}'
         for cause, count in sorted(self.drops.counts.items()):
             values[f'dropped_{cause}'] = count
+        for topic, count in sorted(self.subscribers.items()):
+            values[f'subscribers_{topic}'] = count
         if self._extra is not None:
             values.update(self._extra())
         new_drops = self.drops.total - self._drops_reported
