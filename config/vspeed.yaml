@@ -203,8 +203,8 @@
         # Evidence: lowest squared residual flow counted as motion, in (px/frame)^2. Range [0,
         # 1e+06].
         floor: 0.04
-        # Evidence: take the shape of moving regions from a MOG2 background model (shadows
-        # excluded) where the flow confirms motion; false: flow alone, on textured pixels.
+        # Evidence: take the shape of moving regions from a MOG2 background model (exposure
+        # compensated) where the flow confirms motion; false: flow alone, on textured pixels.
         background: true
         # Evidence: frames of history of the background model. Range [1, 100000].
         background_history: 500

@@ -42,16 +42,27 @@ each one measured against something the frame itself shows:
        moving = r >= max(floor, noise_k B)
 
    Swaying leaves, flicker and a flag raise ``B`` where they are.
-4. **Background.** OpenCV's MOG2 subtractor (Zivkovic, 2004) with shadow
-   detection gives the pixels that differ from the learnt background, the
-   uniform body of a vehicle included, where flow sees only edges. It is a
-   second cue: a foreground region counts only where it holds moving flow
-   evidence (hysteresis, :func:`hysteresis_mask`), so shake edges and
+4. **Background.** OpenCV's MOG2 subtractor (Zivkovic, 2004) gives the
+   pixels that differ from the learnt background, the uniform body of a
+   vehicle included, where flow sees only edges. Its shadow test is off: it
+   takes dark vehicles on a light road for shadows and cut them to pieces.
+   The frame's exposure gain (auto-exposure, a cloud) is divided out first.
+   It is a second cue: a foreground region counts only where it holds moving
+   flow evidence (hysteresis, :func:`hysteresis_mask`), so shake edges and
    lighting changes alone never make a vehicle::
 
        mask = regions of foreground that hold moving pixels
 
-followed by a median filter, a closing and an opening, as the seed filters.
+   Within each region the pixels of ``|R| >= refine_fraction * peak`` are
+   kept (the flow Horn-Schunck spreads onto compression blocks and ghosts
+   beside a vehicle is weaker), and the mask becomes the convex hull of
+   what is kept in each region of the foreground closed over gaps of
+   ``W / 48`` (one vehicle's pieces: windows, wheels, a slow uniform body
+   moving only at its edges).
+
+followed by a median filter, a closing and an opening, as the seed filters,
+and a cut of every region whose flow runs both ways
+(:func:`split_by_direction`: two vehicles passing each other).
 """
 
 import cv2
@@ -218,6 +229,67 @@ def hulls_by_region(points: np.ndarray, regions: np.ndarray) -> np.ndarray:
     return out
 
 
+def split_by_direction(mask: np.ndarray, flow: np.ndarray, *, share: float = 0.2
+                       ) -> np.ndarray:
+    """
+    Cut each moving region whose flow runs both ways along its axis in two.
+
+    Two vehicles passing each other in opposite directions touch in the
+    image and form one region; its flow vectors then lie on both sides of
+    the origin along their principal axis ``e`` (the major eigenvector of
+    the second moments ``sum V V^T`` over the region, at the angle
+    ``theta = atan2(2 S_uv, S_uu - S_vv) / 2``). Pixels with ``s = V . e``
+    of at least half the region's RMS flow count as moving one way or the
+    other; a region with at least ``share`` of its pixels on each side is
+    cut along the sign of ``s`` (the pixels in between, and the positive
+    pixels that touch negative ones, go).
+
+    Parameters
+    ----------
+    mask : numpy.ndarray
+        ``(H, W)`` uint8 motion mask.
+    flow : numpy.ndarray
+        ``(H, W, 2)`` float32 (residual) flow, px/frame.
+    share : float
+        Share of a region's pixels each direction needs for a cut, in (0, 0.5].
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(H, W)`` uint8 mask, the regions that hold two directions cut.
+
+    """
+    count, labels = cv2.connectedComponents(mask, connectivity=8, ltype=cv2.CV_32S)
+    if count <= 1:
+        return mask
+    inside = labels > 0
+    label_of = labels[inside]
+    u = flow[:, :, 0][inside].astype(np.float64)
+    v = flow[:, :, 1][inside].astype(np.float64)
+    s_uu = np.bincount(label_of, u * u, count)
+    s_uv = np.bincount(label_of, u * v, count)
+    s_vv = np.bincount(label_of, v * v, count)
+    theta = 0.5 * np.arctan2(2.0 * s_uv, s_uu - s_vv)
+    s = u * np.cos(theta)[label_of] + v * np.sin(theta)[label_of]
+    n = np.bincount(label_of, minlength=count)
+    rms = np.sqrt((s_uu + s_vv) / np.maximum(n, 1))
+    clear = np.abs(s) >= 0.5 * rms[label_of]
+    forward = np.bincount(label_of, clear & (s > 0), count)
+    backward = np.bincount(label_of, clear & (s < 0), count)
+    cut = (forward >= share * n) & (backward >= share * n)
+    cut[0] = False
+    if not cut.any():
+        return mask
+    sign = np.zeros(mask.shape, np.int8)
+    sign[inside] = np.where(cut[label_of] & clear, np.sign(s), 0).astype(np.int8)
+    positive = (sign > 0).view(np.uint8) * np.uint8(255)
+    negative = (sign < 0).view(np.uint8) * np.uint8(255)
+    out = np.where(cut[labels], cv2.bitwise_or(positive, negative), mask)
+    # The two sides must not touch: positive pixels beside a negative one go.
+    out[cv2.bitwise_and(positive, cv2.dilate(negative, np.ones((3, 3), np.uint8))) > 0] = 0
+    return out
+
+
 class MotionEvidence:
     """
     Motion masks from flow and image, one frame after another.
@@ -306,6 +378,7 @@ class MotionEvidence:
         self._level: np.ndarray | None = None
         self._frames = 0
         self._subtractor = None
+        self._reference: np.ndarray | None = None
         self._last_mask: np.ndarray | None = None
         self._prev_gray: np.ndarray | None = None
         #: Camera motion of the last frame, ``(2, 3)`` ``[A | b]`` (the identity
@@ -326,13 +399,45 @@ class MotionEvidence:
         return image
 
     def _foreground(self, image: np.ndarray) -> np.ndarray:
-        """Return MOG2's foreground (shadows, 127, count as background)."""
+        """Return MOG2's foreground of the frame with its exposure compensated."""
         if self._subtractor is None:
+            # No shadow test: it takes dark vehicles on a light road for shadows.
             self._subtractor = cv2.createBackgroundSubtractorMOG2(
                 history=self.background_history, varThreshold=self.background_var,
-                detectShadows=True)
-        fg = self._subtractor.apply(image)
-        return cv2.compare(fg, 200, cv2.CMP_GT)
+                detectShadows=False)
+            self._reference = None
+        gain = self._exposure_gain(image)
+        if abs(gain - 1.0) > 0.01:
+            image = cv2.convertScaleAbs(image, alpha=1.0 / gain)
+        return self._subtractor.apply(image)
+
+    def _exposure_gain(self, image: np.ndarray) -> float:
+        """
+        Return the frame's exposure gain against a running mean of the still scene.
+
+        Auto-exposure and passing clouds scale the whole frame; a background
+        model takes that for foreground everywhere. The gain is the median of
+        ``I / M`` over the pixels outside the moving regions, on the frame
+        downscaled 4x, ``M`` their exponential mean (weight 0.05) of the
+        frames divided by their gains.
+        """
+        gray = self._gray(image)
+        small = cv2.resize(gray, (max(1, gray.shape[1] // 4), max(1, gray.shape[0] // 4)),
+                           interpolation=cv2.INTER_AREA).astype(np.float32)
+        still = np.ones(small.shape, bool)
+        if self._last_mask is not None and self._last_mask.shape == gray.shape:
+            still = cv2.resize(self._last_mask, small.shape[::-1],
+                               interpolation=cv2.INTER_NEAREST) == 0
+        if self._reference is None or self._reference.shape != small.shape:
+            self._reference = small
+            return 1.0
+        usable = still & (self._reference > 8.0)
+        if usable.sum() < 16:
+            return 1.0
+        gain = float(np.median(small[usable] / self._reference[usable]))
+        gain = min(max(gain, 0.25), 4.0)
+        self._reference[still] += 0.05 * (small[still] / gain - self._reference[still])
+        return gain
 
     def _noise_threshold(self, r: np.ndarray) -> np.ndarray:
         """Return ``max(floor, noise_k B)``, ``B`` the history before this frame."""
@@ -470,7 +575,10 @@ class MotionEvidence:
                 refined = refine_half_max(mask, r, fraction=self.refine_fraction)
                 if self.median_size > 1:
                     refined = cv2.medianBlur(refined, self.median_size)
-                mask = cv2.bitwise_and(hulls_by_region(refined, mask), mask)
+                # Pieces of one vehicle (windows, wheels and dark sides are often
+                # background or shadow to MOG2) join across gaps of W / 48.
+                join = structuring_element(max(5, shape[1] // 48) | 1)
+                mask = hulls_by_region(refined, cv2.morphologyEx(mask, cv2.MORPH_CLOSE, join))
         else:
             if gray is not None and self.confidence > 0.0:
                 moving = cv2.bitwise_and(moving, self.confident(gray))
@@ -479,6 +587,8 @@ class MotionEvidence:
             mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, self._close)
         if self._open is not None:
             mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, self._open)
+        # Last, so no closing joins them again: vehicles passing each other.
+        mask = split_by_direction(mask, residual)
         if self.noise_k > 0:
             self._learn_noise(r, mask)
         self._last_mask = mask

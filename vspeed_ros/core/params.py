@@ -195,7 +195,7 @@ PARAMS: tuple[ParamSpec, ...] = (
               min=0.0, max=1e6),
     ParamSpec('segmentation.evidence.background', True,
               'Evidence: take the shape of moving regions from a MOG2 background model '
-              '(shadows excluded) where the flow confirms motion; false: flow alone, on '
+              '(exposure compensated) where the flow confirms motion; false: flow alone, on '
               'textured pixels.'),
     ParamSpec('segmentation.evidence.background_history', 500,
               'Evidence: frames of history of the background model.', min=1, max=100_000),
