@@ -7,7 +7,7 @@ from scipy.ndimage import fourier_shift
 from vspeed_ros.core.blobs import find_blobs
 from vspeed_ros.core.frame_pipeline import BlobStep, FlowStep
 from vspeed_ros.core.motion_evidence import camera_flow, fit_camera_motion, \
-    image_noise_sigma, MotionEvidence
+    image_noise_sigma, MotionEvidence, split_by_direction
 from vspeed_ros.core.segmentation import MotionSegmenter
 
 H, W = 120, 160
@@ -201,6 +201,21 @@ def test_a_slow_uniform_vehicle_gives_one_blob_on_it():
         # seen longest unchanged): most of the body, never beyond it.
         assert 0.7 * w <= blob['w'] <= w + 3
         assert u0 <= blob['u'] <= u0 + w
+
+
+def test_a_region_whose_flow_runs_both_ways_is_cut_in_two():
+    # Two vehicles passing each other touch: one region, flow +3 and -3 px/frame.
+    mask = np.zeros((H, W), np.uint8)
+    mask[40:60, 30:110] = 255
+    flow = np.zeros((H, W, 2), np.float32)
+    flow[40:60, 30:70, 0] = 3.0
+    flow[40:60, 70:110, 0] = -3.0
+    blobs = find_blobs(split_by_direction(mask, flow), flow, min_area=MIN_AREA)
+    assert len(blobs) == 2
+    np.testing.assert_allclose(sorted(blobs['flow_u']), [-3.0, 3.0])
+    # One direction (a single vehicle, faster at one end) is left whole.
+    flow[40:60, 70:110, 0] = 1.0
+    np.testing.assert_array_equal(split_by_direction(mask, flow), mask)
 
 
 def test_seed_mode_is_the_seed_rule_on_a_hand_computed_frame():
