@@ -64,8 +64,10 @@ def test_camera_flow_of_a_known_similarity():
         np.testing.assert_allclose(flow[v, u], moved - (u, v), atol=1e-4)
 
 
-def test_camera_motion_of_a_shifted_textured_frame():
-    base = texture(1)
+@pytest.mark.parametrize('shape', [(H, W), (480, 640)])
+def test_camera_motion_of_a_shifted_textured_frame(shape):
+    # 640x480 is fitted downscaled to 320x240 and scaled back.
+    base = texture(1, shape=shape, blur=1.5 * shape[1] / W)
     transform, support = fit_camera_motion(to_u8(base), to_u8(shifted(base, 0.4, -0.25)))
     np.testing.assert_allclose(transform[:, 2], (0.4, -0.25), atol=0.05)
     np.testing.assert_allclose(transform[:, :2], np.eye(2), atol=2e-3)

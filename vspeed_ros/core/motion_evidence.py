@@ -144,7 +144,8 @@ def camera_flow(transform: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
 
 
 def fit_camera_motion(prev_gray: np.ndarray, gray: np.ndarray,
-                      usable: np.ndarray | None = None) -> tuple[np.ndarray, float]:
+                      usable: np.ndarray | None = None, *, max_width: int = 320
+                      ) -> tuple[np.ndarray, float]:
     """
     Fit the dominant (background) motion between two frames from tracked corners.
 
@@ -156,6 +157,10 @@ def fit_camera_motion(prev_gray: np.ndarray, gray: np.ndarray,
     and a similarity ``q = A p + b`` is fitted to them by RANSAC
     (``cv2.estimateAffinePartial2D``, 0.3 px), so the background, which
     holds most corners of a fixed camera's view, wins over any one vehicle.
+    Frames wider than ``max_width`` are fitted downscaled by
+    ``s = max_width / W`` (``cv2.INTER_AREA``); a fit ``q' = A p' + b'`` of
+    the small frames is ``q = A p + b' / s`` of the full ones (Lucas-Kanade
+    is sub-pixel at either size; finding corners costs 9 ms at 640x480).
 
     Parameters
     ----------
@@ -164,6 +169,8 @@ def fit_camera_motion(prev_gray: np.ndarray, gray: np.ndarray,
     usable : numpy.ndarray, optional
         ``(H, W)`` uint8, non-zero where corners may be taken in frame k-1
         (outside the moving regions); None: everywhere.
+    max_width : int
+        Widest frame fitted at full size, pixels.
 
     Returns
     -------
@@ -177,6 +184,13 @@ def fit_camera_motion(prev_gray: np.ndarray, gray: np.ndarray,
 
     """
     identity = _IDENTITY.copy()
+    scale = min(1.0, max_width / gray.shape[1])
+    if scale < 1.0:
+        size = (max(1, round(scale * gray.shape[1])), max(1, round(scale * gray.shape[0])))
+        prev_gray = cv2.resize(prev_gray, size, interpolation=cv2.INTER_AREA)
+        gray = cv2.resize(gray, size, interpolation=cv2.INTER_AREA)
+        if usable is not None:
+            usable = cv2.resize(usable, size, interpolation=cv2.INTER_NEAREST)
     spacing = max(3.0, gray.shape[1] / 25.0)
     corners = cv2.goodFeaturesToTrack(prev_gray, maxCorners=_SAMPLES, qualityLevel=0.001,
                                       minDistance=spacing, mask=usable, blockSize=5)
@@ -192,6 +206,7 @@ def fit_camera_motion(prev_gray: np.ndarray, gray: np.ndarray,
                                                      ransacReprojThreshold=0.3)
     if transform is None or not np.isfinite(transform).all():
         return identity, 0.0
+    transform[:, 2] /= scale
     return transform, float(inliers.mean())
 
 
