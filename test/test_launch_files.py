@@ -178,3 +178,10 @@ def test_hd_profile_overrides_known_parameters_with_valid_values():
     # The core's parameters (qos is the nodes' own): all defaults.
     core = load_params_yaml(REPO / 'config' / 'vspeed_hd.yaml')
     assert core == {spec.name: spec.default for spec in PARAMS}
+
+
+def test_evidence_profile_sets_only_the_segmentation_mode():
+    values = load_params_yaml(REPO / 'config' / 'vspeed_evidence.yaml')
+    defaults = {spec.name: spec.default for spec in PARAMS}
+    assert {name: value for name, value in values.items() if value != defaults[name]} == \
+        {'segmentation.mode': 'evidence'}
