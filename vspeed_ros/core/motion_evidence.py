@@ -68,8 +68,8 @@ and a cut of every region whose flow runs both ways
 import cv2
 import numpy as np
 
-from vspeed_ros.core.segmentation import hysteresis_mask, refine_half_max, \
-    structuring_element
+from vspeed_ros.core.segmentation import check_filter_sizes, hysteresis_mask, \
+    refine_half_max, structuring_element
 
 # No camera motion, [A | b] = [I | 0] (read-only).
 _IDENTITY = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
@@ -365,11 +365,7 @@ class MotionEvidence:
         if int(background_history) != background_history or background_history < 1:
             raise ValueError(f'background_history must be an integer >= 1, got '
                              f'{background_history}')
-        if int(median_size) != median_size or median_size < 1 or median_size % 2 == 0:
-            raise ValueError(f'median_size must be an odd integer >= 1, got {median_size}')
-        for name, size in (('close_size', close_size), ('open_size', open_size)):
-            if int(size) != size or size < 0:
-                raise ValueError(f'{name} must be an integer >= 0, got {size}')
+        check_filter_sizes(median_size, close_size, open_size)
         if not 0.0 <= refine_fraction < 1.0:
             raise ValueError(f'refine_fraction must be in [0, 1), got {refine_fraction}')
         self.compensate = bool(compensate)

@@ -130,11 +130,7 @@ class MotionSegmenter:
             raise ValueError(f'floor must be finite and >= 0, got {floor}')
         if running_weight is not None and not 0.0 < running_weight <= 1.0:
             raise ValueError(f'running_weight must be in (0, 1] or None, got {running_weight}')
-        if int(median_size) != median_size or median_size < 1 or median_size % 2 == 0:
-            raise ValueError(f'median_size must be an odd integer >= 1, got {median_size}')
-        for name, size in (('close_size', close_size), ('open_size', open_size)):
-            if int(size) != size or size < 0:
-                raise ValueError(f'{name} must be an integer >= 0, got {size}')
+        check_filter_sizes(median_size, close_size, open_size)
         if not 0.0 <= refine_fraction < 1.0:
             raise ValueError(f'refine_fraction must be in [0, 1), got {refine_fraction}')
         if not 0.0 < refine_percentile <= 100.0:
@@ -323,6 +319,30 @@ class MotionSegmenter:
         if magnitude.shape[0] == 0 or magnitude.shape[1] == 0:
             raise ValueError(f'flow: empty field (shape {flow.shape})')
         return magnitude
+
+
+def check_filter_sizes(median_size: int, close_size: int, open_size: int) -> None:
+    """
+    Check the sides of a mask's median filter, closing and opening.
+
+    Parameters
+    ----------
+    median_size : int
+        Median filter side: odd, >= 1 (1: off).
+    close_size, open_size : int
+        Structuring element sides: >= 0 (0 or 1: off).
+
+    Raises
+    ------
+    ValueError
+        Naming the side that is out of range.
+
+    """
+    if int(median_size) != median_size or median_size < 1 or median_size % 2 == 0:
+        raise ValueError(f'median_size must be an odd integer >= 1, got {median_size}')
+    for name, size in (('close_size', close_size), ('open_size', open_size)):
+        if int(size) != size or size < 0:
+            raise ValueError(f'{name} must be an integer >= 0, got {size}')
 
 
 def structuring_element(size: int) -> np.ndarray | None:
