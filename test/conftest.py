@@ -5,24 +5,53 @@ The environment is set at import time, before any test module can import
 rclpy, and every subprocess a test starts inherits it.
 """
 
+import fcntl
 import itertools
 import os
 from pathlib import Path
+import tempfile
 
 import pytest
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 
-# DDS never leaves this machine, and concurrent test runs never meet: a
-# domain id of this process's own (and, below, one per module and per test).
+# DDS never leaves this machine, and concurrent test runs never meet: each
+# pytest process claims a block of domain ids of its own (an exclusive lock on
+# a file per block, released when the process ends) and hands out a new id
+# of that block to each module and each test.
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-_DOMAIN_BASE = os.getpid() % 229
+_BLOCKS = 4
+_BLOCK_SIZE = 229 // _BLOCKS
+_LOCK_DIR = Path(tempfile.gettempdir()) / 'vspeed_ros_test_domains'
+_block_lock = None
+
+
+def _claim_block() -> int:
+    """Return the index of a block of domain ids no other test run holds."""
+    global _block_lock
+    _LOCK_DIR.mkdir(exist_ok=True)
+    start = os.getpid() % _BLOCKS
+    for offset in range(_BLOCKS):
+        block = (start + offset) % _BLOCKS
+        handle = open(_LOCK_DIR / f'block{block}.lock', 'w')
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.close()
+            continue
+        _block_lock = handle  # held open, so locked, until this process exits
+        return block
+    # More concurrent runs than blocks: share one, as before the locks.
+    return start
+
+
+_DOMAIN_BASE = 1 + _claim_block() * _BLOCK_SIZE
 _DOMAINS = itertools.count()
 
 
 def _next_domain() -> str:
-    # 1..229, a new one on every call: 232 is the largest valid id.
-    return str(1 + (_DOMAIN_BASE + next(_DOMAINS)) % 229)
+    # A new id of this run's block on every call (1..229; 232 is the largest).
+    return str(_DOMAIN_BASE + next(_DOMAINS) % _BLOCK_SIZE)
 
 
 os.environ['ROS_DOMAIN_ID'] = _next_domain()
