@@ -70,6 +70,17 @@ def test_image_border_and_roi_clip():
     assert list(find_blobs(mask, None, min_area=1)['clipped']) == [1, 0, 0]
 
 
+def test_a_border_margin_clips_blobs_that_near_the_border_or_the_roi_edge():
+    # Boxes 2 px from the left, 2 px inside the ROI edge, 3 px from the bottom
+    # (in the table's order: by the row of their first pixel).
+    mask = mask_with((2, 10, 5, 5), (50, 20, 10, 10), (30, 47, 10, 10))
+    roi = np.zeros((60, 80), np.uint8)
+    roi[:, :62] = 255
+    assert list(find_blobs(mask, None, roi_mask=roi)['clipped']) == [0, 0, 0]
+    assert list(find_blobs(mask, None, roi_mask=roi, border_px=2)['clipped']) == [1, 1, 0]
+    assert list(find_blobs(mask, None, roi_mask=roi, border_px=3)['clipped']) == [1, 1, 1]
+
+
 def test_nan_flow_ignored_in_mean_and_bool_mask():
     mask = mask_with((10, 10, 2, 2)) > 0
     flow = np.zeros((60, 80, 2), np.float32)
@@ -123,6 +134,7 @@ def test_empty_mask_gives_empty_table():
     (np.zeros((8, 8), np.uint8), np.zeros((8, 9, 2), np.float32), {}, 'match the mask'),
     (np.zeros((8, 8), np.uint8), None, {'roi_mask': np.zeros((9, 8), np.uint8)}, 'differs'),
     (np.zeros((8, 8), np.uint8), None, {'min_area': 10, 'max_area': 5}, 'min_area'),
+    (np.zeros((8, 8), np.uint8), None, {'border_px': -1}, 'border_px'),
 ])
 def test_bad_input(mask, flow, kwargs, message):
     with pytest.raises(ValueError, match=message):

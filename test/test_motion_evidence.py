@@ -199,10 +199,65 @@ def test_a_slow_uniform_vehicle_gives_one_blob_on_it():
         u0, v0, w, h = boxes(k)[0]
         assert blob['x0'] + blob['w'] == pytest.approx(u0 + w, abs=3)
         assert blob['h'] == pytest.approx(h, abs=3)
-        # The background model absorbs some of the rear (the pixels it has
-        # seen longest unchanged): most of the body, never beyond it.
-        assert 0.7 * w <= blob['w'] <= w + 3
-        assert u0 <= blob['u'] <= u0 + w
+        # The background model learns the road, not the vehicle, under it
+        # (selective update): the whole body, never beyond it.
+        assert blob['x0'] == pytest.approx(u0, abs=3)
+        assert blob['u'] == pytest.approx(u0 + w / 2, abs=2)
+
+
+def test_a_lane_of_look_alike_slow_vehicles_stays_whole():
+    # Identical slow vehicles one after another: without the selective update
+    # the background model learns their colour as a second road mode and
+    # takes the later ones for background.
+    gap, speed, w = 70, 1.0, 40
+
+    def boxes(k):
+        out = []
+        for n in range(6):
+            start = 20 + n * gap
+            if k >= start:
+                out.append((-w + speed * (k - start), 40, w, 24))
+        return [b for b in out if b[0] < W]
+
+    frames = 20 + 5 * gap + 60
+    blobs, _ = run(vehicle_scene(boxes, frames, textured=False))
+    last_start = 20 + 5 * gap
+    for k in range(last_start + 50, frames):
+        u0, _, _, _ = boxes(k)[-1]
+        mine = [b for b in blobs[k] if b['x0'] <= u0 + w and b['x0'] + b['w'] >= u0]
+        assert len(mine) == 1, (k, blobs[k])
+        assert mine[0]['w'] >= w - 4, (k, mine[0])
+    # The switch is the difference: learning the vehicles loses the rear.
+    plain, _ = run(vehicle_scene(boxes, frames, textured=False),
+                   {'segmentation.evidence.selective': False})
+    widths = [max((b['w'] for b in plain[k]), default=0)
+              for k in range(last_start + 50, frames)]
+    assert min(widths) < w - 8, widths
+
+
+def test_an_exposure_ramp_with_a_bent_tone_curve_gives_no_blob():
+    # Auto-exposure: over 20 frames the frame darkens to half and its tone
+    # curve bends (a gamma of 1.4): no gain alone describes it.
+    base = texture(12, blur=3.0)
+    frames = []
+    for k in range(60):
+        ramp = min(max((k - 20) / 20.0, 0.0), 1.0)
+        gain, gamma = 1.0 - 0.5 * ramp, 1.0 + 0.4 * ramp
+        frames.append(to_u8(255.0 * gain * (base / 255.0) ** gamma))
+    blobs, step = run(frames)
+    counts = [len(b) for b in blobs[1:]]
+    assert sum(counts) == 0, counts
+    assert step.evidence.global_resets == 0
+
+
+def test_a_light_switched_over_the_whole_view_resets_the_background_once():
+    # The scene itself changes everywhere at once (not a tone curve): no
+    # vehicle covers half the view, so the model learns the scene anew.
+    first, second = texture(13, blur=3.0), texture(14, blur=3.0)
+    frames = [to_u8(first)] * 20 + [to_u8(second)] * 20
+    blobs, step = run(frames)
+    assert step.evidence.global_resets == 1
+    assert all(len(b) == 0 for b in blobs[25:])
 
 
 def test_a_region_whose_flow_runs_both_ways_is_cut_in_two():

@@ -54,6 +54,28 @@ def test_clipped_entry_frames_do_not_make_the_vehicle_leave():
     assert a['measured'][3:].all()
 
 
+def test_an_entering_blob_that_touches_the_border_again_does_not_make_it_leave():
+    # Entering from the left at 3 px/frame: the blob leaves the border for
+    # frames 3-9 (the flow fades at the border), touches it again for frames
+    # 10-12 as large as before, and is whole from frame 13 on; it leaves at
+    # the right border (160 px) from frame 54, shrinking.
+    frames = []
+    for i in range(64):
+        x0 = -20 + 3 * i
+        if i < 3 or 10 <= i < 13:
+            frames.append([blob(0, 40, max(4, min(20, x0 + 20)), 10, clipped=True)])
+        elif x0 + 20 > 160:
+            frames.append([blob(x0, 40, 160 - x0, 10, clipped=True)])
+        else:
+            frames.append([blob(max(x0, 1), 40, 20, 10)])
+    (hist,) = run(frames)
+    a = hist.arrays()
+    assert not a['measured'][[0, 1, 2, 10, 11, 12]].any()
+    assert a['measured'][3:10].all()
+    assert a['measured'][13:54].all()
+    assert not a['measured'][54:].any()
+
+
 def test_vehicles_hidden_in_a_merged_blob_longer_than_the_coast_time_keep_their_ids():
     # Two vehicles side by side, 30 px apart, 4 px/frame; for 15 frames
     # (1.5 s, three times max_coast_s) their blobs merge into one.

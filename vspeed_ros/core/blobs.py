@@ -26,7 +26,8 @@ def _check_mask(mask: np.ndarray) -> np.ndarray:
 
 
 def find_blobs(mask: np.ndarray, flow: np.ndarray | None, *, min_area: int = 1,
-               max_area: int | None = None, roi_mask: np.ndarray | None = None) -> np.ndarray:
+               max_area: int | None = None, roi_mask: np.ndarray | None = None,
+               border_px: int = 0) -> np.ndarray:
     """
     Find the connected moving regions of a mask and measure them.
 
@@ -43,6 +44,11 @@ def find_blobs(mask: np.ndarray, flow: np.ndarray | None, *, min_area: int = 1,
     roi_mask : numpy.ndarray or None
         ``(H, W)`` uint8/bool region of interest: motion outside is ignored
         and a blob touching its boundary is marked ``clipped``.
+    border_px : int
+        A blob whose box comes within this many pixels of the image border
+        (or of the ROI boundary) is ``clipped`` too: the flow and the
+        filters fade near a border, so a vehicle half out of view often
+        leaves a gap there.
 
     Returns
     -------
@@ -52,7 +58,7 @@ def find_blobs(mask: np.ndarray, flow: np.ndarray | None, *, min_area: int = 1,
         frame (by the 2x2 block holding a blob's first pixel, top to bottom
         and left to right). ``u, v`` is the centroid of the blob's
         pixels, ``x0, y0, w, h`` its bounding box, ``clipped`` 1 when it
-        touches the image border or the ROI boundary.
+        touches the image border or the ROI boundary (within ``border_px``).
 
     Raises
     ------
@@ -62,6 +68,8 @@ def find_blobs(mask: np.ndarray, flow: np.ndarray | None, *, min_area: int = 1,
     """
     mask = _check_mask(mask)
     height, width = mask.shape
+    if int(border_px) != border_px or border_px < 0:
+        raise ValueError(f'border_px: expected an integer >= 0, got {border_px}')
     if min_area < 0 or (max_area is not None and max_area < min_area):
         raise ValueError(f'min_area/max_area: need 0 <= min_area <= max_area, got '
                          f'{min_area}, {max_area}')
@@ -79,7 +87,9 @@ def find_blobs(mask: np.ndarray, flow: np.ndarray | None, *, min_area: int = 1,
         mask = cv2.bitwise_and(mask, mask, mask=roi)
         # ROI boundary band: ROI pixels with a neighbour outside the ROI
         # (inside the image; the image border is tested from the box).
-        eroded = cv2.erode(roi, np.ones((3, 3), np.uint8), borderType=cv2.BORDER_REPLICATE)
+        side = 2 * int(border_px) + 3
+        eroded = cv2.erode(roi, np.ones((side, side), np.uint8),
+                           borderType=cv2.BORDER_REPLICATE)
         border = roi > eroded
     # Label only the bounding box of the moving pixels (vehicles cover a small part
     # of a frame), its corner on even coordinates so that Grana's 2x2 blocks, and the
@@ -126,7 +136,8 @@ def find_blobs(mask: np.ndarray, flow: np.ndarray | None, *, min_area: int = 1,
         safe = np.maximum(n, 1)
         blobs['flow_u'] = np.where(n > 0, su / safe, 0.0)
         blobs['flow_v'] = np.where(n > 0, sv / safe, 0.0)
-    clipped = (x0 == 0) | (y0 == 0) | (x0 + w == width) | (y0 + h == height)
+    m = int(border_px)
+    clipped = (x0 <= m) | (y0 <= m) | (x0 + w >= width - m) | (y0 + h >= height - m)
     if border is not None:
         on_border = np.bincount(labels[border[rows, cols]], minlength=count) > 0
         clipped |= on_border[selected]

@@ -283,8 +283,10 @@ class BlobStep:
             self._roi_mask = roi_mask_from_polygon(self.roi, width, height)
         if self.evidence is not None:
             mask = self.evidence.process(flow, image)
+            # The background model and the filters leave a gap of a few pixels
+            # at the border: a vehicle that close is taken as cut by it.
             return mask, find_blobs(mask, flow, min_area=self.min_area, max_area=self.max_area,
-                                    roi_mask=self._roi_mask)
+                                    roi_mask=self._roi_mask, border_px=max(2, width // 100))
         scale = self.road_scale(width, height)
         road_speed2 = None
         if scale is not None:

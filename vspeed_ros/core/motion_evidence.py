@@ -46,7 +46,12 @@ each one measured against something the frame itself shows:
    pixels that differ from the learnt background, the uniform body of a
    vehicle included, where flow sees only edges. Its shadow test is off: it
    takes dark vehicles on a light road for shadows and cut them to pieces.
-   The frame's exposure gain (auto-exposure, a cloud) is divided out first.
+   The frame's exposure (auto-exposure, a cloud) is matched to the still
+   scene's first, by a tone curve (quantile matching); a change over most
+   of the view that no tone curve describes restarts the model. The model
+   learns the still scene, not the vehicles, under the last mask (a
+   selective update), so slow vehicles and lanes of look-alike vehicles
+   never become background.
    It is a second cue: a foreground region counts only where it holds moving
    flow evidence (hysteresis, :func:`hysteresis_mask`), so shake edges and
    lighting changes alone never make a vehicle::
@@ -76,6 +81,18 @@ _IDENTITY = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
 _IDENTITY.flags.writeable = False
 # A camera motion beyond reset_px is believed when this share of the corners fits it.
 _RESET_SUPPORT = 0.6
+# A background foreground over more than this share of the view is a change of
+# the whole scene (exposure, light), not vehicles: the model starts again.
+_GLOBAL_CHANGE = 0.4
+# ...once the model has seen this many frames (a new one is all foreground).
+_GLOBAL_WARMUP = 5
+# Exposure gain from the pixels outside the last mask while they are at least
+# this share of the view, else from every pixel.
+_STILL_SHARE = 0.25
+# Lowest weight of a frame in the running mean of the still scene.
+_STILL_MEAN_RATE = 0.02
+# Percentiles matched by the exposure's tone curve.
+_TONE_PERCENTILES = np.linspace(1.0, 99.0, 50)
 # Immerkaer's noise kernel: a difference of two Laplacians, zero on planes; its
 # L2 norm is 6.
 _NOISE_KERNEL = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], np.float32)
@@ -330,6 +347,9 @@ class MotionEvidence:
         MOG2 history, frames.
     background_var : float
         MOG2 variance threshold (squared Mahalanobis distance).
+    selective : bool
+        The background model learns the still scene, not the vehicles, under
+        the last mask (a selective update).
     reset_px : float
         Camera motion, px/frame at the image corners, that resets the models.
     refine_fraction : float
@@ -351,7 +371,7 @@ class MotionEvidence:
     def __init__(self, *, compensate: bool = True, confidence: float = 3.0,
                  noise_k: float = 6.0, noise_frames: float = 50.0, floor: float = 0.04,
                  background: bool = True, background_history: int = 500,
-                 background_var: float = 16.0, reset_px: float = 4.0,
+                 background_var: float = 16.0, selective: bool = True, reset_px: float = 4.0,
                  refine_fraction: float = 0.5, median_size: int = 5, close_size: int = 5,
                  open_size: int = 3) -> None:
         for name, value in (('confidence', confidence), ('noise_k', noise_k),
@@ -376,6 +396,7 @@ class MotionEvidence:
         self.background = bool(background)
         self.background_history = int(background_history)
         self.background_var = float(background_var)
+        self.selective = bool(selective)
         self.reset_px = float(reset_px)
         self.refine_fraction = float(refine_fraction)
         self.median_size = int(median_size)
@@ -389,6 +410,8 @@ class MotionEvidence:
         self._level: np.ndarray | None = None
         self._frames = 0
         self._subtractor = None
+        self._bg_frames = 0
+        self._still_mean: np.ndarray | None = None
         self._reference: np.ndarray | None = None
         self._last_mask: np.ndarray | None = None
         self._prev_gray: np.ndarray | None = None
@@ -401,6 +424,8 @@ class MotionEvidence:
         self.noise_sigma = float('nan')
         #: Model resets for large camera motion since construction.
         self.resets = 0
+        #: Background-model resets for a change over most of the view.
+        self.global_resets = 0
 
     @staticmethod
     def _gray(image: np.ndarray) -> np.ndarray:
@@ -417,38 +442,99 @@ class MotionEvidence:
                 history=self.background_history, varThreshold=self.background_var,
                 detectShadows=False)
             self._reference = None
-        gain = self._exposure_gain(image)
-        if abs(gain - 1.0) > 0.01:
-            image = cv2.convertScaleAbs(image, alpha=1.0 / gain)
-        return self._subtractor.apply(image)
+            self._bg_frames = 0
+        self._bg_frames += 1
+        curve = self._tone_curve(image)
+        if curve is not None:
+            image = cv2.LUT(image, curve)
+        if not self.selective or self._bg_frames == 1:
+            foreground = self._subtractor.apply(image)
+            self._still_mean = image.astype(np.float32)
+        else:
+            foreground = self._subtractor.apply(image, learningRate=0.0)
+            self._learn_background(image)
+        if (self._bg_frames > _GLOBAL_WARMUP
+                and cv2.countNonZero(foreground) > _GLOBAL_CHANGE * foreground.size):
+            # Most of the view changed at once (exposure stepped in a way the
+            # gain does not describe, a light switched): no vehicle covers half
+            # the frame; the model no longer describes the scene, learn anew.
+            self.global_resets += 1
+            self._subtractor = None
+            return np.zeros_like(foreground)
+        return foreground
 
-    def _exposure_gain(self, image: np.ndarray) -> float:
+    def _learn_background(self, image: np.ndarray) -> None:
         """
-        Return the frame's exposure gain against a running mean of the still scene.
+        Step the background model on the frame with its vehicles taken out.
 
-        Auto-exposure and passing clouds scale the whole frame; a background
-        model takes that for foreground everywhere. The gain is the median of
-        ``I / M`` over the pixels outside the moving regions, on the frame
-        downscaled 4x, ``M`` their exponential mean (weight 0.05) of the
-        frames divided by their gains.
+        A selective update: where the last mask (dilated) held vehicles the
+        model learns the running mean of the still scene there instead of the
+        vehicle, so a slow vehicle, or a lane whose vehicles all look alike,
+        never becomes background. Elsewhere it learns the frame. The learning
+        rate follows MOG2's own schedule, ``1 / min(2 n, history)``.
+        """
+        rate = 1.0 / min(2 * self._bg_frames, self.background_history)
+        still = None
+        if self._last_mask is not None and self._last_mask.shape == image.shape[:2]:
+            moving = cv2.dilate(self._last_mask,
+                                structuring_element(max(5, image.shape[1] // 32) | 1))
+            still = cv2.bitwise_not(moving)
+        if still is None or self._still_mean.shape != image.shape:
+            self._still_mean = image.astype(np.float32)
+            self._subtractor.apply(image, learningRate=rate)
+            return
+        cv2.accumulateWeighted(image, self._still_mean, max(rate, _STILL_MEAN_RATE), mask=still)
+        scene = image.copy()
+        np.copyto(scene, self._still_mean.astype(np.uint8),
+                  where=(moving > 0)[..., None] if image.ndim == 3 else moving > 0)
+        self._subtractor.apply(scene, learningRate=rate)
+
+    def _tone_curve(self, image: np.ndarray) -> np.ndarray | None:
+        """
+        Return the lookup table that maps the frame's grey levels onto the still scene's.
+
+        Auto-exposure and passing clouds change the whole frame at once, and
+        not by a gain alone (a camera's tone curve bends as its exposure
+        moves); a background model takes that for foreground everywhere. The
+        curve matches quantiles: 50 percentiles from the 1st to the 99th of the pixels
+        outside the moving regions (on the frame downscaled 4x) are mapped
+        onto the same percentiles of ``M``, their exponential mean (weight
+        0.05) of the frames already mapped, and interpolated between them
+        (monotone). None when the frame needs no correction.
         """
         gray = self._gray(image)
         small = cv2.resize(gray, (max(1, gray.shape[1] // 4), max(1, gray.shape[0] // 4)),
                            interpolation=cv2.INTER_AREA).astype(np.float32)
+        if self._reference is None or self._reference.shape != small.shape:
+            self._reference = small
+            return None
         still = np.ones(small.shape, bool)
         if self._last_mask is not None and self._last_mask.shape == gray.shape:
             still = cv2.resize(self._last_mask, small.shape[::-1],
                                interpolation=cv2.INTER_NEAREST) == 0
-        if self._reference is None or self._reference.shape != small.shape:
-            self._reference = small
-            return 1.0
-        usable = still & (self._reference > 8.0)
-        if usable.sum() < 16:
-            return 1.0
-        gain = float(np.median(small[usable] / self._reference[usable]))
-        gain = min(max(gain, 0.25), 4.0)
-        self._reference[still] += 0.05 * (small[still] / gain - self._reference[still])
-        return gain
+        if still.sum() < _STILL_SHARE * still.size:
+            # The last mask covers most of the view: quantiles over every
+            # pixel are still the scene's while vehicles cover a minority.
+            still = np.ones(small.shape, bool)
+        if still.sum() < 16:
+            return None
+        levels = np.percentile(small[still], _TONE_PERCENTILES)
+        target = np.percentile(self._reference[still], _TONE_PERCENTILES)
+        if np.abs(levels - target).max() < 1.0:
+            curve = None
+        else:
+            # Between the percentiles: the matched curve; beyond them (vehicles,
+            # highlights): the line of the overall contrast, not a clamp.
+            grey = np.arange(256, dtype=np.float64)
+            slope = (target[-1] - target[0]) / max(levels[-1] - levels[0], 1.0)
+            curve = np.interp(grey, levels, target)
+            curve = np.where(grey < levels[0], target[0] + slope * (grey - levels[0]), curve)
+            curve = np.where(grey > levels[-1], target[-1] + slope * (grey - levels[-1]),
+                             curve)
+            curve = np.clip(np.maximum.accumulate(curve), 0, 255).round().astype(np.uint8)
+            small = cv2.LUT(small.astype(np.uint8), curve).astype(np.float32)
+        self._reference[still] += 0.05 * (small[still] - self._reference[still])
+        return curve
 
     def _noise_threshold(self, r: np.ndarray) -> np.ndarray:
         """Return ``max(floor, noise_k B)``, ``B`` the history before this frame."""

@@ -23,7 +23,10 @@ Each frame:
    ``min_hits`` consecutive frames;
 5. a clipped blob after :data:`_LEAVING_AFTER` measured frames means the
    vehicle is leaving the view: no later frame is measured (the part left
-   inside the image no longer moves with the vehicle);
+   inside the image no longer moves with the vehicle). A track born clipped
+   is a vehicle entering, whose blob may touch the border again while it
+   does: it leaves only once its clipped box is smaller than
+   :data:`_LEAVING_SHRINK` of the track's largest;
 6. stitching: a confirmed track that dies is held for ``stitch_s`` seconds
    before it is reported. A track confirmed in that time whose first
    position lies where the lost one would be by now, at constant velocity
@@ -57,6 +60,8 @@ _INSIDE_SHARE = 0.6
 _CLIPPED_NOISE_FACTOR = 25.0
 # A clipped blob after this many measured frames means the vehicle is leaving.
 _LEAVING_AFTER = 5
+# ...and, for a track born clipped, its box area below this share of its largest.
+_LEAVING_SHRINK = 0.8
 # Live velocity: a line fit over the measured positions of the last second, once it
 # holds this many measured frames (the filter's velocity before).
 _LIVE_WINDOW_S = 1.0
@@ -186,9 +191,14 @@ class _Track:
         self.last_z = np.asarray(z, np.float64)
         self.distance = 0.0
         self.history = TrackHistory()
-        # Set once a clipped blob follows whole ones: the vehicle is leaving
-        # the view, and the blob left inside (its rear) no longer moves with it.
+        # Set once a shrinking clipped blob follows whole ones: the vehicle is
+        # leaving the view, and the blob left inside (its rear) no longer
+        # moves with it.
         self.leaving = False
+        self.peak_area = float(self.box[2] * self.box[3])
+        # Born on the border: the vehicle is entering, and its blob may touch
+        # the border again while it does; only a shrinking one then leaves.
+        self.born_clipped = False
 
     @property
     def confirmed(self) -> bool:
@@ -536,8 +546,11 @@ class Tracker:
             if not trk.confirmed and trk.hits >= self.min_hits and not self._stitch(trk):
                 trk.history.track_id = self._next_id
                 self._next_id += 1
-            if clipped and sum(trk.history.measured) >= _LEAVING_AFTER:
+            area = float(box[2] * box[3])
+            if (clipped and sum(trk.history.measured) >= _LEAVING_AFTER
+                    and (not trk.born_clipped or area < _LEAVING_SHRINK * trk.peak_area)):
                 trk.leaving = True
+            trk.peak_area = max(trk.peak_area, area)
             trk.record(frame_index, stamp, z, measured=not (clipped or trk.leaving))
         survivors = []
         assigned_tracks = {ti for ti, _ in pairs}
@@ -563,6 +576,7 @@ class Tracker:
                            np.float64)
             trk = _Track(np.array([x[bi], y[bi]]), (u[bi], v[bi]), box, stamp,
                          meas_cov[bi], self.vel_var)
+            trk.born_clipped = bool(blobs['clipped'][bi])
             if self.min_hits <= 1:
                 trk.history.track_id = self._next_id
                 self._next_id += 1
