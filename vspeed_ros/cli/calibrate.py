@@ -18,10 +18,9 @@ import sys
 import cv2
 import numpy as np
 from vspeed_ros.cli.common import run_reporting_errors
-from vspeed_ros.core.calibration import (calibration_from_dict, check_image_size,
-                                         Intrinsics, intrinsics_to_dict,
-                                         load_calibration, load_intrinsics,
-                                         save_calibration, save_intrinsics)
+from vspeed_ros.core.calibration import (check_image_size, Intrinsics, load_calibration,
+                                         load_intrinsics, save_calibration,
+                                         save_intrinsics, solve_ground_calibration)
 from vspeed_ros.core.chessboard import calibrate_chessboard, parse_board
 from vspeed_ros.core.road_grid import draw_road_grid
 
@@ -234,25 +233,21 @@ def cmd_road(args: argparse.Namespace) -> int:
 
     """
     pixels, world = read_points_csv(args.points)
+    intrinsics, size = None, None
     if args.intrinsics:
-        d = intrinsics_to_dict(load_intrinsics(args.intrinsics))
+        intrinsics = load_intrinsics(args.intrinsics)
+    elif args.size:
+        size = _parse_size(args.size)
+    elif args.image:
+        height, width = _read_frame(args.image).shape[:2]
+        size = (width, height)
     else:
-        if args.size:
-            width, height = _parse_size(args.size)
-        elif args.image:
-            height, width = _read_frame(args.image).shape[:2]
-        else:
-            raise ValueError('--size: the image size is needed without --intrinsics '
-                             '(give --size WxH or --image frame.png)')
-        d = {'image_width': width, 'image_height': height}
-    if args.name:
-        d['camera_name'] = args.name
-    d['ground_points'] = [{'pixel': p.tolist(), 'world': w.tolist()}
-                          for p, w in zip(pixels, world)]
-    if args.reference:
-        d['reference_distance'] = _parse_reference(args.reference)
+        raise ValueError('--size: the image size is needed without --intrinsics '
+                         '(give --size WxH or --image frame.png)')
+    reference = _parse_reference(args.reference) if args.reference else None
     try:
-        cal = calibration_from_dict(d)
+        cal = solve_ground_calibration(pixels, world, intrinsics=intrinsics, size=size,
+                                       reference=reference, camera_name=args.name)
     except ValueError as err:
         raise ValueError(f'{args.points}: {err}') from err
     print(f'mode: {cal.mode}, RMS reprojection error {cal.reprojection_error_px:.4f} px')

@@ -517,6 +517,69 @@ def calibration_from_dict(d: dict) -> Calibration:
                        extrinsics_given=extrinsics is not None)
 
 
+def solve_ground_calibration(pixels: Any, world: Any, *,
+                             intrinsics: Intrinsics | None = None,
+                             size: tuple[int, int] | None = None,
+                             reference: dict | None = None,
+                             camera_name: str | None = None) -> Calibration:
+    """
+    Solve the road calibration from ground points: what ``calibrate road`` computes.
+
+    This is the one solving entry point of ``calibrate road`` and ``calibrate
+    page``: with ``intrinsics`` the camera pose is solved
+    (``pose_from_points``), without them a plane homography is fitted; an
+    optional reference distance then rescales road coordinates by ``ctod``
+    (eq. 5.1). The result saves, with :func:`save_calibration`, to the file of
+    ``DESIGN.md``.
+
+    Parameters
+    ----------
+    pixels : array_like
+        ``(N, 2)`` observed pixels ``(u, v)``.
+    world : array_like
+        ``(N, 2)`` road points ``(x, y)`` in metres.
+    intrinsics : Intrinsics, optional
+        Camera intrinsics; the image size is theirs.
+    size : tuple of int, optional
+        ``(width, height)`` of the image; required without ``intrinsics``.
+    reference : dict, optional
+        A ``reference_distance`` block, ``{'pixels': [[u1, v1], [u2, v2]],
+        'meters': d}``.
+    camera_name : str, optional
+        ``camera_name`` written to the file (default: that of the intrinsics).
+
+    Returns
+    -------
+    Calibration
+        The solved calibration (its ``ground_pixels``, ``point_errors_px``...).
+
+    Raises
+    ------
+    ValueError
+        Naming the field: too few or degenerate points, no pose in front of
+        the camera, a bad reference, or no image size.
+
+    """
+    if intrinsics is not None:
+        d = intrinsics_to_dict(intrinsics)
+    elif size is not None:
+        d = {'image_width': size[0], 'image_height': size[1]}
+    else:
+        raise ValueError('image_width/image_height: the image size is needed without '
+                         'the intrinsics')
+    if camera_name:
+        d['camera_name'] = camera_name
+    px, wd = (np.asarray(a, dtype=np.float64) for a in (pixels, world))
+    px, wd = (a.reshape(0, 2) if a.size == 0 else a for a in (px, wd))
+    if px.ndim != 2 or wd.ndim != 2 or len(px) != len(wd):
+        raise ValueError(f'ground_points: expected (N, 2) pixels and (N, 2) road points, '
+                         f'got shapes {px.shape} and {wd.shape}')
+    d['ground_points'] = [{'pixel': p.tolist(), 'world': w.tolist()} for p, w in zip(px, wd)]
+    if reference is not None:
+        d['reference_distance'] = reference
+    return calibration_from_dict(d)
+
+
 def _camera(intrinsics: Intrinsics, R: np.ndarray, t: np.ndarray,
             field_name: str) -> CameraModel:
     """
