@@ -9,6 +9,7 @@ points are drawn as observed (circle) and as re-projected from their road
 coordinates (cross): on a good calibration they coincide.
 """
 
+from dataclasses import dataclass
 from typing import Any
 
 import cv2
@@ -57,6 +58,34 @@ def visible_road_extent(mapping: Any, width: int, height: int,
             max(float(y.min()), cy - max_range), min(float(y.max()), cy + max_range))
 
 
+def visible_runs(u: np.ndarray, v: np.ndarray, width: int, height: int) -> list[np.ndarray]:
+    """
+    Split a projected line into its drawable runs.
+
+    Points that are NaN or far outside the image (where they would overflow
+    OpenCV's fixed-point maths) cut the line.
+
+    Parameters
+    ----------
+    u, v : numpy.ndarray
+        Projected points (NaN where not visible).
+    width, height : int
+        Image size.
+
+    Returns
+    -------
+    list of numpy.ndarray
+        ``(K, 2)`` float pixel runs, ``K >= 2``.
+
+    """
+    margin = 2.0 * max(height, width)
+    ok = np.isfinite(u) & np.isfinite(v) & (np.abs(u - width / 2) < margin) & \
+        (np.abs(v - height / 2) < margin)
+    runs = np.split(np.arange(len(u)), np.flatnonzero(np.diff(ok.astype(np.int8))) + 1)
+    return [np.column_stack([u[run], v[run]]) for run in runs
+            if len(run) >= 2 and ok[run[0]]]
+
+
 def _polyline(image: np.ndarray, u: np.ndarray, v: np.ndarray, color: tuple,
               thickness: int) -> None:
     """
@@ -75,15 +104,9 @@ def _polyline(image: np.ndarray, u: np.ndarray, v: np.ndarray, color: tuple,
 
     """
     h, w = image.shape[:2]
-    margin = 2.0 * max(h, w)
-    # Keep points near the image: far ones overflow OpenCV's fixed-point maths.
-    ok = np.isfinite(u) & np.isfinite(v) & (np.abs(u - w / 2) < margin) & \
-        (np.abs(v - h / 2) < margin)
-    runs = np.split(np.arange(len(u)), np.flatnonzero(np.diff(ok.astype(np.int8))) + 1)
-    for run in runs:
-        if len(run) >= 2 and ok[run[0]]:
-            pts = np.round(np.column_stack([u[run], v[run]])).astype(np.int32)
-            cv2.polylines(image, [pts], False, color, thickness, cv2.LINE_AA)
+    for run in visible_runs(u, v, w, h):
+        cv2.polylines(image, [np.round(run).astype(np.int32)], False, color, thickness,
+                      cv2.LINE_AA)
 
 
 def _project_checked(mapping: Any, x: np.ndarray, y: np.ndarray) -> tuple:
@@ -111,6 +134,95 @@ def _project_checked(mapping: Any, x: np.ndarray, y: np.ndarray) -> tuple:
         xb, yb = mapping.image_to_road(u, v)
         bad = ~(np.hypot(xb - x, yb - y) < 1e-3 * (1.0 + np.hypot(x, y)))
     return np.where(bad, np.nan, u), np.where(bad, np.nan, v)
+
+
+@dataclass(frozen=True)
+class GridLine:
+    """
+    One projected line of the road grid.
+
+    Attributes
+    ----------
+    u, v : numpy.ndarray
+        Pixels along the line; NaN where it is not drawn (out of view, past
+        the horizon, or where lines would crowd).
+    major : bool
+        True for every ``label_every``-th line (thick and labelled).
+    label : str
+        Its road coordinate, such as ``'x=5 m'``.
+
+    """
+
+    u: np.ndarray
+    v: np.ndarray
+    major: bool
+    label: str
+
+
+def road_grid_lines(mapping: Any, width: int, height: int, *, spacing: float = 1.0,
+                    label_every: int = 5, extent: tuple | None = None,
+                    samples: int = 400) -> list[GridLine]:
+    """
+    Project the lines of constant road ``x`` and ``y`` into the image.
+
+    Parameters
+    ----------
+    mapping : object
+        Calibration mapping with ``image_to_road`` and ``road_to_image``.
+    width, height : int
+        Image size.
+    spacing : float
+        Grid spacing in metres.
+    label_every : int
+        Every ``label_every``-th line is major.
+    extent : tuple of float, optional
+        ``(x_min, x_max, y_min, y_max)`` in metres; default the visible road.
+    samples : int
+        Road points projected along each line (the cost; lens distortion
+        bends lines between them).
+
+    Returns
+    -------
+    list of GridLine
+        Lines of constant ``x`` then of constant ``y``; empty when no pixel
+        sees the road.
+
+    Raises
+    ------
+    ValueError
+        If ``spacing`` is not positive.
+
+    """
+    if not spacing > 0.0:
+        raise ValueError(f'spacing: must be positive, got {spacing}')
+    if extent is None:
+        extent = visible_road_extent(mapping, width, height)
+    if extent is None:
+        return []
+    lines = []
+    x0, x1, y0, y1 = extent
+    xs = np.arange(np.ceil(x0 / spacing), np.floor(x1 / spacing) + 1) * spacing
+    ys = np.arange(np.ceil(y0 / spacing), np.floor(y1 / spacing) + 1) * spacing
+    dense_x = np.linspace(x0, x1, samples)
+    dense_y = np.linspace(y0, y1, samples)
+    for const, along, is_x in [(xs, dense_y, True), (ys, dense_x, False)]:
+        for c in const:
+            k = int(round(c / spacing))
+            major = k % label_every == 0
+            rx, ry = (np.full_like(along, c), along) if is_x else \
+                (along, np.full_like(along, c))
+            u, v = _project_checked(mapping, rx, ry)
+            # Fade out where neighbouring lines (either way) would be under
+            # _MIN_GAP_PX apart (twice that for the labelled lines).
+            step = spacing * (label_every if major else 1)
+            ux, vx = mapping.road_to_image(rx + step, ry)
+            uy, vy = mapping.road_to_image(rx, ry + step)
+            gap = np.fmin(np.hypot(ux - u, vx - v), np.hypot(uy - u, vy - v))
+            with np.errstate(invalid='ignore'):
+                crowded = ~(gap >= _MIN_GAP_PX * (2 if major else 1))
+            u = np.where(crowded, np.nan, u)
+            lines.append(GridLine(u, v, major, f'{"x" if is_x else "y"}={c:g} m'))
+    return lines
 
 
 def draw_road_grid(image: np.ndarray, mapping: Any, *, spacing: float = 1.0,
@@ -150,37 +262,14 @@ def draw_road_grid(image: np.ndarray, mapping: Any, *, spacing: float = 1.0,
         If ``spacing`` is not positive.
 
     """
-    if not spacing > 0.0:
-        raise ValueError(f'spacing: must be positive, got {spacing}')
     out = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR) if image.ndim == 2 else image.copy()
     h, w = out.shape[:2]
-    if extent is None:
-        extent = visible_road_extent(mapping, w, h)
-    if extent is not None:
-        x0, x1, y0, y1 = extent
-        xs = np.arange(np.ceil(x0 / spacing), np.floor(x1 / spacing) + 1) * spacing
-        ys = np.arange(np.ceil(y0 / spacing), np.floor(y1 / spacing) + 1) * spacing
-        dense_x = np.linspace(x0, x1, 400)
-        dense_y = np.linspace(y0, y1, 400)
-        for const, along, is_x in [(xs, dense_y, True), (ys, dense_x, False)]:
-            for c in const:
-                k = int(round(c / spacing))
-                major = k % label_every == 0
-                rx, ry = (np.full_like(along, c), along) if is_x else \
-                    (along, np.full_like(along, c))
-                u, v = _project_checked(mapping, rx, ry)
-                # Fade out where neighbouring lines (either way) would be under
-                # _MIN_GAP_PX apart (twice that for the labelled lines).
-                step = spacing * (label_every if major else 1)
-                ux, vx = mapping.road_to_image(rx + step, ry)
-                uy, vy = mapping.road_to_image(rx, ry + step)
-                gap = np.fmin(np.hypot(ux - u, vx - v), np.hypot(uy - u, vy - v))
-                with np.errstate(invalid='ignore'):
-                    crowded = ~(gap >= _MIN_GAP_PX * (2 if major else 1))
-                u = np.where(crowded, np.nan, u)
-                _polyline(out, u, v, _MAJOR if major else _GRID, 2 if major else 1)
-                if major:
-                    _label_line(out, u, v, f'{"x" if is_x else "y"}={c:g} m')
+    for line in road_grid_lines(mapping, w, h, spacing=spacing, label_every=label_every,
+                                extent=extent):
+        _polyline(out, line.u, line.v, _MAJOR if line.major else _GRID,
+                  2 if line.major else 1)
+        if line.major:
+            _label_line(out, line.u, line.v, line.label)
     if ground_pixels is not None:
         for i, (p, q) in enumerate(zip(ground_pixels, ground_world)):
             cv2.circle(out, (int(round(p[0])), int(round(p[1]))), 6, _OBSERVED, 2,
