@@ -95,8 +95,9 @@ def test_exact_points_agree():
     assert not np.any(check.disagrees)
 
 
-@pytest.mark.parametrize('case', ['pose_with_distortion', 'homography'])
-def test_a_point_clicked_8_px_off_disagrees(case):
+@pytest.mark.parametrize('case, index', [('pose_with_distortion', 1), ('pose_with_distortion', 2),
+                                         ('pose_with_distortion', 10), ('homography', 5)])
+def test_a_point_clicked_8_px_off_disagrees_alone(case, index):
     if case == 'homography':
         scene, camera, _ = _homography_scene()
         points = ground_points(scene, camera, 12)
@@ -105,15 +106,36 @@ def test_a_point_clicked_8_px_off_disagrees(case):
     else:
         pixels, world = truth_points()
     pixels = pixels.copy()
-    pixels[5] += [4.8, -6.4]  # 8 px off
+    pixels[index] += [4.8, -6.4]  # 8 px off
     if case == 'homography':
         cal = solve_ground_calibration(pixels, world, size=(scene.width, scene.height))
     else:
         cal = _pose_calibration(pixels, world)
     check = check_points(cal, tolerance_px=2.0)
-    assert np.flatnonzero(check.disagrees).tolist() == [5]
-    # Left out, the point is predicted by the exact others: its error is the 8 px.
-    assert check.left_out_px[5] == pytest.approx(8.0, abs=1e-6)
+    # Its neighbours, pulled by it in the fit, are not blamed.
+    assert np.flatnonzero(check.disagrees).tolist() == [index]
+    # Measured against the exact others, the point's error is the 8 px.
+    assert check.left_out_px[index] == pytest.approx(8.0, abs=1e-6)
+    assert np.max(np.delete(check.left_out_px, index)) < 1e-6
+
+
+def test_two_bad_points_are_both_found():
+    pixels, world = truth_points()
+    pixels = pixels.copy()
+    pixels[1] += [0.0, 8.0]
+    pixels[6] += [6.0, 0.0]
+    check = check_points(_pose_calibration(pixels, world), tolerance_px=2.0)
+    assert np.flatnonzero(check.disagrees).tolist() == [1, 6]
+    np.testing.assert_allclose(check.left_out_px[[1, 6]], [8.0, 6.0], atol=1e-6)
+
+
+def test_a_small_error_under_the_tolerance_is_not_marked():
+    pixels, world = truth_points()
+    pixels = pixels.copy()
+    pixels[3] += [1.5, 0.0]
+    check = check_points(_pose_calibration(pixels, world), tolerance_px=2.0)
+    assert not np.any(check.disagrees)
+    assert check.left_out_px[3] == pytest.approx(1.5, abs=1e-6)
 
 
 def test_solve_needs_a_size_or_intrinsics_and_matching_points():

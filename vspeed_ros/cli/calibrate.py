@@ -7,6 +7,7 @@ Command-line calibration: intrinsics from a chessboard, the road plane, a visual
     calibrate road --intrinsics camera.yaml --points points.csv -o road.yaml
     calibrate road --points points.csv --size 640x480 -o road.yaml     # homography
     calibrate check road.yaml --image frame.png -o check.png
+    calibrate page clip.mp4 --intrinsics camera.yaml    # click points on a local web page
 """
 
 import argparse
@@ -306,7 +307,7 @@ def build_parser() -> argparse.ArgumentParser:
     Returns
     -------
     argparse.ArgumentParser
-        Parser with the ``intrinsics``, ``road`` and ``check`` sub-commands.
+        Parser with the ``intrinsics``, ``road``, ``check`` and ``page`` sub-commands.
 
     """
     parser = argparse.ArgumentParser(
@@ -353,6 +354,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--spacing', type=float, default=1.0, help='grid spacing in metres')
     p.add_argument('-o', '--output', required=True, help='output image (check.png)')
     p.set_defaults(func=cmd_check)
+
+    # Imported here: calibrate_page imports this module (read_points_csv).
+    from vspeed_ros.cli.calibrate_page import add_page_parser
+    add_page_parser(sub)
     return parser
 
 

@@ -29,8 +29,11 @@ from vspeed_ros.core.road_grid import road_grid_lines, visible_runs
 #: Road points projected along each grid line: a quarter of ``calibrate
 #: check``'s, enough for lines bent by lens distortion and four times faster.
 GRID_SAMPLES = 100
-#: Most points for which the leave-one-out errors are computed (one fit each).
-LEAVE_ONE_OUT_MAX = 40
+#: Most points for which the leave-one-out errors are computed (one fit each,
+#: for each point set aside).
+LEAVE_ONE_OUT_MAX = 30
+#: Most points set aside as disagreeing.
+MAX_DISAGREEING = 5
 # Horizon samples along the line, and how far (in image diagonals) from the
 # image centre they reach.
 _HORIZON_SAMPLES = 401
@@ -52,8 +55,8 @@ class PointCheck:
         ``(N,)`` the same with the point left out of the fit (NaN where that
         fit is impossible or not computed).
     disagrees : numpy.ndarray
-        ``(N,)`` bool: the point's left-out error exceeds the tolerance and
-        three times the median of all left-out errors.
+        ``(N,)`` bool: the point is predicted by the others worse than the
+        tolerance and three times the median (see :func:`check_points`).
 
     """
 
@@ -213,6 +216,80 @@ def grid_runs(cal: Calibration, spacing: float = 1.0, label_every: int = 5,
     return lines
 
 
+def _fit(cal: Calibration, pixels: np.ndarray, world: np.ndarray) -> Calibration | None:
+    """
+    Solve a calibration of the same kind from a subset of the points.
+
+    Parameters
+    ----------
+    cal : Calibration
+        The calibration whose intrinsics and image size are used.
+    pixels, world : numpy.ndarray
+        ``(M, 2)`` points.
+
+    Returns
+    -------
+    Calibration or None
+        The fit, or None when these points do not fix the road.
+
+    """
+    try:
+        return solve_ground_calibration(pixels, world, intrinsics=cal.intrinsics,
+                                        size=(cal.width, cal.height))
+    except ValueError:
+        return None  # too few, collinear, or no pose in front of the camera
+
+
+def _distances(fit: Calibration, pixels: np.ndarray, world: np.ndarray) -> np.ndarray:
+    """
+    Pixel distance between observed pixels and the fit's projection of their road points.
+
+    Parameters
+    ----------
+    fit : Calibration
+        A fit without reference scale.
+    pixels, world : numpy.ndarray
+        ``(M, 2)`` points.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(M,)`` distances (NaN behind the camera).
+
+    """
+    u, v = fit.mapping.road_to_image(world[:, 0], world[:, 1])
+    return np.hypot(u - pixels[:, 0], v - pixels[:, 1])
+
+
+def _left_out(cal: Calibration, pixels: np.ndarray, world: np.ndarray,
+              active: list) -> np.ndarray:
+    """
+    Leave-one-out error of each active point, predicted by the other active points.
+
+    Parameters
+    ----------
+    cal : Calibration
+        Gives the intrinsics and image size.
+    pixels, world : numpy.ndarray
+        ``(N, 2)`` all points.
+    active : list of int
+        Indices taking part.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(len(active),)`` errors (NaN where the others do not fix the road).
+
+    """
+    errors = np.full(len(active), np.nan)
+    for k, i in enumerate(active):
+        others = [j for j in active if j != i]
+        fit = _fit(cal, pixels[others], world[others])
+        if fit is not None:
+            errors[k] = _distances(fit, pixels[i:i + 1], world[i:i + 1])[0]
+    return errors
+
+
 def check_points(cal: Calibration, tolerance_px: float = 2.0,
                  leave_one_out_max: int = LEAVE_ONE_OUT_MAX) -> PointCheck:
     """
@@ -220,8 +297,12 @@ def check_points(cal: Calibration, tolerance_px: float = 2.0,
 
     The left-out error of point ``i`` is the distance between its pixel and
     the projection of its road point by the calibration solved, with the same
-    code, from the other points. A point whose left-out error is above both
-    ``tolerance_px`` and three times the median left-out error disagrees.
+    code, from the other points. The point with the largest left-out error
+    disagrees when that error is above both ``tolerance_px`` and three times
+    the median left-out error; it is then set aside and the test repeated on
+    the rest (at most :data:`MAX_DISAGREEING` times), so one bad click does not
+    also condemn the neighbours it pulls. A point set aside is finally measured
+    against the fit of all the points that agree.
 
     Parameters
     ----------
@@ -230,8 +311,8 @@ def check_points(cal: Calibration, tolerance_px: float = 2.0,
     tolerance_px : float
         Left-out error, in pixels, under which a point always agrees.
     leave_one_out_max : int
-        Above this many points only the in-fit errors are computed (the
-        test then uses them).
+        Above this many points only the in-fit errors are computed and
+        tested the same way, without setting points aside.
 
     Returns
     -------
@@ -252,20 +333,26 @@ def check_points(cal: Calibration, tolerance_px: float = 2.0,
     errors = np.hypot(u - pixels[:, 0], v - pixels[:, 1])
     n = len(pixels)
     left_out = np.full(n, np.nan)
-    if n <= leave_one_out_max:
-        for i in range(n):
-            keep = np.arange(n) != i
-            try:
-                other = solve_ground_calibration(pixels[keep], world[keep],
-                                                 intrinsics=cal.intrinsics,
-                                                 size=(cal.width, cal.height))
-            except ValueError:
-                continue  # the others alone do not fix the road (too few, collinear)
-            pu, pv = other.mapping.road_to_image(world[i, 0], world[i, 1])
-            left_out[i] = float(np.hypot(pu - pixels[i, 0], pv - pixels[i, 1]))
-    measure = np.where(np.isfinite(left_out), left_out, errors)
-    finite = measure[np.isfinite(measure)]
-    median = float(np.median(finite)) if finite.size else 0.0
-    with np.errstate(invalid='ignore'):
-        disagrees = (measure > tolerance_px) & (measure > 3.0 * median)
+    disagrees = np.zeros(n, dtype=bool)
+    if n > leave_one_out_max:
+        with np.errstate(invalid='ignore'):
+            disagrees = (errors > tolerance_px) & (errors > 3.0 * np.nanmedian(errors))
+        return PointCheck(reprojected, errors, left_out, disagrees)
+    active = list(range(n))
+    while True:
+        measure = _left_out(cal, pixels, world, active)
+        left_out[active] = measure
+        finite = np.isfinite(measure)
+        if not np.any(finite) or int(np.sum(disagrees)) >= MAX_DISAGREEING:
+            break
+        k = int(np.nanargmax(measure))
+        if not (measure[k] > tolerance_px and measure[k] > 3.0 * np.median(measure[finite])):
+            break
+        disagrees[active[k]] = True
+        active.pop(k)
+    flagged = np.flatnonzero(disagrees)
+    if flagged.size:
+        fit = _fit(cal, pixels[active], world[active])
+        if fit is not None:
+            left_out[flagged] = _distances(fit, pixels[flagged], world[flagged])
     return PointCheck(reprojected, errors, left_out, disagrees)
