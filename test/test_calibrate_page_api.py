@@ -74,7 +74,7 @@ def _page(workdir, *, with_intrinsics=True, roi=True, start=None, overwrite=Fals
 
 @pytest.fixture
 def server(workdir):
-    """A page server in pose mode (the scene's intrinsics) with an ROI output."""
+    """Serve a page in pose mode (the scene intrinsics) with an ROI output."""
     srv, thread = _serve(_page(workdir))
     yield srv
     srv.shutdown()

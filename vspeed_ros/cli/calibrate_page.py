@@ -1007,6 +1007,9 @@ class _Handler(BaseHTTPRequestHandler):
         try:
             if url.path == '/':
                 self._send(HTTPStatus.OK, PAGE_HTML.encode('utf-8'), 'text/html; charset=utf-8')
+            elif url.path == '/favicon.ico':
+                self.send_response(HTTPStatus.NO_CONTENT)
+                self.end_headers()
             elif url.path == '/api/state':
                 self._json(HTTPStatus.OK, self.server.page.state())
             elif url.path == '/api/frame':

@@ -31,13 +31,13 @@ button.on { background: #ffd24d; border-color: #b88a00; font-weight: 600; }
 main { flex: 1; display: flex; min-height: 0; }
 #view { flex: 1; overflow: auto; background: #333; }
 #canvas { display: block; cursor: crosshair; }
-aside { width: 390px; overflow: auto; padding: 8px 10px; background: #fafafa;
+aside { width: 450px; overflow: auto; padding: 8px 10px; background: #fafafa;
         border-left: 1px solid #ccc; }
 h2 { font-size: 13px; margin: 10px 0 4px; }
 table { border-collapse: collapse; width: 100%; }
 td, th { padding: 1px 3px; text-align: right; border-bottom: 1px solid #e3e3e3; }
 th { font-weight: 600; background: #f0f0f0; }
-td input { width: 64px; font: inherit; text-align: right; }
+td input { width: 70px; font: inherit; text-align: right; }
 input.invalid { background: #fdd; }
 tr.bad td { background: #ffe1e1; }
 tr.sel td { outline: 1px solid #1976d2; }
@@ -49,6 +49,7 @@ tr.bad td.err { color: #b00020; font-weight: 600; }
 #message[data-kind="note"] { background: #fff6d5; color: #640; }
 code { font-size: 12px; word-break: break-all; }
 .hint { color: #555; }
+header .hint { color: #c9d3df; }
 </style>
 </head>
 <body data-pending="0" data-ready="0">
@@ -163,19 +164,29 @@ function polyline(run) {
   ctx.stroke();
 }
 
-function text(label, u, v, color) {
+// Draw a label at image point (u, v) unless it would overlap one in `taken`
+// (boxes in device pixels); returns whether it was drawn.
+function text(label, u, v, color, taken) {
   ctx.save();
   ctx.setTransform(1, 0, 0, 1, 0, 0);
   const dpr = window.devicePixelRatio || 1;
   const k = S.zoom * dpr;
   ctx.font = (12 * dpr) + 'px system-ui, sans-serif';
-  ctx.lineWidth = 3 * dpr;
-  ctx.strokeStyle = 'rgba(0, 0, 0, 0.75)';
-  ctx.fillStyle = color;
   const x = (u + 0.5) * k, y = (v + 0.5) * k;
-  ctx.strokeText(label, x, y);
-  ctx.fillText(label, x, y);
+  const box = [x - 2 * dpr, y - 12 * dpr, x + ctx.measureText(label).width + 2 * dpr,
+               y + 3 * dpr];
+  const clash = taken && taken.some((b) => box[0] < b[2] && b[0] < box[2] &&
+                                           box[1] < b[3] && b[1] < box[3]);
+  if (!clash) {
+    ctx.lineWidth = 3 * dpr;
+    ctx.strokeStyle = 'rgba(0, 0, 0, 0.75)';
+    ctx.fillStyle = color;
+    ctx.strokeText(label, x, y);
+    ctx.fillText(label, x, y);
+    if (taken) { taken.push(box); }
+  }
   ctx.restore();
+  return !clash;
 }
 
 function draw() {
@@ -202,6 +213,7 @@ function draw() {
     ctx.lineWidth = 2 * px;
     result.horizon.forEach(polyline);
     ctx.setLineDash([]);
+    const taken = [];
     result.grid.forEach((line) => {
       if (!line.major) { return; }
       let best = null;
@@ -209,7 +221,7 @@ function draw() {
         if (p[0] >= 0 && p[0] < S.width - 40 && p[1] >= 10 && p[1] < S.height &&
             (best === null || p[1] > best[1])) { best = p; }
       }));
-      if (best) { text(line.label, best[0] + 3 * px, best[1] - 3 * px, '#ffe600'); }
+      if (best) { text(line.label, best[0] + 3 * px, best[1] - 3 * px, '#ffe600', taken); }
     });
   }
   if (S.roi.length) {
