@@ -16,10 +16,13 @@ import cv2
 import numpy as np
 import pytest
 from vspeed_ros.cli.calibrate import build_parser, main, read_points_csv
-from vspeed_ros.cli.calibrate_page import (CalibrationPage, FrameSource, MAX_BODY_BYTES,
-                                           MAX_POINTS, output_path, PageOutputs, PageServer)
+from vspeed_ros.cli.calibrate_page import (_start, CalibrationPage, FrameSource,
+                                           MAX_BODY_BYTES, MAX_POINTS, output_path,
+                                           PageOutputs, PageServer)
 from vspeed_ros.core.calibration import load_calibration
 from vspeed_ros.core.params import load_params_yaml
+from vspeed_ros.core.render.calibration_files import calibration_dict
+import yaml
 
 ROI = [[0.0, 359.0], [639.0, 359.0], [420.0, 120.0], [200.0, 120.0]]
 
@@ -380,3 +383,67 @@ def test_help_lists_page(capsys):
     with pytest.raises(SystemExit):
         main(['--help'])
     assert 'page' in capsys.readouterr().out
+
+
+def test_frames_of_a_real_clip_are_the_decoded_frames(shared_data):
+    path = shared_data / 'traffic' / 'highway_cctv_320x240.avi'
+    capture = cv2.VideoCapture(str(path))
+    decoded = []
+    while True:
+        ok, image = capture.read()
+        if not ok:
+            break
+        decoded.append(image)
+    capture.release()
+    source = FrameSource(path)
+    try:
+        assert (source.width, source.height) == (320, 240) and source.fps == 25.0
+        for index in (len(decoded) // 2, 5, len(decoded) - 1, 6, 0, 7):
+            np.testing.assert_array_equal(source.read(index), decoded[index])
+        # The header counts more frames than the file holds: refused by name.
+        if source.count > len(decoded):
+            with pytest.raises(ValueError, match='may be shorter than its header'):
+                source.read(source.count - 1)
+    finally:
+        source.close()
+
+
+def test_start_from_a_calibration_with_extrinsics_or_points(workdir):
+    scene, camera = scene_and_camera()
+    clip = write_clip(workdir.parent)
+    source = FrameSource(clip)
+    for variant in ('extrinsics', 'points'):
+        path = workdir.parent / f'{variant}.yaml'
+        path.write_text(yaml.safe_dump(calibration_dict(scene, camera, variant)))
+        args = build_parser().parse_args(['page', str(clip), '--calibration', str(path)])
+        found, start, shown = _start(args, source)
+        assert found is not None and found.width == scene.width
+        page = CalibrationPage(source, PageOutputs(workdir / 'road.yaml',
+                                                   workdir / 'points.csv'),
+                               intrinsics=found, start=start, shown=shown)
+        r = page.solve({'points': start.get('points', [])})
+        assert r['ok'] and r['camera']['height_m'] == pytest.approx(6.5, abs=1e-6)
+        if variant == 'extrinsics':
+            # Drawn from the file until 4 points have road coordinates.
+            assert shown is not None and r['source'] == 'file' and 'note' in r
+        else:
+            assert len(start['points']) == 12 and r['source'] == 'points'
+
+
+def test_a_calibration_for_another_image_size_is_refused(workdir, capsys):
+    frame = workdir.parent / 'small.png'
+    cv2.imwrite(str(frame), np.zeros((240, 320, 3), np.uint8))
+    camera = write_intrinsics(workdir.parent)
+    assert main(['page', str(frame), '--intrinsics', str(camera), '--port', '0']) == 1
+    err = capsys.readouterr().err
+    assert 'the intrinsics are for 640x360 images, small.png is 320x240' in err
+
+
+def test_host_beyond_loopback_warns(workdir, capsys):
+    frame = write_frame(workdir.parent)
+    # 192.0.2.1 (TEST-NET-1) is not on this machine: the warning, then the
+    # refusal to listen, and nothing is ever exposed.
+    assert main(['page', str(frame), '--host', '192.0.2.1', '--port', '0']) == 1
+    err = capsys.readouterr().err
+    assert 'warning: serving on 192.0.2.1, not only this machine' in err
+    assert 'error: --host/--port: cannot listen on 192.0.2.1:0' in err
