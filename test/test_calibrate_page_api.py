@@ -447,3 +447,28 @@ def test_host_beyond_loopback_warns(workdir, capsys):
     err = capsys.readouterr().err
     assert 'warning: serving on 192.0.2.1, not only this machine' in err
     assert 'error: --host/--port: cannot listen on 192.0.2.1:0' in err
+
+
+def test_an_output_turned_into_a_directory_is_refused_before_writing(server, workdir):
+    (workdir / 'points.csv').mkdir()
+    pixels, world = truth_points()
+    status, r = Client(server).post('/api/save', _body(pixels, world))
+    assert status == 400
+    assert 'nothing saved: output: ' in r['error'] and 'is a directory' in r['error']
+    assert not (workdir / 'road.yaml').exists()
+
+
+def test_a_disk_error_names_what_was_written_before_it(server, workdir, monkeypatch):
+    import vspeed_ros.cli.calibrate_page as calibrate_page
+
+    def disk_full(*_):
+        raise OSError(28, 'No space left on device')
+
+    monkeypatch.setattr(calibrate_page, 'points_csv_text', disk_full)
+    pixels, world = truth_points()
+    status, r = Client(server).post('/api/save', _body(pixels, world))
+    assert status == 400
+    assert r['error'] == ('points.csv: cannot write (No space left on device); written '
+                          'before it: road.yaml')
+    assert load_calibration(workdir / 'road.yaml').mode == 'pose_from_points'
+    assert sorted(p.name for p in workdir.iterdir()) == ['road.yaml']  # no temporary left

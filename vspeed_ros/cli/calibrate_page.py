@@ -832,7 +832,8 @@ class CalibrationPage:
         RequestError
             On a malformed request, points without road coordinates, a
             calibration that cannot be solved, or an output that may not be
-            written; nothing is written then.
+            written; nothing is written then. A write that fails on the disk
+            names the files written before it.
 
         """
         request = parse_request(body, self.width, self.height)
@@ -855,10 +856,17 @@ class CalibrationPage:
         with self._save_lock:
             for path, _ in targets:
                 self._check_writable(path)
+            written: list[str] = []
             for path, write in targets:
-                with atomic_output(path, overwrite=True) as tmp:  # checked above
-                    write(tmp)
-        view['written'] = [_display(path) for path, _ in targets]
+                try:
+                    with atomic_output(path, overwrite=True) as tmp:  # checked above
+                        write(tmp)
+                except OSError as err:
+                    raise RequestError(f'{_display(path)}: cannot write ({err.strerror or err});'
+                                       f' written before it: {", ".join(written) or "none"}'
+                                       ) from err
+                written.append(_display(path))
+        view['written'] = written
         return view
 
     def _check_writable(self, path: Path) -> None:
@@ -1056,6 +1064,10 @@ class _Handler(BaseHTTPRequestHandler):
         except RequestError as err:
             self.close_connection = True
             self._refuse(HTTPStatus.BAD_REQUEST, str(err))
+            return
+        except Exception as err:  # noqa: B902 - one line to the page and the log, no traceback
+            self._refuse(HTTPStatus.INTERNAL_SERVER_ERROR,
+                         f'internal error ({type(err).__name__}: {err})')
             return
         if url.path == '/api/save' and not self.server.quiet:
             print(f'calibrate: wrote {", ".join(result["written"])}', file=sys.stderr,
