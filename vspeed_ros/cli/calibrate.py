@@ -7,6 +7,7 @@ Command-line calibration: intrinsics from a chessboard, the road plane, a visual
     calibrate road --intrinsics camera.yaml --points points.csv -o road.yaml
     calibrate road --points points.csv --size 640x480 -o road.yaml     # homography
     calibrate check road.yaml --image frame.png -o check.png
+    calibrate page clip.mp4 --intrinsics camera.yaml    # click points on a local web page
 """
 
 import argparse
@@ -18,10 +19,9 @@ import sys
 import cv2
 import numpy as np
 from vspeed_ros.cli.common import run_reporting_errors
-from vspeed_ros.core.calibration import (calibration_from_dict, check_image_size,
-                                         Intrinsics, intrinsics_to_dict,
-                                         load_calibration, load_intrinsics,
-                                         save_calibration, save_intrinsics)
+from vspeed_ros.core.calibration import (check_image_size, Intrinsics, load_calibration,
+                                         load_intrinsics, save_calibration,
+                                         save_intrinsics, solve_ground_calibration)
 from vspeed_ros.core.chessboard import calibrate_chessboard, parse_board
 from vspeed_ros.core.road_grid import draw_road_grid
 
@@ -234,25 +234,21 @@ def cmd_road(args: argparse.Namespace) -> int:
 
     """
     pixels, world = read_points_csv(args.points)
+    intrinsics, size = None, None
     if args.intrinsics:
-        d = intrinsics_to_dict(load_intrinsics(args.intrinsics))
+        intrinsics = load_intrinsics(args.intrinsics)
+    elif args.size:
+        size = _parse_size(args.size)
+    elif args.image:
+        height, width = _read_frame(args.image).shape[:2]
+        size = (width, height)
     else:
-        if args.size:
-            width, height = _parse_size(args.size)
-        elif args.image:
-            height, width = _read_frame(args.image).shape[:2]
-        else:
-            raise ValueError('--size: the image size is needed without --intrinsics '
-                             '(give --size WxH or --image frame.png)')
-        d = {'image_width': width, 'image_height': height}
-    if args.name:
-        d['camera_name'] = args.name
-    d['ground_points'] = [{'pixel': p.tolist(), 'world': w.tolist()}
-                          for p, w in zip(pixels, world)]
-    if args.reference:
-        d['reference_distance'] = _parse_reference(args.reference)
+        raise ValueError('--size: the image size is needed without --intrinsics '
+                         '(give --size WxH or --image frame.png)')
+    reference = _parse_reference(args.reference) if args.reference else None
     try:
-        cal = calibration_from_dict(d)
+        cal = solve_ground_calibration(pixels, world, intrinsics=intrinsics, size=size,
+                                       reference=reference, camera_name=args.name)
     except ValueError as err:
         raise ValueError(f'{args.points}: {err}') from err
     print(f'mode: {cal.mode}, RMS reprojection error {cal.reprojection_error_px:.4f} px')
@@ -311,7 +307,7 @@ def build_parser() -> argparse.ArgumentParser:
     Returns
     -------
     argparse.ArgumentParser
-        Parser with the ``intrinsics``, ``road`` and ``check`` sub-commands.
+        Parser with the ``intrinsics``, ``road``, ``check`` and ``page`` sub-commands.
 
     """
     parser = argparse.ArgumentParser(
@@ -358,6 +354,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--spacing', type=float, default=1.0, help='grid spacing in metres')
     p.add_argument('-o', '--output', required=True, help='output image (check.png)')
     p.set_defaults(func=cmd_check)
+
+    # Imported here: calibrate_page imports this module (read_points_csv).
+    from vspeed_ros.cli.calibrate_page import add_page_parser
+    add_page_parser(sub)
     return parser
 
 
