@@ -47,7 +47,8 @@ each one measured against something the frame itself shows:
    vehicle included, where flow sees only edges. Its shadow test is off: it
    takes dark vehicles on a light road for shadows and cut them to pieces.
    The frame's exposure (auto-exposure, a cloud) is matched to the still
-   scene's first, by a tone curve (quantile matching); a change over most
+   scene's first, by a tone curve (a quadratic through the median still
+   grey level of each of the frame's grey-level bins); a change over most
    of the view that no tone curve describes restarts the model. The model
    learns the still scene, not the vehicles, under the last mask (a
    selective update), so slow vehicles and lanes of look-alike vehicles
@@ -83,16 +84,17 @@ _IDENTITY.flags.writeable = False
 _RESET_SUPPORT = 0.6
 # A background foreground over more than this share of the view is a change of
 # the whole scene (exposure, light), not vehicles: the model starts again.
-_GLOBAL_CHANGE = 0.4
-# ...once the model has seen this many frames (a new one is all foreground).
+_GLOBAL_CHANGE = 0.6
+# A new model's first frames give no foreground (it calls most pixels that).
 _GLOBAL_WARMUP = 5
 # Exposure gain from the pixels outside the last mask while they are at least
 # this share of the view, else from every pixel.
 _STILL_SHARE = 0.25
 # Lowest weight of a frame in the running mean of the still scene.
 _STILL_MEAN_RATE = 0.02
-# Percentiles matched by the exposure's tone curve.
-_TONE_PERCENTILES = np.linspace(1.0, 99.0, 50)
+# Exposure tone curve: grey-level bin width, and fewest pixels of a bin used.
+_TONE_BIN = 8
+_TONE_MIN_COUNT = 20
 # Immerkaer's noise kernel: a difference of two Laplacians, zero on planes; its
 # L2 norm is 6.
 _NOISE_KERNEL = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], np.float32)
@@ -414,6 +416,7 @@ class MotionEvidence:
         self._still_mean: np.ndarray | None = None
         self._reference: np.ndarray | None = None
         self._last_mask: np.ndarray | None = None
+        self._last_objects: np.ndarray | None = None
         self._prev_gray: np.ndarray | None = None
         #: Camera motion of the last frame, ``(2, 3)`` ``[A | b]`` (the identity
         #: when none was fitted).
@@ -453,8 +456,10 @@ class MotionEvidence:
         else:
             foreground = self._subtractor.apply(image, learningRate=0.0)
             self._learn_background(image)
-        if (self._bg_frames > _GLOBAL_WARMUP
-                and cv2.countNonZero(foreground) > _GLOBAL_CHANGE * foreground.size):
+        if self._bg_frames <= _GLOBAL_WARMUP:
+            # A new model calls most of the frame foreground: nothing yet.
+            return np.zeros_like(foreground)
+        if cv2.countNonZero(foreground) > _GLOBAL_CHANGE * foreground.size:
             # Most of the view changed at once (exposure stepped in a way the
             # gain does not describe, a light switched): no vehicle covers half
             # the frame; the model no longer describes the scene, learn anew.
@@ -467,7 +472,8 @@ class MotionEvidence:
         """
         Step the background model on the frame with its vehicles taken out.
 
-        A selective update: where the last mask (dilated) held vehicles the
+        A selective update: where the last frame's moving foreground regions
+        (dilated) held vehicles the
         model learns the running mean of the still scene there instead of the
         vehicle, so a slow vehicle, or a lane whose vehicles all look alike,
         never becomes background. Elsewhere it learns the frame. The learning
@@ -475,8 +481,8 @@ class MotionEvidence:
         """
         rate = 1.0 / min(2 * self._bg_frames, self.background_history)
         still = None
-        if self._last_mask is not None and self._last_mask.shape == image.shape[:2]:
-            moving = cv2.dilate(self._last_mask,
+        if self._last_objects is not None and self._last_objects.shape == image.shape[:2]:
+            moving = cv2.dilate(self._last_objects,
                                 structuring_element(max(5, image.shape[1] // 32) | 1))
             still = cv2.bitwise_not(moving)
         if still is None or self._still_mean.shape != image.shape:
@@ -496,11 +502,14 @@ class MotionEvidence:
         Auto-exposure and passing clouds change the whole frame at once, and
         not by a gain alone (a camera's tone curve bends as its exposure
         moves); a background model takes that for foreground everywhere. The
-        curve matches quantiles: 50 percentiles from the 1st to the 99th of the pixels
-        outside the moving regions (on the frame downscaled 4x) are mapped
-        onto the same percentiles of ``M``, their exponential mean (weight
-        0.05) of the frames already mapped, and interpolated between them
-        (monotone). None when the frame needs no correction.
+        camera is still, so each pixel outside the moving regions (on the
+        frame downscaled 4x) pairs its grey level ``g`` with ``M``, the
+        exponential mean (weight 0.05) of the frames already mapped, at the
+        same place. The curve is the quadratic ``M = c0 + c1 g + c2 g^2``
+        fitted to the median ``M`` of each grey-level bin (weights: the
+        bins' pixel counts): a vehicle entering unmasked is a minority of
+        its bins, and the median passes it by. None unless the curve brings
+        the median pixel a grey level closer to ``M`` than the frame is.
         """
         gray = self._gray(image)
         small = cv2.resize(gray, (max(1, gray.shape[1] // 4), max(1, gray.shape[0] // 4)),
@@ -513,24 +522,31 @@ class MotionEvidence:
             still = cv2.resize(self._last_mask, small.shape[::-1],
                                interpolation=cv2.INTER_NEAREST) == 0
         if still.sum() < _STILL_SHARE * still.size:
-            # The last mask covers most of the view: quantiles over every
-            # pixel are still the scene's while vehicles cover a minority.
+            # The last mask covers most of the view: pixels under it are then
+            # a minority of their bins, which the medians pass by.
             still = np.ones(small.shape, bool)
-        if still.sum() < 16:
+        level, target = small[still], self._reference[still]
+        bins = (level // _TONE_BIN).astype(np.intp)
+        order = np.argsort(bins, kind='stable')
+        bins, level, target = bins[order], level[order], target[order]
+        starts = np.flatnonzero(np.r_[True, bins[1:] != bins[:-1]])
+        ends = np.r_[starts[1:], bins.size]
+        counts = ends - starts
+        full = counts >= _TONE_MIN_COUNT
+        if full.sum() < 3:
             return None
-        levels = np.percentile(small[still], _TONE_PERCENTILES)
-        target = np.percentile(self._reference[still], _TONE_PERCENTILES)
-        if np.abs(levels - target).max() < 1.0:
+        g = np.array([level[a:b].mean() for a, b in zip(starts[full], ends[full])])
+        m = np.array([np.median(target[a:b]) for a, b in zip(starts[full], ends[full])])
+        coeffs = np.polyfit(g, m, 2, w=np.sqrt(counts[full]))
+        grey = np.arange(256, dtype=np.float64)
+        curve = np.polyval(coeffs, grey)
+        # Only a curve that moves most pixels closer to the still scene by a
+        # grey level is an exposure change (not a vehicle, not noise).
+        before = np.median(np.abs(target - level))
+        after = np.median(np.abs(target - np.polyval(coeffs, level)))
+        if before - after < 1.0:
             curve = None
         else:
-            # Between the percentiles: the matched curve; beyond them (vehicles,
-            # highlights): the line of the overall contrast, not a clamp.
-            grey = np.arange(256, dtype=np.float64)
-            slope = (target[-1] - target[0]) / max(levels[-1] - levels[0], 1.0)
-            curve = np.interp(grey, levels, target)
-            curve = np.where(grey < levels[0], target[0] + slope * (grey - levels[0]), curve)
-            curve = np.where(grey > levels[-1], target[-1] + slope * (grey - levels[-1]),
-                             curve)
             curve = np.clip(np.maximum.accumulate(curve), 0, 255).round().astype(np.uint8)
             small = cv2.LUT(small.astype(np.uint8), curve).astype(np.float32)
         self._reference[still] += 0.05 * (small[still] - self._reference[still])
@@ -656,6 +672,7 @@ class MotionEvidence:
         r = residual[:, :, 0] * residual[:, :, 0] + residual[:, :, 1] * residual[:, :, 1]
         threshold = self._noise_threshold(r) if self.noise_k > 0 else np.float32(self.floor)
         moving = (r >= threshold).view(np.uint8) * np.uint8(255)
+        objects = None
         if self.background and image is not None:
             # The shape is the foreground's, the motion the flow's: keep each
             # foreground region that holds moving pixels.
@@ -663,6 +680,10 @@ class MotionEvidence:
             if self.median_size > 1:
                 foreground = cv2.medianBlur(foreground, self.median_size)
             mask = hysteresis_mask(cv2.bitwise_and(moving, foreground), foreground)
+            # Whole foreground regions that move: what the background model
+            # must not learn on the next frame (a uniform vehicle entering the
+            # view moves only at its front edge).
+            objects = mask
             if self.refine_fraction > 0.0:
                 # Horn-Schunck spreads a vehicle's flow over the foreground beside
                 # it (compression blocks, a ghost): keep |R| >= fraction * peak,
@@ -689,4 +710,5 @@ class MotionEvidence:
         if self.noise_k > 0:
             self._learn_noise(r, mask)
         self._last_mask = mask
+        self._last_objects = mask if objects is None else cv2.bitwise_or(mask, objects)
         return mask
