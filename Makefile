@@ -5,6 +5,11 @@ PYTHON ?= python3
 VENV := .venv
 STAMP := $(VENV)/.installed
 BUILD_STAMP := install/.built
+# Test extras: the ROS 2 Jazzy launch system (no PyPI wheels), from wheels vendored
+# beside the repository; installed apart from the venv (never needed at run time).
+LAUNCH_VENDOR := ../shared/vendor/ros2-launch-jazzy
+LAUNCH_EXTRAS := build/launch-extras
+LAUNCH_STAMP := $(LAUNCH_EXTRAS)/.installed
 ENV := source launch_scripts/env.sh &&
 # Loopback-only DDS and a domain id of our own for every process make starts.
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
@@ -20,7 +25,7 @@ help:
 	@echo "             (make demo VIDEO=clip.mp4 [CALIB=road.yaml] [TRUTH=truth.csv] for your own footage)"
 	@echo "make bench   run the benchmarks under bench/"
 
-setup: $(BUILD_STAMP)
+setup: $(BUILD_STAMP) $(if $(wildcard $(LAUNCH_VENDOR)/SHA256SUMS),$(LAUNCH_STAMP),no-launch-extras)
 
 $(STAMP): requirements/venv.txt requirements/constraints.txt
 	@echo "[setup] creating virtual environment $(VENV)"
@@ -44,6 +49,24 @@ $(BUILD_STAMP): $(STAMP) setup.py setup.cfg package.xml $(wildcard launch_script
 	  || { echo "[setup] FAILED: compiling the flow kernels" >&2; exit 1; }
 	@touch $@
 	@echo "[setup] done: source launch_scripts/env.sh for a shell with vspeed_ros"
+
+# launch_testing's pytest plugin does not load under pytest 9 (its hooks take the
+# removed 'path' argument), so the wheels go to a folder of their own with
+# --target, off the venv's path: test/launch_support.py puts it on sys.path for
+# the launch tests only. `lark` comes with the venv (lark-parser, constraints.txt).
+$(LAUNCH_STAMP): $(STAMP) $(LAUNCH_VENDOR)/SHA256SUMS requirements/launch-test.txt
+	@echo "[setup] installing the ROS 2 launch wheels of $(LAUNCH_VENDOR) into $(LAUNCH_EXTRAS) (test extras)"
+	@(cd $(LAUNCH_VENDOR) && sha256sum --check --quiet SHA256SUMS) \
+	  || { echo "[setup] FAILED: $(LAUNCH_VENDOR): a wheel does not match SHA256SUMS" >&2; exit 1; }
+	@rm -rf $(LAUNCH_EXTRAS) && $(VENV)/bin/python -m pip install --disable-pip-version-check -q \
+	  --no-deps --target $(LAUNCH_EXTRAS) $(LAUNCH_VENDOR)/*.whl -r requirements/launch-test.txt 2>&1 \
+	  | { grep -v 'is ignored: it is neither a file nor a directory' || true; } \
+	  || { echo "[setup] FAILED: pip could not install the launch wheels" >&2; exit 1; }
+	@touch $@
+
+.PHONY: no-launch-extras
+no-launch-extras:
+	@echo "[setup] $(LAUNCH_VENDOR) not found: the launch-system tests will be skipped"
 
 test: setup
 	@$(ENV) python -m pytest test $(PYTEST_ARGS)

@@ -32,6 +32,12 @@
     # Input images (frames) declaring more pixels (width*height) are dropped and counted before
     # any allocation. Range [1, 1099511627776]. Read-only.
     max_pixels: 50000000
+    wait_for_subscribers:
+      # flow_node, blob_node: subscribe to the input only once the main output (flow_node: flow,
+      # blob_node: blobs) has a matched subscriber, so that in a graph started at once no frame
+      # is lost between the nodes (vspeed.launch.py sets it; the intake then waits for the whole
+      # chain). Read-only.
+      output: false
     # What to read: a video file; an image directory or glob; a V4L2 device (0 or /dev/video0); an
     # rtsp:// or http:// URL; or topic:NAME to republish a sensor_msgs/Image topic (CompressedImage
     # when NAME ends in "compressed"). Read-only.
@@ -85,6 +91,18 @@
     # Stream read timeout in seconds; a stream that stays silent longer is reconnected (with
     # exponential backoff). Range [0.1, 600]. Read-only.
     read_timeout_s: 5.0
+    wait_for_subscribers:
+      # Hold the first frame until image_raw has wait_for_subscribers.count matched subscribers, so
+      # nodes started at the same time lose no frame: always, never, or auto (files, folders and
+      # topic: sources such as a bag replay wait; V4L2 devices and streams do not). One of: auto,
+      # always, never. Read-only.
+      mode: auto
+      # Matched image_raw subscribers to wait for (vspeed.launch.py: 2, flow_node and speed_node).
+      # Range [1, 1000]. Read-only.
+      count: 1
+      # Start anyway, with a warning, after waiting this many seconds; 0: wait as long as it takes.
+      # Range [0, 86400]. Read-only.
+      timeout_s: 60.0
 
 /**/flow_node:
   ros__parameters:

@@ -14,8 +14,8 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo, Image
 
-from vspeed_ros.ros.codec import image_to_numpy
-from vspeed_ros.ros.intake_node import IntakeNode, validate_update
+from vspeed_ros.ros.codec import image_to_numpy, numpy_to_image
+from vspeed_ros.ros.intake_node import IntakeNode, validate_update, waits_for_subscribers
 
 FPS = 20.0
 N_FRAMES = 8
@@ -161,3 +161,85 @@ def test_bad_source_one_line_error(tmp_path):
     proc = _run('--ros-args', '-p', f'source:={tmp_path / "none.mp4"}')
     assert proc.returncode == 1 and 'Traceback' not in proc.stderr
     assert 'none.mp4: no such file' in proc.stderr.strip().splitlines()[-1]
+
+
+def test_waits_for_subscribers_decides_by_source_kind():
+    # auto: files, folders and replayed topics wait; live cameras and streams do not.
+    assert waits_for_subscribers('auto', 'clip.mp4', live=False)
+    assert waits_for_subscribers('auto', 'topic:/replay/image_raw', live=False)
+    assert not waits_for_subscribers('auto', '/dev/video0', live=True)
+    assert not waits_for_subscribers('auto', 'rtsp://cam/stream', live=True)
+    assert waits_for_subscribers('always', 'rtsp://cam/stream', live=True)
+    assert not waits_for_subscribers('never', 'clip.mp4', live=False)
+
+
+def _frame_numbers(images):
+    """Return the frame index each received image encodes (25 * index grey)."""
+    return [round(float(image_to_numpy(m).mean()) / 25) for m in images]
+
+
+@pytest.mark.parametrize('source_kind', ['file', 'topic'])
+def test_first_frame_waits_for_every_subscriber(context, video, source_kind):
+    # The file played at its own rate (best effort), or a replayed topic republished:
+    # nothing goes out while only one of the two subscribers is there, then the second
+    # subscriber too gets every frame from frame 0.
+    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    feeder = rclpy.create_node('feeder', context=context)
+    replay = feeder.create_publisher(Image, '/replay/image_raw', qos)
+    source = str(video) if source_kind == 'file' else 'topic:/replay/image_raw'
+    node = IntakeNode(context=context, parameter_overrides=[
+        Parameter('source', value=source), Parameter('rate', value=4.0),
+        Parameter('qos.reliability', value='reliable'), Parameter('qos.depth', value=100),
+        Parameter('wait_for_subscribers.count', value=2)])
+    first = rclpy.create_node('first', context=context)
+    second = rclpy.create_node('second', context=context)
+    got = {'first': [], 'second': []}
+    first.create_subscription(Image, 'image_raw', got['first'].append, qos)
+    executor = SingleThreadedExecutor(context=context)
+    for n in (feeder, node, first, second):
+        executor.add_node(n)
+    spin = lambda t: executor.spin_once(timeout_sec=t)  # noqa: E731
+    try:
+        assert wait_for(lambda: node.image_pub.get_subscription_count() == 1, 30, spin=spin)
+        # One of two: the node holds the first frame (a replay stays unsubscribed).
+        wait_for(lambda: False, 1.0, spin=spin)
+        assert node.published == 0 and not got['first']
+        assert replay.get_subscription_count() == 0
+        assert node.status_message == 'waiting for 2 subscriber(s) of image_raw'
+        second.create_subscription(Image, 'image_raw', got['second'].append, qos)
+        if source_kind == 'topic':
+            assert wait_for(lambda: replay.get_subscription_count() == 1, 30, spin=spin)
+            for k in range(N_FRAMES):
+                replay.publish(numpy_to_image(np.full((48, 64, 3), 25 * k, np.uint8), 'bgr8'))
+        assert wait_for(lambda: len(got['second']) == N_FRAMES, 30, spin=spin)
+        assert wait_for(lambda: len(got['first']) == N_FRAMES, 10, spin=spin)
+        assert _frame_numbers(got['first']) == list(range(N_FRAMES))
+        assert _frame_numbers(got['second']) == list(range(N_FRAMES))
+    finally:
+        executor.shutdown()
+        for n in (node, first, second, feeder):
+            n.destroy_node()
+
+
+def test_wait_times_out_and_starts_anyway(context, video):
+    # timeout_s: with one subscriber of two, the frames start after the timeout.
+    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    node = IntakeNode(context=context, parameter_overrides=[
+        Parameter('source', value=str(video)), Parameter('rate', value=4.0),
+        Parameter('qos.reliability', value='reliable'), Parameter('qos.depth', value=100),
+        Parameter('wait_for_subscribers.count', value=2),
+        Parameter('wait_for_subscribers.timeout_s', value=1.0)])
+    listener = rclpy.create_node('listener', context=context)
+    images = []
+    listener.create_subscription(Image, 'image_raw', images.append, qos)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    executor.add_node(listener)
+    try:
+        assert wait_for(lambda: len(images) == N_FRAMES, 60,
+                        spin=lambda t: executor.spin_once(timeout_sec=t))
+        assert _frame_numbers(images) == list(range(N_FRAMES))
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        listener.destroy_node()

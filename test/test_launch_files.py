@@ -1,9 +1,9 @@
 """
-Structure of the launch files, read with ast (the launch package has no wheel here).
+Structure of the launch files, read with ast (no launch package needed).
 
-What needs ``launch`` itself (building the LaunchDescription, running it) is
-not tested here; everything the files name is: executables, parameter files,
-included launch files, argument descriptions, and the parameters they set.
+Running them under the launch system is test_launch_system.py's part; here,
+everything the files name: executables, parameter files, included launch
+files, argument descriptions, and the parameters they set.
 """
 
 import ast

@@ -27,16 +27,17 @@ from sensor_msgs.msg import Image, PointCloud2
 from vspeed_ros.core.frame_pipeline import BlobStep
 from vspeed_ros.core.params import ParamSpec
 from vspeed_ros.ros.codec import CAMERA_ENCODINGS, numpy_to_image, table_to_cloud, to_uint8
-from vspeed_ros.ros.node_common import core_specs, CoreParameters, declare_specs, \
-    decode_image, Diagnostics, DIAGNOSTICS_SPECS, Fanout, INPUT_SPECS, qos_from_values, \
-    QOS_SPECS, run_nodes, stamp_key, subscription_events, table_qos
+from vspeed_ros.ros.node_common import CHAIN_SPECS, core_specs, CoreParameters, \
+    declare_specs, decode_image, Diagnostics, DIAGNOSTICS_SPECS, Fanout, INPUT_SPECS, \
+    qos_from_values, QOS_SPECS, run_nodes, stamp_key, subscribe_after_output, \
+    subscription_events, table_qos
 
 BLOB_NODE_SPECS = (
     ParamSpec('image_buffer', 30,
               'image_raw frames kept to pair each flow with its frame by stamp (motion '
               'evidence).', min=1, max=1000, read_only=True),
 )
-LOCAL_SPECS = BLOB_NODE_SPECS + INPUT_SPECS + QOS_SPECS + DIAGNOSTICS_SPECS
+LOCAL_SPECS = BLOB_NODE_SPECS + INPUT_SPECS + QOS_SPECS + DIAGNOSTICS_SPECS + CHAIN_SPECS
 CORE_SPECS = core_specs(('segmentation', 'blobs'))
 ALL_SPECS = CORE_SPECS + LOCAL_SPECS
 DESCRIPTION = ('Motion segmentation and blob analysis of each flow image: publishes '
@@ -84,9 +85,11 @@ class BlobNode(Node):
             PointCloud2, 'blobs', table_qos(local),
             event_callbacks=self.diagnostics.matched_events('blobs')))
         if subscribe:
-            self.create_subscription(Image, 'flow', self.on_flow, qos,
-                                     event_callbacks=subscription_events(
-                                         self, 'flow', self.diagnostics.drops))
+            subscribe_after_output(
+                self, self.blobs_out.publisher, local['wait_for_subscribers.output'],
+                lambda: self.create_subscription(Image, 'flow', self.on_flow, qos,
+                                                 event_callbacks=subscription_events(
+                                                     self, 'flow', self.diagnostics.drops)))
 
     @property
     def wants_images(self) -> bool:

@@ -22,9 +22,9 @@ from vspeed_ros.core.flow import flow_to_bgr, magnitude_squared
 from vspeed_ros.core.frame_pipeline import FlowStep
 from vspeed_ros.core.params import ParamSpec
 from vspeed_ros.ros.codec import CAMERA_ENCODINGS, numpy_to_image
-from vspeed_ros.ros.node_common import core_specs, CoreParameters, declare_specs, \
-    decode_image, Diagnostics, DIAGNOSTICS_SPECS, Fanout, INPUT_SPECS, qos_from_values, \
-    QOS_SPECS, run_nodes, subscription_events
+from vspeed_ros.ros.node_common import CHAIN_SPECS, core_specs, CoreParameters, \
+    declare_specs, decode_image, Diagnostics, DIAGNOSTICS_SPECS, Fanout, INPUT_SPECS, \
+    qos_from_values, QOS_SPECS, run_nodes, subscribe_after_output, subscription_events
 
 #: flow_node's own parameters.
 FLOW_NODE_SPECS: tuple[ParamSpec, ...] = (
@@ -32,7 +32,7 @@ FLOW_NODE_SPECS: tuple[ParamSpec, ...] = (
               'Flow magnitude (px/frame) drawn at full brightness in flow_viz.',
               min=1e-3, max=1e4, read_only=True),
 )
-LOCAL_SPECS = FLOW_NODE_SPECS + INPUT_SPECS + QOS_SPECS + DIAGNOSTICS_SPECS
+LOCAL_SPECS = FLOW_NODE_SPECS + INPUT_SPECS + QOS_SPECS + DIAGNOSTICS_SPECS + CHAIN_SPECS
 CORE_SPECS = core_specs(('flow',))
 ALL_SPECS = CORE_SPECS + LOCAL_SPECS
 DESCRIPTION = ('Optical flow of each image_raw frame against the previous one: publishes flow '
@@ -77,9 +77,12 @@ class FlowNode(Node):
         self.magnitude_out = Fanout(self.create_publisher(Image, 'flow_magnitude', qos))
         self.viz_out = Fanout(self.create_publisher(Image, 'flow_viz', qos))
         if subscribe:
-            self.create_subscription(Image, 'image_raw', self.on_image, qos,
-                                     event_callbacks=subscription_events(
-                                         self, 'image_raw', self.diagnostics.drops))
+            subscribe_after_output(
+                self, self.flow_out.publisher, local['wait_for_subscribers.output'],
+                lambda: self.create_subscription(Image, 'image_raw', self.on_image, qos,
+                                                 event_callbacks=subscription_events(
+                                                     self, 'image_raw',
+                                                     self.diagnostics.drops)))
 
     def _configure(self, values: dict[str, Any]) -> None:
         """

@@ -26,6 +26,7 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -45,6 +46,9 @@ from vspeed_ros.ros.codec import camera_info_from_calibration, \
     numpy_to_image, to_bgr
 from vspeed_ros.ros.node_common import declare_specs, DIAGNOSTICS_SPECS, format_parameters, \
     non_ros_args, qos_from_values, QOS_SPECS, table_qos
+
+#: Choices of ``wait_for_subscribers.mode``.
+WAIT_MODES = ('auto', 'always', 'never')
 
 #: The parameters of intake_node (plus qos.* and diagnostics.period_s).
 INTAKE_SPECS: tuple[ParamSpec, ...] = (
@@ -86,6 +90,18 @@ INTAKE_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec('max_pixels', DEFAULT_MAX_PIXELS,
               'Frames with more pixels (width*height) are dropped and counted.',
               min=1, max=2 ** 40, read_only=True),
+    ParamSpec('wait_for_subscribers.mode', 'auto',
+              'Hold the first frame until image_raw has wait_for_subscribers.count matched '
+              'subscribers, so nodes started at the same time lose no frame: always, never, '
+              'or auto (files, folders and topic: sources such as a bag replay wait; V4L2 '
+              'devices and streams do not).',
+              choices=WAIT_MODES, read_only=True),
+    ParamSpec('wait_for_subscribers.count', 1,
+              'Matched image_raw subscribers to wait for (vspeed.launch.py: 2, flow_node '
+              'and speed_node).', min=1, max=1000, read_only=True),
+    ParamSpec('wait_for_subscribers.timeout_s', 60.0,
+              'Start anyway, with a warning, after waiting this many seconds; 0: wait as '
+              'long as it takes.', min=0.0, max=86400.0, read_only=True),
 )
 
 ALL_SPECS = INTAKE_SPECS + QOS_SPECS + DIAGNOSTICS_SPECS
@@ -126,6 +142,35 @@ def validate_update(update: dict[str, Any], current: dict[str, Any]) -> dict[str
     if not str(values['frame_id']).strip():
         raise ValueError('parameter frame_id: must not be empty')
     return values
+
+
+def waits_for_subscribers(mode: str, spec: str, live: bool) -> bool:
+    """
+    Tell whether intake_node holds its first frame until image_raw is subscribed.
+
+    Parameters
+    ----------
+    mode : str
+        ``wait_for_subscribers.mode``: ``'always'``, ``'never'`` or ``'auto'``.
+    spec : str
+        The ``source`` parameter.
+    live : bool
+        Whether the opened source is a live one (V4L2 device, stream).
+
+    Returns
+    -------
+    bool
+        ``always``: True, ``never``: False; ``auto``: True for files, folders
+        and ``topic:`` sources (a bag replay: every frame counts, and nothing
+        is lost by subscribing late to a live topic), False for live cameras
+        and streams, whose frames are gone if not taken.
+
+    """
+    if mode == 'always':
+        return True
+    if mode == 'never':
+        return False
+    return spec.startswith('topic:') or not live
 
 
 def image_encoding(image: Any) -> str:
@@ -207,8 +252,22 @@ class IntakeNode(Node):
         self.create_timer(0.05, self._check_done)
         self.source: FrameSource | None = None
         self._thread: threading.Thread | None = None
+        self._wait_started = time.monotonic()
+        self._wait_timer = None
         if spec.startswith('topic:'):
-            self._subscribe(spec[len('topic:'):], qos)
+            if not spec[len('topic:'):]:
+                raise ValueError('parameter source: topic: needs a topic name (topic:NAME)')
+            if not waits_for_subscribers(self.values['wait_for_subscribers.mode'], spec, False):
+                self._subscribe(spec[len('topic:'):], qos)
+                return
+            # Subscribe to the input only once image_raw is subscribed: a replay waiting
+            # for this node's subscription (bag_play --wait-for) then loses no frame.
+            self._log_waiting()
+            # On the steady clock: with use_sim_time the node clock stands still until a
+            # replay publishes /clock, which it does only once this node subscribes.
+            self._wait_timer = self.create_timer(
+                0.05, lambda: self._subscribe_when_ready(spec[len('topic:'):], qos),
+                clock=Clock(clock_type=ClockType.STEADY_TIME))
             return
         self.source = open_source(
             spec, loop=self.values['loop'], start_frame=self.values['start_frame'],
@@ -241,6 +300,59 @@ class IntakeNode(Node):
             return SetParametersResult(successful=False, reason=str(err))
         self.values = values
         return SetParametersResult(successful=True)
+
+    def _log_waiting(self) -> None:
+        """Log and show in the diagnostics that the first frame waits for subscribers."""
+        count = self.values['wait_for_subscribers.count']
+        self.status_message = f'waiting for {count} subscriber(s) of image_raw'
+        self.get_logger().info(f'wait_for_subscribers: waiting for {count} matched '
+                               f'subscriber(s) of {self.image_pub.topic_name}')
+
+    def _subscribers_ready(self) -> bool:
+        """
+        Tell whether the wait for image_raw subscribers is over (matched or timed out).
+
+        Returns
+        -------
+        bool
+            True once image_raw has ``wait_for_subscribers.count`` matched
+            subscriptions (writer side, as Fast DDS counts them), or
+            ``wait_for_subscribers.timeout_s`` passed (a warning then says
+            how many had matched).
+
+        """
+        wanted = self.values['wait_for_subscribers.count']
+        count = self.image_pub.get_subscription_count()
+        if count >= wanted:
+            self.get_logger().info(f'wait_for_subscribers: {count} subscriber(s) of '
+                                   f'{self.image_pub.topic_name} matched; starting')
+            return True
+        timeout = self.values['wait_for_subscribers.timeout_s']
+        if timeout > 0 and time.monotonic() - self._wait_started >= timeout:
+            self.get_logger().warning(
+                f'wait_for_subscribers: {count} of {wanted} subscriber(s) of '
+                f'{self.image_pub.topic_name} after {timeout:g} s; starting anyway (frames '
+                f'published before the others subscribe are lost)')
+            return True
+        return False
+
+    def _subscribe_when_ready(self, topic: str, qos: Any) -> None:
+        """
+        Subscribe to a ``topic:`` source once image_raw is subscribed (timer).
+
+        Parameters
+        ----------
+        topic : str
+            The input topic.
+        qos : rclpy.qos.QoSProfile
+            Subscription QoS.
+
+        """
+        if self._wait_timer is None or not self._subscribers_ready():
+            return
+        self.destroy_timer(self._wait_timer)
+        self._wait_timer = None
+        self._subscribe(topic, qos)
 
     def _subscribe(self, topic: str, qos: Any) -> None:
         """
@@ -341,6 +453,12 @@ class IntakeNode(Node):
         source = self.source
         self.status_message = f'reading {source.name}'
         wall0 = stamp0 = clock0_ns = None
+        if waits_for_subscribers(self.values['wait_for_subscribers.mode'],
+                                 str(self.values['source']), source.live):
+            self._log_waiting()
+            while not source.stopped and not self._subscribers_ready():
+                source.wait(0.02)
+            self.status_message = f'reading {source.name}'
         if self.values['rate'] == 0:
             self._wait_for_subscriber()
         self._wait_for_valid_time()

@@ -31,6 +31,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.exceptions import InvalidHandle, InvalidParameterTypeException, \
     InvalidParameterValueException, ParameterUninitializedException
@@ -77,6 +78,15 @@ INPUT_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec('max_pixels', DEFAULT_MAX_PIXELS,
               'Input images declaring more pixels (width*height) are dropped and counted '
               'before any allocation.', min=1, max=2 ** 40, read_only=True),
+)
+
+#: Start order of a node inside a graph (read-only).
+CHAIN_SPECS: tuple[ParamSpec, ...] = (
+    ParamSpec('wait_for_subscribers.output', False,
+              'Subscribe to the input only once the main output (flow_node: flow, '
+              'blob_node: blobs) has a matched subscriber, so that in a graph started at '
+              'once no frame is lost between the nodes (vspeed.launch.py sets it; the '
+              'intake then waits for the whole chain).', read_only=True),
 )
 
 # Largest magnitude a ROS range end may take (int64 / finite double).
@@ -404,6 +414,44 @@ class Fanout:
             self.publisher.publish(msg() if callable(msg) else msg)
         for listener in self.listeners:
             listener(*payload)
+
+
+def subscribe_after_output(node: Node, output: Any, wait: bool,
+                           subscribe: Callable[[], Any]) -> None:
+    """
+    Create a node's input subscription now, or once its output has a matched subscriber.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        The node (its timer polls the output, its logger says what happens).
+    output : rclpy.publisher.Publisher
+        The main output.
+    wait : bool
+        ``wait_for_subscribers.output``: hold the input until ``output``
+        counts a matched subscription (writer side, as Fast DDS matches).
+    subscribe : callable
+        Creates the input subscription.
+
+    """
+    if not wait or output.get_subscription_count() > 0:
+        subscribe()
+        return
+    node.get_logger().info(f'wait_for_subscribers.output: subscribing to the input once '
+                           f'{output.topic_name} has a subscriber')
+    timer = None
+
+    def check() -> None:
+        if timer is None or output.get_subscription_count() == 0:
+            return
+        node.destroy_timer(timer)
+        node.get_logger().info(f'{output.topic_name} subscribed: subscribing to the input')
+        subscribe()
+
+    # The steady clock: with use_sim_time the node clock stands still until /clock,
+    # which a replay publishes only once the graph is subscribed.
+    timer = node.create_timer(0.05, check,
+                              clock=Clock(clock_type=ClockType.STEADY_TIME))
 
 
 def stamp_key(stamp: Any) -> int:
@@ -779,6 +827,37 @@ def shutdown_executor(executor: Executor | None) -> None:
         pass
 
 
+def interrupted(err: BaseException) -> bool:
+    """
+    Tell whether an exception was caused by Ctrl-C (a KeyboardInterrupt in its chain).
+
+    A SIGINT that arrives while a numba-compiled function runs raises the
+    KeyboardInterrupt inside numba, which re-raises it as a ``SystemError``
+    ("returned a result with an exception set") with the interrupt as its
+    cause: that is a Ctrl-C too, not a failure.
+
+    Parameters
+    ----------
+    err : BaseException
+        The exception caught.
+
+    Returns
+    -------
+    bool
+        True when ``err`` or one of its causes or contexts is a
+        KeyboardInterrupt.
+
+    """
+    seen: set[int] = set()
+    current: BaseException | None = err
+    while current is not None and id(current) not in seen:
+        if isinstance(current, KeyboardInterrupt):
+            return True
+        seen.add(id(current))
+        current = current.__cause__ or current.__context__
+    return False
+
+
 def run_nodes(make_nodes: Callable[[], list[Node]], args: list[str] | None, prog: str,
               description: str, specs: Sequence[ParamSpec],
               until: Callable[[], Future] | None = None) -> int:
@@ -843,6 +922,10 @@ def run_nodes(make_nodes: Callable[[], list[Node]], args: list[str] | None, prog
         # SIGINT/SIGTERM invalidate the context at once, even under a running callback
         # (its publish fails): that is a shutdown too. With the context valid, a real error.
         if rclpy.ok():
+            raise
+    except SystemError as err:
+        # Ctrl-C while a numba kernel runs: numba wraps the KeyboardInterrupt.
+        if not interrupted(err):
             raise
     except ValueError as err:
         print(f'{prog}: {err}', file=sys.stderr)
