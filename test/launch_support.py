@@ -14,7 +14,7 @@ composable node).
 
 Launch tests follow the ROS convention (``generate_test_description`` with
 ``ReadyToTest``, active tests, ``@post_shutdown_test`` tests checking exit
-codes), in files under ``test/launch/`` that :func:`run_launch_test` runs
+codes), in files under ``test/launch_tests/`` that :func:`run_launch_test` runs
 with ``launch_testing_ros.LaunchTestRunner``, as the ``launch_test`` command
 does.
 """
@@ -36,7 +36,7 @@ LAUNCH_EXTRAS = REPO_ROOT / 'build' / 'launch-extras'
 #: The vendored wheels (beside the repository).
 LAUNCH_VENDOR = REPO_ROOT.parent / 'shared' / 'vendor' / 'ros2-launch-jazzy'
 #: The launch test files.
-LAUNCH_TESTS = Path(__file__).resolve().parent / 'launch'
+LAUNCH_TESTS = Path(__file__).resolve().parent / 'launch_tests'
 
 
 class _NoCompositionService:

@@ -1,7 +1,7 @@
 """
 The launch files under the real ROS 2 launch system, as ``ros2 launch`` runs them.
 
-Each case is a launch_testing file under test/launch/ (generate_test_description,
+Each case is a launch_testing file under test/launch_tests/ (generate_test_description,
 active tests, post-shutdown tests), run by launch_testing_ros's runner: the
 vendored launch_testing pytest plugin does not load under pytest 9. Skipped,
 with the reason, when the launch system is not installed (``make setup``
@@ -12,7 +12,7 @@ from launch_support import LAUNCH_TESTS, require_launch, run_launch_test
 import pytest
 
 
-#: The launch test files of test/launch/, one per case.
+#: The launch test files of test/launch_tests/, one per case.
 CASES = ('one_camera_launch', 'replay_launch', 'multi_camera_launch', 'pipeline_launch',
          'sim_time_bag_launch')
 
