@@ -135,6 +135,10 @@
         edge_sigma: 0.0
         # hs_pyramid flow: Jacobi iterations per warp, finest level. Range [1, 100000].
         iterations: 10
+        # hs_pyramid flow: finest level solved by red-black SOR with this relaxation factor instead
+        # of Jacobi (0: Jacobi; 1: Gauss-Seidel; 1.5-1.9 needs a fraction of the iterations; not
+        # with edge_sigma). Range [0, 1.99].
+        fine_sor_omega: 0.0
         # hs_pyramid flow: Jacobi iterations per warp, coarser levels. Range [1, 100000].
         coarse_iterations: 20
         # hs_pyramid flow: pyramid levels. Range [1, 10].

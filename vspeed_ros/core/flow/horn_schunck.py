@@ -26,7 +26,7 @@ from vspeed_ros.core.flow.hs_edge_kernels import (edge_weights, hs_coefficients_
 from vspeed_ros.core.flow.hs_edge_kernels import (hs_coefficients_weighted_parallel,
                                                   hs_jacobi_weighted_parallel)
 from vspeed_ros.core.flow.hs_kernels import (hs_coefficients, hs_coefficients_parallel,
-                                             hs_jacobi, hs_jacobi_parallel)
+                                             hs_jacobi, hs_jacobi_parallel, hs_sor)
 from vspeed_ros.core.flow.pyramid import (build_pyramid, resize_flow, resize_flow_field,
                                           warp_image)
 
@@ -101,7 +101,7 @@ def _serial(threads: int, size: int) -> bool:
 
 def _solve_level(e1: np.ndarray, e2: np.ndarray, u: np.ndarray, v: np.ndarray,
                  alpha: float, iterations: int, linearise: bool,
-                 threads: int = 1) -> tuple[np.ndarray, np.ndarray]:
+                 threads: int = 1, omega: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """
     Run the Horn-Schunck iteration on one pair, starting from ``u, v``.
 
@@ -119,6 +119,9 @@ def _solve_level(e1: np.ndarray, e2: np.ndarray, u: np.ndarray, v: np.ndarray,
         Solve for the total flow about ``u, v`` (warped frames).
     threads : int
         Numba threads from :func:`kernel_threads` (1: serial kernels).
+    omega : float
+        0: Jacobi sweeps (:func:`hs_jacobi`); else red-black SOR sweeps with
+        this relaxation factor (:func:`hs_sor`, serial whatever ``threads``).
 
     Returns
     -------
@@ -127,6 +130,13 @@ def _solve_level(e1: np.ndarray, e2: np.ndarray, u: np.ndarray, v: np.ndarray,
 
     """
     ax, ay, at, scratch_u, scratch_v = _level_buffers(e1.shape)
+    if omega > 0.0:
+        if _serial(threads, e1.size):
+            hs_coefficients(e1, e2, u, v, alpha * alpha, linearise, ax, ay, at)
+        else:
+            with numba_threads(threads):
+                hs_coefficients_parallel(e1, e2, u, v, alpha * alpha, linearise, ax, ay, at)
+        return hs_sor(ax, ay, at, u, v, iterations, omega)
     if _serial(threads, e1.size):
         hs_coefficients(e1, e2, u, v, alpha * alpha, linearise, ax, ay, at)
         return hs_jacobi(ax, ay, at, u, v, scratch_u, scratch_v, iterations)
@@ -240,6 +250,9 @@ class HornSchunckPyramid(FlowEstimator):
         plain eq. 3.8).
     iterations : int
         Jacobi iterations per warp at the finest level.
+    fine_sor_omega : float
+        0: the finest level runs Jacobi sweeps; else red-black SOR sweeps
+        with this relaxation factor (same solution, fewer sweeps for it).
     coarse_iterations : int
         Jacobi iterations per warp at every coarser level (cheap there).
     levels : int
@@ -269,6 +282,11 @@ class HornSchunckPyramid(FlowEstimator):
                              'sigma^2), intensity 0..1 per px (0: off)'),
         'iterations': Option(10, int, low=1, high=100000,
                              doc='Jacobi iterations per warp, finest level'),
+        'fine_sor_omega': Option(0.0, float, low=0.0, high=1.99,
+                                 doc='finest level solved by red-black SOR with this '
+                                 'relaxation factor instead of Jacobi (0: Jacobi; 1: '
+                                 'Gauss-Seidel; 1.5-1.9 needs a fraction of the iterations; '
+                                 'not with edge_sigma)'),
         'coarse_iterations': Option(20, int, low=1, high=100000,
                                     doc='Jacobi iterations per warp, coarser levels'),
         'levels': Option(4, int, low=1, high=10, doc='pyramid levels'),
@@ -308,7 +326,9 @@ class HornSchunckPyramid(FlowEstimator):
             for _ in range(opts['warps']):
                 warped = warp_image(e2, u, v)
                 if weights is None:
-                    u, v = _solve_level(e1, warped, u, v, alpha, iterations, True, threads)
+                    omega = opts['fine_sor_omega'] if level == 0 else 0.0
+                    u, v = _solve_level(e1, warped, u, v, alpha, iterations, True, threads,
+                                        omega)
                 else:
                     u, v = _solve_level_edges(e1, warped, u, v, alpha, iterations, weights,
                                               threads)

@@ -287,3 +287,64 @@ def hs_jacobi_parallel(ax: np.ndarray, ay: np.ndarray, at: np.ndarray, u: np.nda
         src_u, dst_u = dst_u, src_u
         src_v, dst_v = dst_v, src_v
     return src_u, src_v
+
+
+@numba.njit(**_JIT)
+def _sor_half_sweep(ax, ay, at, u, v, colour, omega, row_u, row_v):
+    # One colour of a red-black sweep, in place: pixels with (i + j) % 2 == colour.
+    # Their four edge neighbours are of the other colour (read as the previous
+    # half sweep left them); the corner neighbours of eq. 3.7 share the colour,
+    # so the row above is read already updated (Gauss-Seidel order within the
+    # colour). Each row's pointwise solve is computed for the whole row into
+    # row_u, row_v by the Jacobi row update (vectorised: no write aliases a
+    # read), then the pixels of the colour take it over-relaxed:
+    # u <- (1 - w) u + w (ubar - Ix (Ix ubar + Iy vbar + It) / (a^2 + Ix^2 + Iy^2)).
+    height, width = ax.shape
+    w = np.float32(omega)
+    keep = np.float32(1.0) - w
+    for i in range(height):
+        im = max(i - 1, 0)
+        ip = min(i + 1, height - 1)
+        ub, vb = u[i], v[i]
+        _row_update(u[im], ub, u[ip], v[im], vb, v[ip], ax[i], ay[i], at[i], row_u, row_v)
+        for j in range((colour + i) % 2, width, 2):
+            ub[j] = keep * ub[j] + w * row_u[j]
+            vb[j] = keep * vb[j] + w * row_v[j]
+
+
+@numba.njit(**_JIT)
+def hs_sor(ax: np.ndarray, ay: np.ndarray, at: np.ndarray, u: np.ndarray, v: np.ndarray,
+           iterations: int, omega: float) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Run red-black SOR iterations of eq. 3.8 in place (a faster solver than Jacobi).
+
+    Each iteration updates the "red" pixels (``(i + j)`` even) from their
+    neighbours, then the "black" ones from the new red values, each update
+    over-relaxed by ``omega``. It converges to the same discrete
+    Horn-Schunck solution as :func:`hs_jacobi` (the system is symmetric
+    positive definite: block SOR converges for ``0 < omega < 2``), in far
+    fewer iterations; ``omega = 1`` is red-black Gauss-Seidel.
+
+    Parameters
+    ----------
+    ax, ay, at : numpy.ndarray
+        ``(H, W)`` float32 coefficients from :func:`hs_coefficients`.
+    u, v : numpy.ndarray
+        ``(H, W)`` float32 initial flow, overwritten with the result.
+    iterations : int
+        Number of red-black sweeps.
+    omega : float
+        Relaxation factor in (0, 2).
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``u, v`` (the same buffers).
+
+    """
+    row_u = np.empty(ax.shape[1], np.float32)
+    row_v = np.empty(ax.shape[1], np.float32)
+    for _ in range(iterations):
+        _sor_half_sweep(ax, ay, at, u, v, 0, omega, row_u, row_v)
+        _sor_half_sweep(ax, ay, at, u, v, 1, omega, row_u, row_v)
+    return u, v
