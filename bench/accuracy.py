@@ -67,9 +67,6 @@ LIVE_FROM = 2
 # Segmentation of the toy-scale (sub-pixel to 3 px/frame) replicas.
 TOY_FLOOR = 0.1
 TOY_REFINE = 0.3
-# Length of a car (the tracking defaults' world) in toy-car lengths: the toys are
-# 1:20 models (0.20 m against 4.4 m long, 0.065 m against 1.45 m high).
-TOY_SCALE = 0.05
 
 
 def measurable(vehicle: dict) -> bool:
@@ -267,20 +264,16 @@ def print_summary(results: list) -> None:
 
 def write_scale_params(scene: object, path: Path) -> Path | None:
     """
-    Write estimate parameters for a toy-scale scene (the replicas).
+    Write the segmentation parameters of a toy-scale scene (the replicas).
 
-    ``tracking.point_height_m`` (the height of a blob centroid above the
-    road, 0.7 m by default for cars) is set to half the toy car's height, as
-    a user measuring toy cars would set it. The toy cars move 0.4-3 px per
-    frame, so the absolute floor of the threshold is lowered to
+    The tracker needs none: its gate, noises and centroid height follow each
+    track's measured footprint (``tracking.*_footprints``), so the toys run on
+    its defaults. The segmentation's threshold floor is in (px/frame)^2: the
+    toy cars move 0.4-3 px per frame, so it is lowered to
     ``segmentation.floor: 0.1`` ((0.32 px/frame)^2; the default 0.25 loses
     the 5.6 cm/s car) and each blob is tightened at 0.3 of its peak flow
     (``segmentation.refine_fraction``), which removes the spill that a lower
-    floor lets in around the fast cars. The tracking distances are those of
-    the car world scaled to the toys' 1:20 (``TOY_SCALE``): ``gate`` 5 m ->
-    0.25 m and ``meas_noise`` 0.2 m -> 0.01 m, and the acceleration noise
-    densities (m^2/s^3) by its square; with the car-world 5 m gate the track
-    of a toy leaving the view jumps onto the other toy's blob 0.4 m away.
+    floor lets in around the fast cars.
 
     Parameters
     ----------
@@ -298,17 +291,7 @@ def write_scale_params(scene: object, path: Path) -> Path | None:
     heights = [v.size[2] for v in scene.vehicles]
     if max(heights) > 0.5:
         return None
-    height = 0.5 * float(np.median(heights))
-    defaults = default_params()
-    tracking = {'point_height_m': height}
-    for name, power in (('gate', 1), ('meas_noise', 1), ('accel_noise', 2),
-                        ('lateral_accel_noise', 2)):
-        tracking[name] = defaults[f'tracking.{name}'] * TOY_SCALE ** power
-    # Fixed-point with a decimal point: ROS takes '5.' as a double, never '5' or '1e-05'.
-    lines = ''.join(f"      {name}: {f'{value:.6f}'.rstrip('0')}\n"
-                    for name, value in tracking.items())
-    path.write_text(f'/**:\n  ros__parameters:\n    tracking:\n{lines}'
-                    f'    segmentation:\n      floor: {TOY_FLOOR}\n'
+    path.write_text(f'/**:\n  ros__parameters:\n    segmentation:\n      floor: {TOY_FLOOR}\n'
                     f'      refine_fraction: {TOY_REFINE}\n')
     return path
 

@@ -281,31 +281,43 @@
       # point_height_m, the default), bottom_centre (ground contact of the box) or centroid (the
       # seed, on z = 0). One of: bottom_centre, centroid, centroid_at_height.
       measure_point: centroid_at_height
-      # Height above the road of a vehicle centroid, for centroid_at_height, in metres (about half
-      # the height of a car). Range [0, 10].
-      point_height_m: 0.7
+      # Height above the road of a vehicle centroid, for centroid_at_height, in metres (a car: about
+      # 0.7); 0: point_height_footprints times each track's footprint. Range [0, 10].
+      point_height_m: 0.0
+      # Height of the centroid for centroid_at_height, in footprints (a track's running footprint
+      # size on the road, from its blobs: the side of a square of its road area), when
+      # point_height_m is 0. Range [0, 10].
+      point_height_footprints: 0.12
       # Consecutive associated frames before a track is born (gets an id). Range [1, 100].
       min_hits: 3
       # A track without a blob for longer than this dies, in seconds. Range [0, 60].
       max_coast_s: 0.5
       # Largest distance from the predicted position a blob may be associated at, in road units
-      # (metres, or pixels without calibration). Range [0.001, 1e+06].
-      gate: 5.0
+      # (metres, or pixels without calibration); 0: gate_footprints times the track's footprint.
+      # Range [0, 1e+06].
+      gate: 0.0
+      # Association gate in footprints (the track's running footprint size on the road), when gate
+      # is 0: the same default holds for toy cars and trucks. Range [0.001, 1000].
+      gate_footprints: 0.6
       # A blob whose box overlaps the predicted box of a track at least this much (intersection
       # over union) may be associated beyond the gate. Range [0, 1].
       min_iou: 0.3
-      # Kalman process noise: white acceleration spectral density, in road units per s^2. Range
-      # [0.0001, 10000].
-      accel_noise: 3.0
-      # Kalman measurement noise (standard deviation) of a road position, in road units. Range
-      # [1e-05, 10000].
-      meas_noise: 0.2
+      # Kalman process noise: white acceleration spectral density, in road units^2 per s^3; 0:
+      # accel_noise_footprints times the square of the track's footprint. Range [0, 10000].
+      accel_noise: 0.0
+      # Kalman process noise in footprints^2 per s^3, when accel_noise is 0. Range [1e-06, 10000].
+      accel_noise_footprints: 0.04
+      # Kalman measurement noise (standard deviation) of a road position, in road units; 0:
+      # meas_noise_footprints times the track's footprint. Range [0, 10000].
+      meas_noise: 0.0
+      # Kalman measurement noise in footprints, when meas_noise is 0. Range [1e-06, 10].
+      meas_noise_footprints: 0.025
       # Weight of (1 - box overlap) in the assignment cost beside the normalised distance. Range
       # [0, 100].
       iou_weight: 1.0
       # Kalman process noise across the heading (a lane change): white acceleration spectral
-      # density, in road units per s^2; equal to accel_noise: isotropic. Range [0.0001, 10000].
-      lateral_accel_noise: 3.0
+      # density, in road units^2 per s^3; 0: the same as along it (isotropic). Range [0, 10000].
+      lateral_accel_noise: 0.0
       # Mahalanobis association gate: a blob is associated only within this many standard
       # deviations of the Kalman innovation covariance (0: off). Range [0, 100].
       gate_sigma: 0.0

@@ -65,7 +65,7 @@ def test_measurement_covariance_follows_the_mapping_jacobian():
     tracker = Tracker(LinearMapping(0.05, 0.8), measure_point='centroid', meas_noise=0.1,
                       meas_noise_px=2.0)
     blobs = np.concatenate([blob(100, 50), blob(300, 80)])
-    cov = tracker._meas_cov(blobs, blobs['u'], blobs['v'], np.ones(2, bool))
+    cov = tracker._meas_cov(blobs, blobs['u'], blobs['v'], np.ones(2, bool), np.ones(2))
     expected = np.diag([0.01 + 4 * 0.05 ** 2, 0.01 + 4 * 0.8 ** 2])
     np.testing.assert_allclose(cov, [expected, expected])
 
@@ -104,7 +104,7 @@ def test_mahalanobis_gate_refuses_a_sideways_jump_and_coasts_unmeasured():
     np.testing.assert_allclose(first['vx'][19], 20.0, rtol=1e-3)
     # Along the heading the same gate still accepts a 1 m (along-track) surprise.
     mapping = LinearMapping(0.1, 0.1)
-    tracker = Tracker(mapping, measure_point='centroid', gate_sigma=3.0,
+    tracker = Tracker(mapping, measure_point='centroid', gate=5.0, gate_sigma=3.0,
                       lateral_accel_noise=0.05, meas_noise=0.2, accel_noise=30.0)
     for k in range(21):
         x = 2.0 * k + (1.0 if k == 20 else 0.0)

@@ -67,7 +67,7 @@ def measure_points(blobs: np.ndarray, method: str = DEFAULT_MEASURE_POINT
     return blobs['u'].astype(np.float64), blobs['v'].astype(np.float64)
 
 
-def plane_height(method: str, height: float) -> float:
+def plane_height(method: str, height: Any) -> Any:
     """
     Return the height of the road-parallel plane a measured point is mapped onto.
 
@@ -75,20 +75,22 @@ def plane_height(method: str, height: float) -> float:
     ----------
     method : str
         A :func:`measure_points` method.
-    height : float
-        ``tracking.point_height_m``, metres.
+    height : float or numpy.ndarray
+        Height of the point above the road (one, or one per point), metres.
 
     Returns
     -------
-    float
+    float or numpy.ndarray
         ``height`` for ``'centroid_at_height'``, else 0 (the road plane).
 
     """
-    return float(height) if method == 'centroid_at_height' else 0.0
+    if method != 'centroid_at_height':
+        return 0.0
+    return float(height) if np.ndim(height) == 0 else np.asarray(height, np.float64)
 
 
 def map_points(mapping: Any, u: np.ndarray, v: np.ndarray, method: str = DEFAULT_MEASURE_POINT,
-               height: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+               height: Any = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """
     Map measured image points to road coordinates.
 
@@ -102,9 +104,9 @@ def map_points(mapping: Any, u: np.ndarray, v: np.ndarray, method: str = DEFAULT
         Pixel coordinates from :func:`measure_points`.
     method : str
         The measure point; ``'centroid_at_height'`` maps onto z = ``height``.
-    height : float
+    height : float or numpy.ndarray
         Height of the point above the road in metres, for
-        ``'centroid_at_height'``.
+        ``'centroid_at_height'``: one for every point or ``(N,)``.
 
     Returns
     -------

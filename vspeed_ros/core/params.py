@@ -20,6 +20,8 @@ from vspeed_ros.core.flow.horn_schunck import HornSchunck, HornSchunckPyramid
 from vspeed_ros.core.flow.lucas_kanade import LucasKanade, LucasKanadePyramid
 from vspeed_ros.core.flow.opencv_methods import Dis, Farneback
 from vspeed_ros.core.text_files import load_yaml_file
+from vspeed_ros.core.tracking import DEFAULT_ACCEL_NOISE_FOOTPRINTS, \
+    DEFAULT_GATE_FOOTPRINTS, DEFAULT_MEAS_NOISE_FOOTPRINTS, DEFAULT_POINT_HEIGHT_FOOTPRINTS
 
 #: The flow method used when none is chosen.
 DEFAULT_FLOW_METHOD = 'hs_pyramid'
@@ -228,37 +230,55 @@ PARAMS: tuple[ParamSpec, ...] = (
               'centroid on the plane z = point_height_m, the default), bottom_centre '
               '(ground contact of the box) or centroid (the seed, on z = 0).',
               choices=('bottom_centre', 'centroid', 'centroid_at_height')),
-    ParamSpec('tracking.point_height_m', 0.7,
+    ParamSpec('tracking.point_height_m', 0.0,
               'Height above the road of a vehicle centroid, for centroid_at_height, in '
-              'metres (about half the height of a car).',
+              'metres (a car: about 0.7); 0: point_height_footprints times each '
+              "track's footprint.",
               min=0.0, max=10.0),
+    ParamSpec('tracking.point_height_footprints', DEFAULT_POINT_HEIGHT_FOOTPRINTS,
+              "Height of the centroid for centroid_at_height, in footprints (a track's "
+              'running footprint size on the road, from its blobs: the side of a square '
+              'of its road area), when point_height_m is 0.', min=0.0, max=10.0),
     ParamSpec('tracking.min_hits', 3,
               'Consecutive associated frames before a track is born (gets an id).',
               min=1, max=100),
     ParamSpec('tracking.max_coast_s', 0.5,
               'A track without a blob for longer than this dies, in seconds.',
               min=0.0, max=60.0),
-    ParamSpec('tracking.gate', 5.0,
+    ParamSpec('tracking.gate', 0.0,
               'Largest distance from the predicted position a blob may be '
-              'associated at, in road units (metres, or pixels without calibration).',
-              min=1e-3, max=1e6),
+              'associated at, in road units (metres, or pixels without calibration); '
+              '0: gate_footprints times the track\'s footprint.',
+              min=0.0, max=1e6),
+    ParamSpec('tracking.gate_footprints', DEFAULT_GATE_FOOTPRINTS,
+              "Association gate in footprints (the track's running footprint size on "
+              'the road), when gate is 0: the same default holds for toy cars and trucks.',
+              min=1e-3, max=1e3),
     ParamSpec('tracking.min_iou', 0.3,
               'A blob whose box overlaps the predicted box of a track at least this much '
               '(intersection over union) may be associated beyond the gate.',
               min=0.0, max=1.0),
-    ParamSpec('tracking.accel_noise', 3.0,
+    ParamSpec('tracking.accel_noise', 0.0,
               'Kalman process noise: white acceleration spectral density, in road '
-              'units per s^2.', min=1e-4, max=1e4),
-    ParamSpec('tracking.meas_noise', 0.2,
+              'units^2 per s^3; 0: accel_noise_footprints times the square of the '
+              "track's footprint.", min=0.0, max=1e4),
+    ParamSpec('tracking.accel_noise_footprints', DEFAULT_ACCEL_NOISE_FOOTPRINTS,
+              'Kalman process noise in footprints^2 per s^3, when accel_noise is 0.',
+              min=1e-6, max=1e4),
+    ParamSpec('tracking.meas_noise', 0.0,
               'Kalman measurement noise (standard deviation) of a road position, '
-              'in road units.', min=1e-5, max=1e4),
+              "in road units; 0: meas_noise_footprints times the track's footprint.",
+              min=0.0, max=1e4),
+    ParamSpec('tracking.meas_noise_footprints', DEFAULT_MEAS_NOISE_FOOTPRINTS,
+              'Kalman measurement noise in footprints, when meas_noise is 0.',
+              min=1e-6, max=10.0),
     ParamSpec('tracking.iou_weight', 1.0,
               'Weight of (1 - box overlap) in the assignment cost beside the '
               'normalised distance.', min=0.0, max=100.0),
-    ParamSpec('tracking.lateral_accel_noise', 3.0,
+    ParamSpec('tracking.lateral_accel_noise', 0.0,
               'Kalman process noise across the heading (a lane change): white '
-              'acceleration spectral density, in road units per s^2; equal to '
-              'accel_noise: isotropic.', min=1e-4, max=1e4),
+              'acceleration spectral density, in road units^2 per s^3; 0: the same as '
+              'along it (isotropic).', min=0.0, max=1e4),
     ParamSpec('tracking.gate_sigma', 0.0,
               'Mahalanobis association gate: a blob is associated only within this '
               'many standard deviations of the Kalman innovation covariance (0: off).',

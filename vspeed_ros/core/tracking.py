@@ -61,6 +61,18 @@ _LEAVING_AFTER = 5
 # holds this many measured frames (the filter's velocity before).
 _LIVE_WINDOW_S = 1.0
 _LIVE_MIN_FRAMES = 5
+# A track's footprint is the median of its last this many blob footprints.
+_FOOTPRINT_FRAMES = 30
+
+#: Default association gate, in footprints (the track's own footprint size on the road).
+DEFAULT_GATE_FOOTPRINTS = 0.6
+#: Default standard deviation of a measured road position, in footprints.
+DEFAULT_MEAS_NOISE_FOOTPRINTS = 0.025
+#: Default white-acceleration spectral density, in footprints^2 / s^3.
+DEFAULT_ACCEL_NOISE_FOOTPRINTS = 0.04
+#: Default height of the measured point (``centroid_at_height``), in footprints.
+DEFAULT_POINT_HEIGHT_FOOTPRINTS = 0.12
+
 # Stitching: the along-track tolerance grows by this share of the distance the
 # lost track would have covered in the gap (its speed is known to ~25 %).
 _STITCH_SPEED_SHARE = 0.25
@@ -186,6 +198,9 @@ class _Track:
         self.last_z = np.asarray(z, np.float64)
         self.distance = 0.0
         self.history = TrackHistory()
+        # Footprint sizes of its blobs (road units), whole blobs only once one is seen.
+        self.footprints: list[float] = []
+        self.whole_footprints = False
         # Set once a clipped blob follows whole ones: the vehicle is leaving
         # the view, and the blob left inside (its rear) no longer moves with it.
         self.leaving = False
@@ -193,6 +208,19 @@ class _Track:
     @property
     def confirmed(self) -> bool:
         return self.history.track_id > 0
+
+    @property
+    def footprint(self) -> float:
+        # Running median of the last _FOOTPRINT_FRAMES blob footprints.
+        return float(np.median(self.footprints[-_FOOTPRINT_FRAMES:]))
+
+    def add_footprint(self, size: float, clipped: bool) -> None:
+        # A clipped blob's footprint counts only until a whole one is seen.
+        if not math.isfinite(size) or size <= 0.0 or (clipped and self.whole_footprints):
+            return
+        if not clipped and not self.whole_footprints:
+            self.footprints, self.whole_footprints = [], True
+        self.footprints.append(float(size))
 
     def predict(self, stamp: float, accel_noise: float, lateral_noise: float) -> None:
         # Constant velocity: x' = x + vx dt. White acceleration of spectral
@@ -310,6 +338,17 @@ class _Track:
         hist.heading.append(math.atan2(live[1], live[0]))
 
 
+def _maps_heights(mapping: Any) -> bool:
+    """Return True when a mapping maps pixels onto planes above the road (not a homography)."""
+    if mapping is None:
+        return False
+    try:
+        mapping.image_to_road(np.zeros(1), np.zeros(1), height=1e-3)
+    except ValueError:
+        return False
+    return True
+
+
 def _boxes(blobs: np.ndarray) -> np.ndarray:
     """Return ``(N, 4)`` boxes ``x0, y0, x1, y1`` (exclusive ends) of blobs."""
     x0 = blobs['x0'].astype(np.float64)
@@ -408,16 +447,25 @@ class Tracker:
     """
 
     def __init__(self, mapping: Any = None, *, measure_point: str = DEFAULT_MEASURE_POINT,
-                 point_height_m: float = 0.7, min_hits: int = 3, max_coast_s: float = 0.5,
-                 gate: float = 5.0, min_iou: float = 0.3, accel_noise: float = 3.0,
-                 meas_noise: float = 0.2, iou_weight: float = 1.0,
+                 point_height_m: float = 0.0, min_hits: int = 3, max_coast_s: float = 0.5,
+                 gate: float = 0.0, min_iou: float = 0.3, accel_noise: float = 0.0,
+                 meas_noise: float = 0.0, iou_weight: float = 1.0,
                  lateral_accel_noise: float | None = None, gate_sigma: float = 0.0,
-                 meas_noise_px: float = 0.0, stitch_s: float = 0.0) -> None:
+                 meas_noise_px: float = 0.0, stitch_s: float = 0.0,
+                 gate_footprints: float = DEFAULT_GATE_FOOTPRINTS,
+                 meas_noise_footprints: float = DEFAULT_MEAS_NOISE_FOOTPRINTS,
+                 accel_noise_footprints: float = DEFAULT_ACCEL_NOISE_FOOTPRINTS,
+                 point_height_footprints: float = DEFAULT_POINT_HEIGHT_FOOTPRINTS) -> None:
         lateral = accel_noise if lateral_accel_noise is None else lateral_accel_noise
-        if (min_hits < 1 or max_coast_s < 0 or gate <= 0 or meas_noise <= 0 or accel_noise <= 0
-                or lateral <= 0 or gate_sigma < 0 or meas_noise_px < 0 or stitch_s < 0):
-            raise ValueError('Tracker: min_hits >= 1, max_coast_s, gate_sigma, stitch_s >= 0 and '
-                             'gate, meas_noise, accel_noise, lateral_accel_noise > 0 are required')
+        if (min_hits < 1 or max_coast_s < 0 or gate < 0 or meas_noise < 0 or accel_noise < 0
+                or lateral < 0 or gate_sigma < 0 or meas_noise_px < 0 or stitch_s < 0
+                or point_height_m < 0 or point_height_footprints < 0
+                or min(gate_footprints, meas_noise_footprints, accel_noise_footprints) <= 0):
+            raise ValueError('Tracker: min_hits >= 1; max_coast_s, gate, meas_noise, '
+                             'accel_noise, lateral_accel_noise, gate_sigma, meas_noise_px, '
+                             'stitch_s, point_height_m, point_height_footprints >= 0 and '
+                             'gate_footprints, meas_noise_footprints, '
+                             'accel_noise_footprints > 0 are required')
         measure_points(np.zeros(0, BLOB_DTYPE), measure_point)   # checks the name
         self.mapping = mapping
         self.measure_point = measure_point
@@ -431,11 +479,14 @@ class Tracker:
         self.gate_sigma = float(gate_sigma)
         self.meas_noise_px = float(meas_noise_px)
         self.stitch_s = float(stitch_s)
-        self.meas_var = float(meas_noise) ** 2
+        self.meas_noise = float(meas_noise)
         self.iou_weight = float(iou_weight)
-        # Initial velocity variance: any plausible speed (60 m/s, or the gate
-        # per 1/10 s in image space).
-        self.vel_var = (10.0 * self.gate) ** 2
+        self.gate_footprints = float(gate_footprints)
+        self.meas_noise_footprints = float(meas_noise_footprints)
+        self.accel_noise_footprints = float(accel_noise_footprints)
+        self.point_height_footprints = float(point_height_footprints)
+        # A plane homography knows only the road: points are mapped onto z = 0.
+        self._heights = _maps_heights(mapping)
         self._tracks: list[_Track] = []
         self._finished: list[TrackHistory] = []
         # Dead confirmed tracks waiting stitch_s for a continuation.
@@ -514,25 +565,34 @@ class Tracker:
         if blobs.dtype != BLOB_DTYPE:
             raise ValueError(f'Tracker.update: blobs must have BLOB_DTYPE, got {blobs.dtype}')
         for trk in self._tracks:
-            trk.predict(stamp, self.accel_noise, self.lateral_accel_noise)
+            trk.predict(stamp, *self.accel_of(trk.footprint))
         waiting = [trk for trk in self._lost if stamp - trk.history.t[-1] <= self.stitch_s]
         self._finished.extend(trk.history for trk in self._lost if trk not in waiting)
         self._lost = waiting
         blobs, coast_only, consumed = self._split_merge(blobs)
         u, v = measure_points(blobs, self.measure_point)
-        x, y = map_points(self.mapping, u, v, self.measure_point, self.point_height_m)
-        on_road = np.isfinite(x) & np.isfinite(y)
-        meas_cov = self._meas_cov(blobs, u, v, on_road)
+        foot = self.blob_footprints(blobs, u, v)
+        x, y = map_points(self.mapping, u, v, self.measure_point, self.height_of(foot))
+        on_road = np.isfinite(x) & np.isfinite(y) & np.isfinite(foot)
+        meas_cov = self._meas_cov(blobs, u, v, on_road, foot)
         pairs = self._associate(blobs, x, y, on_road, coast_only, meas_cov)
         assigned_blobs = set()
         for ti, bi in pairs:
             trk = self._tracks[ti]
             assigned_blobs.add(bi)
-            z = np.array([x[bi], y[bi]])
             clipped = bool(blobs['clipped'][bi])
+            trk.add_footprint(foot[bi], clipped)
+            # The measurement on the plane of the track's own footprint (not the blob's).
+            one = slice(bi, bi + 1)
+            size = np.array([trk.footprint])
+            xt, yt = map_points(self.mapping, u[one], v[one], self.measure_point,
+                                self.height_of(size))
+            z = np.array([xt[0], yt[0]]) if np.isfinite(xt[0] + yt[0]) else \
+                np.array([x[bi], y[bi]])
             box = np.array([blobs['x0'][bi], blobs['y0'][bi], blobs['w'][bi], blobs['h'][bi]],
                            np.float64)
-            trk.update(z, np.array([u[bi], v[bi]]), box, stamp, meas_cov[bi])
+            cov = self._meas_cov(blobs[one], u[one], v[one], on_road[one], size)[0]
+            trk.update(z, np.array([u[bi], v[bi]]), box, stamp, cov)
             if not trk.confirmed and trk.hits >= self.min_hits and not self._stitch(trk):
                 trk.history.track_id = self._next_id
                 self._next_id += 1
@@ -562,7 +622,8 @@ class Tracker:
             box = np.array([blobs['x0'][bi], blobs['y0'][bi], blobs['w'][bi], blobs['h'][bi]],
                            np.float64)
             trk = _Track(np.array([x[bi], y[bi]]), (u[bi], v[bi]), box, stamp,
-                         meas_cov[bi], self.vel_var)
+                         meas_cov[bi], (10.0 * self.gate_of(foot[bi])) ** 2)
+            trk.add_footprint(foot[bi], bool(blobs['clipped'][bi]))
             if self.min_hits <= 1:
                 trk.history.track_id = self._next_id
                 self._next_id += 1
@@ -614,8 +675,9 @@ class Tracker:
             residual = p0 - (np.array([old.fx[-1], old.fy[-1]]) + v_end * gap)
             along = abs(float(residual @ heading))
             across = abs(float(residual[0] * -heading[1] + residual[1] * heading[0]))
-            tol_along = self.gate + _STITCH_SPEED_SHARE * speed * gap
-            tol_across = 0.5 * self.gate
+            gate = self.gate_of(lost.footprint)
+            tol_along = gate + _STITCH_SPEED_SHARE * speed * gap
+            tol_across = 0.5 * gate
             if along <= tol_along and across <= tol_across:
                 cost = along / tol_along + across / tol_across
                 if cost < best_cost:
@@ -679,11 +741,12 @@ class Tracker:
         return blobs, coast_only, consumed
 
     def _meas_cov(self, blobs: np.ndarray, u: np.ndarray, v: np.ndarray,
-                  on_road: np.ndarray) -> np.ndarray:
+                  on_road: np.ndarray, footprint: np.ndarray) -> np.ndarray:
         """
         Return the ``(N, 2, 2)`` measurement covariances ``R`` of the blobs' road points.
 
-        ``R = r^2 I + s^2 J J^T``: ``r`` = ``meas_noise`` (road units), ``s`` =
+        ``R = r^2 I + s^2 J J^T``: ``r`` the standard deviation of a road
+        position (:meth:`meas_sigma_of` the footprint), ``s`` =
         ``meas_noise_px`` (pixels) through ``J = d(x, y)/d(u, v)`` of the
         mapping at the point (central differences at +-1/2 px): a pixel of
         the far field spans metres along the view. Times
@@ -691,21 +754,148 @@ class Tracker:
         """
         n = len(blobs)
         cov = np.zeros((n, 2, 2))
-        cov[:, 0, 0] = cov[:, 1, 1] = self.meas_var
+        sigma = np.where(np.isfinite(footprint), self.meas_sigma_of(footprint), 0.0)
+        cov[:, 0, 0] = cov[:, 1, 1] = sigma ** 2
         if self.meas_noise_px > 0.0 and self.mapping is not None and n:
-            uf, vf = np.where(on_road, u, 0.0), np.where(on_road, v, 0.0)
-            cols = []
-            for du, dv in ((0.5, 0.0), (0.0, 0.5)):
-                xa, ya = map_points(self.mapping, uf + du, vf + dv, self.measure_point,
-                                    self.point_height_m)
-                xb, yb = map_points(self.mapping, uf - du, vf - dv, self.measure_point,
-                                    self.point_height_m)
-                cols.append(np.stack([xa - xb, ya - yb], axis=1))
-            jac = np.stack(cols, axis=2)                     # (N, 2, 2): [dx/du dx/dv; ...]
-            jac = np.where(np.isfinite(jac), jac, 0.0)
+            jac = self._jacobian(np.where(on_road, u, 0.0), np.where(on_road, v, 0.0),
+                                 self.height_of(footprint))
             cov += self.meas_noise_px ** 2 * jac @ np.transpose(jac, (0, 2, 1))
         factor = np.where(blobs['clipped'] > 0, _CLIPPED_NOISE_FACTOR, 1.0)
         return cov * factor[:, None, None]
+
+    def _jacobian(self, u: np.ndarray, v: np.ndarray, height: Any) -> np.ndarray:
+        """Return ``(N, 2, 2)`` ``d(x, y)/d(u, v)`` on the plane ``height`` (0 where not finite)."""
+        if self.mapping is None:
+            return np.broadcast_to(np.eye(2), (len(u), 2, 2)).copy()
+        # One mapping call for the four points (u +- 1/2, v) and (u, v +- 1/2).
+        n = len(u)
+        shift = np.array([[0.5, 0.0], [-0.5, 0.0], [0.0, 0.5], [0.0, -0.5]])
+        x, y = map_points(self.mapping, np.concatenate([u + du for du, _ in shift]),
+                          np.concatenate([v + dv for _, dv in shift]), self.measure_point,
+                          np.tile(np.broadcast_to(np.asarray(height, np.float64), (n,)), 4))
+        x, y = x.reshape(4, n), y.reshape(4, n)
+        jac = np.stack([np.stack([x[0] - x[1], x[2] - x[3]], axis=1),
+                        np.stack([y[0] - y[1], y[2] - y[3]], axis=1)], axis=1)
+        return np.where(np.isfinite(jac), jac, 0.0)         # (N, 2, 2): [dx/du dx/dv; ...]
+
+    # -- scale: every distance and noise relative to the vehicle's footprint -------------
+
+    def blob_footprints(self, blobs: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """
+        Return the footprint size of each blob on the road, in road units.
+
+        The blob's pixel area through the mapping's area scale at its measured
+        point on the road plane, ``f = sqrt(A |det J|)`` with ``J = d(x, y)/d(u,
+        v)`` on z = 0: the side of a square of the blob's road area. It is a
+        vehicle's size as the camera sees it: toy cars and trucks differ by
+        it, and so do their gates, noises and heights. Without a mapping,
+        ``sqrt(A)`` pixels. NaN where the point misses the road.
+
+        Parameters
+        ----------
+        blobs : numpy.ndarray
+            Blob table.
+        u, v : numpy.ndarray
+            Their measured image points.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``(N,)`` footprint sizes.
+
+        """
+        area = blobs['area'].astype(np.float64)
+        if len(blobs) == 0:
+            return np.zeros(0)
+        if self.mapping is None:
+            return np.sqrt(area)
+        x0, y0 = map_points(self.mapping, u, v, 'centroid', 0.0)
+        jac = self._jacobian(np.where(np.isfinite(x0), u, 0.0),
+                             np.where(np.isfinite(y0), v, 0.0), 0.0)
+        det = np.abs(jac[:, 0, 0] * jac[:, 1, 1] - jac[:, 0, 1] * jac[:, 1, 0])
+        size = np.sqrt(area * det)
+        return np.where(np.isfinite(x0) & np.isfinite(y0) & (size > 0), size, np.nan)
+
+    def gate_of(self, footprint: Any) -> Any:
+        """
+        Return the association gate of a footprint size.
+
+        Parameters
+        ----------
+        footprint : float or numpy.ndarray
+            Footprint size(s), road units.
+
+        Returns
+        -------
+        float or numpy.ndarray
+            ``gate`` when set, else ``gate_footprints * footprint``.
+
+        """
+        return self.gate if self.gate > 0.0 else self.gate_footprints * footprint
+
+    def meas_sigma_of(self, footprint: Any) -> Any:
+        """
+        Return the standard deviation of a measured road position.
+
+        Parameters
+        ----------
+        footprint : float or numpy.ndarray
+            Footprint size(s), road units.
+
+        Returns
+        -------
+        float or numpy.ndarray
+            ``meas_noise`` when set, else ``meas_noise_footprints * footprint``.
+
+        """
+        if self.meas_noise > 0.0:
+            return self.meas_noise + 0.0 * np.asarray(footprint, np.float64)
+        return self.meas_noise_footprints * np.asarray(footprint, np.float64)
+
+    def accel_of(self, footprint: float) -> tuple[float, float]:
+        """
+        Return the process noise densities along and across the heading.
+
+        Parameters
+        ----------
+        footprint : float
+            The track's footprint size, road units.
+
+        Returns
+        -------
+        tuple of float
+            ``(q_a, q_l)``: ``accel_noise`` and ``lateral_accel_noise`` when
+            set, else ``accel_noise_footprints * footprint^2`` (units^2/s^3).
+
+        """
+        relative = self.accel_noise_footprints * footprint ** 2
+        along = self.accel_noise if self.accel_noise > 0.0 else relative
+        across = self.lateral_accel_noise if self.lateral_accel_noise > 0.0 else along
+        return along, across
+
+    def height_of(self, footprint: Any) -> Any:
+        """
+        Return the height of the plane the measured point is mapped onto.
+
+        Parameters
+        ----------
+        footprint : float or numpy.ndarray
+            Footprint size(s), road units.
+
+        Returns
+        -------
+        float or numpy.ndarray
+            ``point_height_m`` when set, else ``point_height_footprints *
+            footprint``; 0 for a mapping that knows only the road (a
+            homography) and without a mapping. Used for ``centroid_at_height``.
+
+        """
+        foot = np.asarray(footprint, np.float64)
+        if not self._heights:
+            return np.zeros_like(foot)
+        if self.point_height_m > 0.0:
+            return np.full_like(foot, self.point_height_m)
+        return np.where(np.isfinite(foot), self.point_height_footprints * foot, 0.0)
 
     def _associate(self, blobs: np.ndarray, x: np.ndarray, y: np.ndarray, on_road: np.ndarray,
                    coast_only: set, meas_cov: np.ndarray) -> list[tuple[int, int]]:
@@ -719,7 +909,8 @@ class Tracker:
         inter = _intersection(pred, boxes)
         iou = inter / np.maximum(_area(pred)[:, None] + _area(boxes)[None, :] - inter, 1e-9)
         dist = np.where(on_road[None, :], dist, np.inf)
-        allowed = (dist <= self.gate) | (iou >= max(self.min_iou, 1e-9))
+        gate = np.array([self.gate_of(trk.footprint) for trk in self._tracks])[:, None]
+        allowed = (dist <= gate) | (iou >= max(self.min_iou, 1e-9))
         allowed &= on_road[None, :]
         if self.gate_sigma > 0.0:
             # Mahalanobis gate, d^2 = r^T S^-1 r <= gate_sigma^2 (clipped blobs
@@ -730,7 +921,7 @@ class Tracker:
                     allowed[ti] &= trk.mahalanobis(xf, yf, meas_cov) <= self.gate_sigma
         for ti in coast_only:
             allowed[ti, :] = False
-        cost = np.where(allowed, np.minimum(dist, self.gate) / self.gate
+        cost = np.where(allowed, np.minimum(dist, gate) / gate
                         + self.iou_weight * (1.0 - iou), _FORBIDDEN)
         rows, cols = linear_sum_assignment(cost)
         return [(int(r), int(c)) for r, c in zip(rows, cols) if allowed[r, c]]
