@@ -61,9 +61,6 @@ SEED_ERRORS = {'replica_single': 'dissertation: mean 0.986 %',
                'replica_pair': 'dissertation: 1.34 % and 0.57 %'}
 MIN_FULL_FRAMES = 10
 MIN_HEIGHT_PX = 8.0
-# The live speed (the filtered speed a vehicles table carries) is scored from a
-# track's third frame on: the default tracking.min_hits 3 gives it its id there.
-LIVE_FROM = 2
 # Segmentation of the toy-scale (sub-pixel to 3 px/frame) replicas.
 TOY_FLOOR = 0.1
 TOY_REFINE = 0.3
@@ -163,13 +160,22 @@ def evaluate(name: str, variant: str, truth: dict, report: dict, lane_width: flo
                      'computed': est, 'abs_error': abs(est - true),
                      'pct_error': 100.0 * abs(est - true) / true if true else float('nan'),
                      'measurable': measurable(vehicle)})
-    # Live speed: |filtered speed - true speed| on each published frame of a match.
-    live = []
+    # Live speed, from the frame a track is stable: |published speed - true speed|,
+    # and whether it is within 2 published sigmas; and how long after its first
+    # measured frame a track turns stable.
+    live, within, to_stable = [], [], []
     for i, j in pairs:
         true_at = {f['frame']: f['speed_mps'] for f in truth['vehicles'][i]['frames']}
-        live.extend(abs(p['speed_mps'] - true_at[p['frame']]) * factor
-                    for p in report['vehicles'][j]['trajectory'][LIVE_FROM:]
-                    if p['frame'] in true_at and p['speed_mps'] is not None)
+        points = report['vehicles'][j]['trajectory']
+        for p in points:
+            if p.get('stable') and p['frame'] in true_at and p['speed_mps'] is not None:
+                error = abs(p['speed_mps'] - true_at[p['frame']])
+                live.append(error * factor)
+                within.append(error <= 2.0 * (p.get('speed_sigma_mps') or 0.0))
+        first = next((p['t'] for p in points if p.get('measured')), None)
+        stable = next((p['t'] for p in points if p.get('stable')), None)
+        if first is not None:
+            to_stable.append(float('inf') if stable is None else max(stable - first, 0.0))
     wanted = [v['id'] for v in truth['vehicles'] if measurable(v)]
     found = {r['id'] for r in rows if r['measurable']}
     matched_tracks = {j for _, j in pairs}
@@ -187,6 +193,10 @@ def evaluate(name: str, variant: str, truth: dict, report: dict, lane_width: flo
         'max_pct': float(pct.max()) if pct.size else float('nan'),
         'live_p50': float(np.percentile(live, 50)) if live else float('nan'),
         'live_p95': float(np.percentile(live, 95)) if live else float('nan'),
+        'live_within_2sigma': float(np.mean(within)) if within else float('nan'),
+        'stable_within_1s': (float(np.mean(np.array(to_stable) <= 1.0)) if to_stable
+                             else float('nan')),
+        'to_stable_s_p50': (float(np.median(to_stable)) if to_stable else float('nan')),
     }
     summary['false_rate'] = (summary['false_tracks'] / summary['n_tracks']
                              if summary['n_tracks'] else 0.0)
@@ -235,8 +245,11 @@ def print_table(result: dict) -> None:
           f'mean |error| {result["mean_abs"]:.3f} {unit}, max {result["max_abs"]:.3f} {unit}, '
           f'mean {result["mean_pct"]:.2f} %  '
           f'{SEED_ERRORS.get(result["scene"], "")}')
-    print(f'live speed |error| per published frame: p50 {result["live_p50"]:.2f}, '
-          f'p95 {result["live_p95"]:.2f} {unit}')
+    print(f'live speed |error| per published stable frame: p50 {result["live_p50"]:.2f}, '
+          f'p95 {result["live_p95"]:.2f} {unit}, within 2 sigma '
+          f'{100 * result["live_within_2sigma"]:.0f} %; tracks stable within 1 s of their '
+          f'first measured frame {100 * result["stable_within_1s"]:.0f} % (median '
+          f'{result["to_stable_s_p50"]:.2f} s)')
     print('targets: ' + ', '.join(f'{k}: {"ok" if v else "MISSED"}' for k, v in missed.items()))
 
 

@@ -325,6 +325,14 @@
       # calibration (large along the view in the far field) and added to meas_noise; 0: off.
       # Range [0, 1000].
       meas_noise_px: 0.0
+      # The live speed of a track is stable (vehicles field stable = 1) once its standard deviation
+      # is under this share of the speed (or of one footprint per second for a slow vehicle); it
+      # turns unstable again above 1.5 times that. Range [0.0001, 10].
+      stable_sigma: 0.06
+      # Smoother of the live speed: window (a line fit of the last second of measured positions,
+      # outliers refitted out) or rts (fixed-lag Rauch-Tung-Striebel on the Kalman filter). One of:
+      # window, rts.
+      live_method: window
       # A lost vehicle waits this long, in seconds, for a new track that starts where it would
       # be by then, moving the same way, to continue it (same id, one report entry); it is
       # reported after that. 0: off. Range [0, 60].

@@ -21,7 +21,8 @@ from vspeed_ros.core.flow.lucas_kanade import LucasKanade, LucasKanadePyramid
 from vspeed_ros.core.flow.opencv_methods import Dis, Farneback
 from vspeed_ros.core.text_files import load_yaml_file
 from vspeed_ros.core.tracking import DEFAULT_ACCEL_NOISE_FOOTPRINTS, \
-    DEFAULT_GATE_FOOTPRINTS, DEFAULT_MEAS_NOISE_FOOTPRINTS, DEFAULT_POINT_HEIGHT_FOOTPRINTS
+    DEFAULT_GATE_FOOTPRINTS, DEFAULT_MEAS_NOISE_FOOTPRINTS, DEFAULT_POINT_HEIGHT_FOOTPRINTS, \
+    DEFAULT_STABLE_SIGMA
 
 #: The flow method used when none is chosen.
 DEFAULT_FLOW_METHOD = 'hs_pyramid'
@@ -248,7 +249,7 @@ PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('tracking.gate', 0.0,
               'Largest distance from the predicted position a blob may be '
               'associated at, in road units (metres, or pixels without calibration); '
-              '0: gate_footprints times the track\'s footprint.',
+              "0: gate_footprints times the track's footprint.",
               min=0.0, max=1e6),
     ParamSpec('tracking.gate_footprints', DEFAULT_GATE_FOOTPRINTS,
               "Association gate in footprints (the track's running footprint size on "
@@ -287,6 +288,15 @@ PARAMS: tuple[ParamSpec, ...] = (
               'Kalman measurement noise of the image point, in pixels, mapped to the '
               'road through the calibration (large along the view in the far field) and '
               'added to meas_noise; 0: off.', min=0.0, max=1e3),
+    ParamSpec('tracking.stable_sigma', DEFAULT_STABLE_SIGMA,
+              'The live speed of a track is stable (vehicles field stable = 1) once its '
+              'standard deviation is under this share of the speed (or of one footprint '
+              'per second for a slow vehicle); it turns unstable again above 1.5 times that.',
+              min=1e-4, max=10.0),
+    ParamSpec('tracking.live_method', 'window',
+              'Smoother of the live speed: window (a line fit of the last second of '
+              'measured positions, outliers refitted out) or rts (fixed-lag '
+              'Rauch-Tung-Striebel on the Kalman filter).', choices=('window', 'rts')),
     ParamSpec('tracking.stitch_s', 2.0,
               'A lost vehicle waits this long, in seconds, for a new track that starts '
               'where it would be by then, moving the same way, to continue it (same id, '

@@ -12,8 +12,9 @@ top-level ``units`` / ``stamps`` are additions)::
      "units": "m" | "px", "stamps": {"accepted": int, "duplicate": int, ...},
      "vehicles": [{"id", "first_frame", "last_frame", "n_frames", "first_stamp",
                    "last_stamp", "distance_m", "duration_s", "speed_mps", "speed_kmh",
-                   "heading_deg", "trajectory": [{"frame", "t", "u", "v", "x", "y",
-                   "speed_mps", "measured"}],
+                   "heading_deg", "speed_interval_mps": [low, high] | null,
+                   "trajectory": [{"frame", "t", "u", "v", "x", "y", "speed_mps",
+                                   "speed_sigma_mps", "stable", "measured"}],
                    "speed_path_mps", "speed_fit_mps", "speed_method", "n_measured"}]}
 
 ``distance_m``, ``duration_s``, ``speed_*`` and ``heading_deg`` are over the
@@ -53,10 +54,12 @@ VEHICLE_KEYS = {'id': (int,), 'first_frame': (int,), 'last_frame': (int,),
                 'n_frames': (int,), 'first_stamp': (float, int), 'last_stamp': (float, int),
                 'distance_m': (float, int, None), 'duration_s': (float, int, None),
                 'speed_mps': (float, int, None), 'speed_kmh': (float, int, None),
-                'heading_deg': (float, int, None), 'trajectory': (list,)}
+                'heading_deg': (float, int, None), 'speed_interval_mps': (list, None),
+                'trajectory': (list,)}
 POINT_KEYS = {'frame': (int,), 't': (float, int), 'u': (float, int), 'v': (float, int),
               'x': (float, int, None), 'y': (float, int, None),
-              'speed_mps': (float, int, None)}
+              'speed_mps': (float, int, None), 'speed_sigma_mps': (float, int, None),
+              'stable': (bool,)}
 
 #: Columns of the per-vehicle CSV.
 CSV_COLUMNS = ('id', 'first_frame', 'last_frame', 'n_frames', 'first_stamp', 'last_stamp',
@@ -93,10 +96,13 @@ def vehicle_record(history: TrackHistory, estimate: SpeedEstimate,
     """
     a = history.arrays()
     trajectory = [{'frame': int(f), 't': _num(t, 6), 'u': _num(u, 2), 'v': _num(v, 2),
-                   'x': _num(x), 'y': _num(y), 'speed_mps': _num(s), 'measured': bool(m)}
-                  for f, t, u, v, x, y, s, m in zip(a['frame'], a['t'], a['u'], a['v'],
-                                                    a['x'], a['y'], a['speed'], a['measured'])]
+                   'x': _num(x), 'y': _num(y), 'speed_mps': _num(s),
+                   'speed_sigma_mps': _num(sd), 'stable': bool(st), 'measured': bool(m)}
+                  for f, t, u, v, x, y, s, sd, st, m in zip(
+                      a['frame'], a['t'], a['u'], a['v'], a['x'], a['y'], a['speed'],
+                      a['speed_sigma'], a['stable'], a['measured'])]
     kmh = estimate.speed * MPS_TO_KMH if units == 'm' else float('nan')
+    low, high = estimate.interval
     return {
         'id': int(history.track_id),
         'first_frame': int(a['frame'][0]), 'last_frame': int(a['frame'][-1]),
@@ -105,6 +111,7 @@ def vehicle_record(history: TrackHistory, estimate: SpeedEstimate,
         'distance_m': _num(estimate.distance), 'duration_s': _num(estimate.duration),
         'speed_mps': _num(estimate.speed), 'speed_kmh': _num(kmh),
         'heading_deg': _num(heading_degrees(estimate.heading), 2),
+        'speed_interval_mps': None if not math.isfinite(low + high) else [_num(low), _num(high)],
         'trajectory': trajectory,
         'speed_path_mps': _num(estimate.speed_path), 'speed_fit_mps': _num(estimate.speed_fit),
         'speed_method': estimate.method, 'n_measured': int(estimate.n_measured),
@@ -167,7 +174,7 @@ def _check_keys(obj: Any, keys: Mapping[str, tuple], where: str) -> None:
                 raise ValueError(f'report: {where}.{key} is null')
             continue
         allowed = tuple(t for t in types if t is not None)
-        if isinstance(value, bool) or not isinstance(value, allowed):
+        if (isinstance(value, bool) and bool not in allowed) or not isinstance(value, allowed):
             raise ValueError(f'report: {where}.{key} has type {type(value).__name__}')
 
 

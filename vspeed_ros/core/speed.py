@@ -34,6 +34,9 @@ from scipy.stats import theilslopes
 #: the path estimate, degrees.
 TURN_DEG = 10.0
 
+#: Standard normal quantile of a two-sided 95 % interval.
+INTERVAL_Z = 1.959964
+
 #: The methods of :func:`vehicle_speed`.
 SPEED_METHODS = ('auto', 'fit', 'path')
 
@@ -66,6 +69,9 @@ class SpeedEstimate:
         Number of well-measured frames used.
     first_stamp, last_stamp : float
         Stamps bounding the span (NaN when empty).
+    interval : tuple of float
+        95 % interval ``(low, high)`` of :attr:`speed` (NaN without a speed),
+        from the Theil-Sen slopes' 95 % intervals (:data:`INTERVAL_Z`).
 
     """
 
@@ -79,6 +85,7 @@ class SpeedEstimate:
     n_measured: int
     first_stamp: float
     last_stamp: float
+    interval: tuple = (float('nan'), float('nan'))
 
 
 def vehicle_speed(t: np.ndarray, x: np.ndarray, y: np.ndarray, measured: np.ndarray, *,
@@ -140,16 +147,24 @@ def vehicle_speed(t: np.ndarray, x: np.ndarray, y: np.ndarray, measured: np.ndar
     # Seed eq. 5.7: speed = D / T.
     speed_path = distance / duration
     # Theil-Sen: v = median over i < j of (p_j - p_i) / (t_j - t_i).
-    vx = float(theilslopes(x, t).slope)
-    vy = float(theilslopes(y, t).slope)
+    fit_x, fit_y = theilslopes(x, t), theilslopes(y, t)
+    vx, vy = float(fit_x.slope), float(fit_y.slope)
     speed_fit = math.hypot(vx, vy)
+    # 95 % interval: each slope's interval as +-1.96 sigma, then to first order
+    # sigma_speed^2 = (vx sigma_x)^2 + (vy sigma_y)^2 / |v|^2.
+    sx = (fit_x.high_slope - fit_x.low_slope) / (2.0 * INTERVAL_Z)
+    sy = (fit_y.high_slope - fit_y.low_slope) / (2.0 * INTERVAL_Z)
+    sigma = (math.hypot(vx * sx, vy * sy) / speed_fit if speed_fit > 0.0
+             else math.hypot(sx, sy))
     chosen = method if method != 'auto' else ('path' if _turns(t, x, y) else 'fit')
     if chosen == 'fit':
         speed, heading = speed_fit, math.atan2(vy, vx)
     else:
         speed, heading = speed_path, math.atan2(y[-1] - y[0], x[-1] - x[0])
+    interval = (max(float(speed) - INTERVAL_Z * sigma, 0.0), float(speed) + INTERVAL_Z * sigma)
     return SpeedEstimate(float(speed), float(speed_path), float(speed_fit), chosen,
-                         float(heading), distance, duration, n, float(t[0]), float(t[-1]))
+                         float(heading), distance, duration, n, float(t[0]), float(t[-1]),
+                         interval)
 
 
 def _turns(t: np.ndarray, x: np.ndarray, y: np.ndarray) -> bool:

@@ -31,7 +31,12 @@ BLOB_DTYPE = np.dtype([
 #: ``heading`` direction of motion in
 #: radians counter-clockwise from +x; ``id`` stable track id; ``u, v`` tracked
 #: image point; ``age`` seconds since the track was born; ``distance`` path
-#: length travelled so far; ``measured`` 1 when this frame counts for speed.
+#: length travelled so far; ``measured`` 1 when this frame counts for speed;
+#: ``speed_sigma`` (m/s, px/s without calibration) and ``heading_sigma``
+#: (radians) the standard deviations of ``speed`` and ``heading``; ``stable`` 1
+#: once ``speed_sigma`` is under ``tracking.stable_sigma`` of the speed (read
+#: the speed when it is 1). ``vx, vy`` come from a line fit of the last second
+#: of measured positions (:mod:`vspeed_ros.core.live_speed`).
 VEHICLE_DTYPE = np.dtype([
     ('x', np.float32), ('y', np.float32), ('z', np.float32),
     ('vx', np.float32), ('vy', np.float32),
@@ -40,6 +45,8 @@ VEHICLE_DTYPE = np.dtype([
     ('u', np.float32), ('v', np.float32),
     ('age', np.float32), ('distance', np.float32),
     ('measured', np.uint8),
+    ('speed_sigma', np.float32), ('heading_sigma', np.float32),
+    ('stable', np.uint8),
 ])
 
 

@@ -46,6 +46,8 @@ from typing import Any
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from vspeed_ros.core.live_speed import LIVE_METHODS, live_speed, rts_velocity, \
+    SYSTEMATIC_SHARE, WANDER_S, WINDOW_S, window_velocity
 from vspeed_ros.core.measure_point import DEFAULT_MEASURE_POINT, map_points, measure_points
 from vspeed_ros.core.tables import BLOB_DTYPE, VEHICLE_DTYPE
 
@@ -57,10 +59,11 @@ _INSIDE_SHARE = 0.6
 _CLIPPED_NOISE_FACTOR = 25.0
 # A clipped blob after this many measured frames means the vehicle is leaving.
 _LEAVING_AFTER = 5
-# Live velocity: a line fit over the measured positions of the last second, once it
-# holds this many measured frames (the filter's velocity before).
-_LIVE_WINDOW_S = 1.0
-_LIVE_MIN_FRAMES = 5
+#: Default ``stable_sigma``: a live speed is stable once its sigma is under this
+#: share of the speed (or of one footprint per second, for a slow vehicle).
+DEFAULT_STABLE_SIGMA = 0.06
+# A stable live speed turns unstable only above this many times the threshold.
+_STABLE_HYSTERESIS = 1.5
 # A track's footprint is the median of its last this many blob footprints.
 _FOOTPRINT_FRAMES = 30
 
@@ -106,6 +109,11 @@ class TrackHistory:
     speed, heading : list
         Its norm and direction (radians, counter-clockwise from +x): what
         the vehicles table carried on that frame.
+    speed_sigma, heading_sigma : list
+        Their standard deviations (:mod:`vspeed_ros.core.live_speed`).
+    stable : list of bool
+        True once ``speed_sigma`` is under the tracker's ``stable_sigma``
+        threshold (with hysteresis).
     measured : list of bool
         True where the frame counts for the vehicle's speed: a whole blob,
         not clipped, not merged with another vehicle, not coasting.
@@ -129,6 +137,9 @@ class TrackHistory:
     live_vy: list = field(default_factory=list)
     speed: list = field(default_factory=list)
     heading: list = field(default_factory=list)
+    speed_sigma: list = field(default_factory=list)
+    heading_sigma: list = field(default_factory=list)
+    stable: list = field(default_factory=list)
     measured: list = field(default_factory=list)
     boxes: list = field(default_factory=list)
 
@@ -173,6 +184,7 @@ class TrackHistory:
         out = {item.name: np.asarray(getattr(self, item.name)) for item in fields(self)
                if item.name not in ('track_id', 'boxes')}
         out['measured'] = out['measured'].astype(bool)
+        out['stable'] = out['stable'].astype(bool)
         out['boxes'] = np.asarray(self.boxes, np.float64).reshape(-1, 4)
         return out
 
@@ -198,6 +210,13 @@ class _Track:
         self.last_z = np.asarray(z, np.float64)
         self.distance = 0.0
         self.history = TrackHistory()
+        # Kalman states of the last frames for the smoother:
+        # (stamp, s, P, s', P', F), the prediction s', P' = F s, F P F^T + Q before it.
+        self.kalman: list = []
+        self._pred = (self.s.copy(), self.P.copy(), np.eye(4))
+        self.stable = False
+        # (stamp, speed) of the smoother's recent speeds, for their spread.
+        self.fit_speeds: list = []
         # Footprint sizes of its blobs (road units), whole blobs only once one is seen.
         self.footprints: list[float] = []
         self.whole_footprints = False
@@ -244,6 +263,7 @@ class _Track:
                           [dt ** 2 / 2.0 * accel, dt * accel]])
         self.s = f @ self.s
         self.P = f @ self.P @ f.T + big_q
+        self._pred = (self.s.copy(), self.P.copy(), f)
         self.uv = self.uv + self.uv_vel * dt
         self.box = self.box + np.array([self.uv_vel[0] * dt, self.uv_vel[1] * dt, 0.0, 0.0])
         self.stamp = stamp
@@ -288,34 +308,46 @@ class _Track:
         self.last_stamp = stamp
         self.hits += 1
 
-    def live_velocity(self) -> np.ndarray:
+    def live_velocity(self, method: str, meas_var: float
+                      ) -> tuple[np.ndarray, np.ndarray, bool]:
         """
-        Return the velocity a vehicles table carries now.
+        Return the velocity a vehicles table carries now, and its covariance.
 
-        The least-squares slope of the measured positions over the last
-        :data:`_LIVE_WINDOW_S` seconds, ``v = sum (t - t_mean)(p - p_mean) /
-        sum (t - t_mean)^2`` (x and y apart), once :data:`_LIVE_MIN_FRAMES`
-        measured frames are in the window: it has no memory of the track's
-        start, where the filter's two-point velocity of a far-field blob can
-        be several times the speed. Before that, and while coasting without
-        enough measured frames, the filter's velocity.
+        ``window``: the line fit of the measured positions of the last
+        :data:`~vspeed_ros.core.live_speed.WINDOW_S` seconds
+        (:func:`~vspeed_ros.core.live_speed.window_velocity`); ``rts``: the
+        fixed-lag smoother on the Kalman states of that window. Before the
+        window holds enough measured frames, the filter's velocity and ``P``.
         """
         hist = self.history
         t_now = hist.t[-1]
+        if method == 'rts':
+            recent = [k for k in self.kalman if t_now - k[0] <= WINDOW_S]
+            if len(recent) >= 3 and sum(hist.measured[-len(recent):]) >= 3:
+                v, cov, _ = rts_velocity([(k[1], k[2]) for k in recent],
+                                         [(k[3], k[4]) for k in recent],
+                                         [k[5] for k in recent], t_now,
+                                         [k[0] for k in recent])
+                return v, cov, True
+            return self.s[2:4].copy(), self.P[2:4, 2:4].copy(), False
         picked = []
         for k in range(len(hist) - 1, -1, -1):
-            if t_now - hist.t[k] > _LIVE_WINDOW_S:
+            if t_now - hist.t[k] > WINDOW_S:
                 break
             if hist.measured[k]:
                 picked.append(k)
-        if len(picked) < _LIVE_MIN_FRAMES:
-            return self.s[2:4].copy()
-        t = np.array([hist.t[k] for k in picked])
-        xy = np.array([(hist.x[k], hist.y[k]) for k in picked])
-        dt = t - t.mean()
-        return (dt @ (xy - xy.mean(axis=0))) / (dt @ dt)
+        fit = None
+        if picked:
+            t = np.array([hist.t[k] for k in picked])
+            xy = np.array([(hist.x[k], hist.y[k]) for k in picked])
+            fit = window_velocity(t, xy, meas_var)
+        if fit is None:
+            return self.s[2:4].copy(), self.P[2:4, 2:4].copy(), False
+        return fit[0], fit[1], True
 
-    def record(self, frame: int, stamp: float, z: np.ndarray, measured: bool) -> None:
+    def record(self, frame: int, stamp: float, z: np.ndarray, measured: bool, *,
+               method: str = 'window', meas_var: float = 0.0, accel: float = 0.0,
+               stable_sigma: float = DEFAULT_STABLE_SIGMA) -> None:
         hist = self.history
         if len(hist):
             self.distance += math.hypot(self.s[0] - hist.fx[-1], self.s[1] - hist.fy[-1])
@@ -331,11 +363,45 @@ class _Track:
         hist.vy.append(float(self.s[3]))
         hist.measured.append(bool(measured))
         hist.boxes.append(tuple(float(b) for b in self.box))
-        live = self.live_velocity()
-        hist.live_vx.append(float(live[0]))
-        hist.live_vy.append(float(live[1]))
-        hist.speed.append(math.hypot(live[0], live[1]))
-        hist.heading.append(math.atan2(live[1], live[0]))
+        self.kalman.append((float(stamp), self.s.copy(), self.P.copy()) + self._pred)
+        self._pred = (self.s.copy(), self.P.copy(), np.eye(4))
+        while self.kalman and stamp - self.kalman[0][0] > WINDOW_S:
+            self.kalman.pop(0)
+        velocity, cov, fitted = self.live_velocity(method, meas_var)
+        # Coasting: the velocity is a random walk of density q since the last
+        # measured position, C += q tau I.
+        last = next((k for k in range(len(hist) - 1, -1, -1) if hist.measured[k]), None)
+        tau = 0.0 if last is None else stamp - hist.t[last]
+        if last is None:
+            tau = stamp - hist.t[0]
+        live = live_speed(velocity, cov + accel * tau * np.eye(2))
+        # The fit's sigma knows the position noise of the window only; the speed
+        # also wanders from window to window (a blob growing as the vehicle nears)
+        # and has a systematic part (calibration, measured point): their variances
+        # add, the wander as the spread of the smoother's speeds of the last
+        # WANDER_S seconds, the systematic part SYSTEMATIC_SHARE of the speed.
+        if fitted and measured:
+            self.fit_speeds.append((float(stamp), live.speed))
+        self.fit_speeds = [(t, v) for t, v in self.fit_speeds if stamp - t <= WANDER_S]
+        recent = [v for _, v in self.fit_speeds]
+        wander = float(np.std(recent)) if len(recent) >= 3 else 0.0
+        speed_sigma = math.sqrt(live.speed_sigma ** 2 + wander ** 2
+                                + (SYSTEMATIC_SHARE * live.speed) ** 2)
+        # Stable once sigma < stable_sigma max(speed, one footprint per second);
+        # unstable again only above _STABLE_HYSTERESIS times that.
+        footprint = self.footprint if self.footprints else 0.0
+        threshold = stable_sigma * max(live.speed, footprint)
+        if self.stable:
+            self.stable = speed_sigma <= _STABLE_HYSTERESIS * threshold
+        else:
+            self.stable = speed_sigma < threshold and sum(hist.measured) >= 5
+        hist.live_vx.append(live.vx)
+        hist.live_vy.append(live.vy)
+        hist.speed.append(live.speed)
+        hist.heading.append(live.heading)
+        hist.speed_sigma.append(speed_sigma)
+        hist.heading_sigma.append(live.heading_sigma)
+        hist.stable.append(bool(self.stable))
 
 
 def _maps_heights(mapping: Any) -> bool:
@@ -440,6 +506,19 @@ class Tracker:
         Image noise of a measured point, pixels, added to ``meas_noise``
         through the mapping's Jacobian (anisotropic: large along the view in
         the far field); 0 turns it off.
+    gate_footprints, meas_noise_footprints : float
+        ``gate`` and ``meas_noise`` in footprints (the track's running
+        footprint size, :meth:`blob_footprints`) when those are 0.
+    accel_noise_footprints : float
+        ``accel_noise`` in footprints^2 / s^3 when it is 0.
+    point_height_footprints : float
+        ``point_height_m`` in footprints when it is 0.
+    stable_sigma : float
+        A live speed is stable once its sigma is under this share of
+        ``max(speed, one footprint per second)``.
+    live_method : str
+        The live speed's smoother, ``'window'`` or ``'rts'``
+        (:mod:`vspeed_ros.core.live_speed`).
     stitch_s : float
         Seconds a dead confirmed track waits for a new track to continue it
         (step 6 above) before it is reported; 0 turns stitching off.
@@ -455,7 +534,8 @@ class Tracker:
                  gate_footprints: float = DEFAULT_GATE_FOOTPRINTS,
                  meas_noise_footprints: float = DEFAULT_MEAS_NOISE_FOOTPRINTS,
                  accel_noise_footprints: float = DEFAULT_ACCEL_NOISE_FOOTPRINTS,
-                 point_height_footprints: float = DEFAULT_POINT_HEIGHT_FOOTPRINTS) -> None:
+                 point_height_footprints: float = DEFAULT_POINT_HEIGHT_FOOTPRINTS,
+                 stable_sigma: float = DEFAULT_STABLE_SIGMA, live_method: str = 'window') -> None:
         lateral = accel_noise if lateral_accel_noise is None else lateral_accel_noise
         if (min_hits < 1 or max_coast_s < 0 or gate < 0 or meas_noise < 0 or accel_noise < 0
                 or lateral < 0 or gate_sigma < 0 or meas_noise_px < 0 or stitch_s < 0
@@ -467,6 +547,11 @@ class Tracker:
                              'gate_footprints, meas_noise_footprints, '
                              'accel_noise_footprints > 0 are required')
         measure_points(np.zeros(0, BLOB_DTYPE), measure_point)   # checks the name
+        if live_method not in LIVE_METHODS or not stable_sigma > 0.0:
+            raise ValueError(f'Tracker: live_method must be one of {", ".join(LIVE_METHODS)} '
+                             f'(got {live_method!r}) and stable_sigma > 0 (got {stable_sigma})')
+        self.live_method = live_method
+        self.stable_sigma = float(stable_sigma)
         self.mapping = mapping
         self.measure_point = measure_point
         self.point_height_m = float(point_height_m)
@@ -572,33 +657,35 @@ class Tracker:
         blobs, coast_only, consumed = self._split_merge(blobs)
         u, v = measure_points(blobs, self.measure_point)
         foot = self.blob_footprints(blobs, u, v)
-        x, y = map_points(self.mapping, u, v, self.measure_point, self.height_of(foot))
+        height = self.height_of(foot)
+        x, y = map_points(self.mapping, u, v, self.measure_point, height)
         on_road = np.isfinite(x) & np.isfinite(y) & np.isfinite(foot)
-        meas_cov = self._meas_cov(blobs, u, v, on_road, foot)
-        pairs = self._associate(blobs, x, y, on_road, coast_only, meas_cov)
+        meas_cov = self._meas_cov(blobs, u, v, on_road, foot, height)
+        pairs = self._associate(blobs, x, y, on_road, coast_only, meas_cov, foot)
         assigned_blobs = set()
         for ti, bi in pairs:
             trk = self._tracks[ti]
             assigned_blobs.add(bi)
             clipped = bool(blobs['clipped'][bi])
             trk.add_footprint(foot[bi], clipped)
-            # The measurement on the plane of the track's own footprint (not the blob's).
+            # The measurement on the plane of the track's own height (not the blob's).
             one = slice(bi, bi + 1)
             size = np.array([trk.footprint])
-            xt, yt = map_points(self.mapping, u[one], v[one], self.measure_point,
-                                self.height_of(size))
+            track_height = self.height_of(size)
+            xt, yt = map_points(self.mapping, u[one], v[one], self.measure_point, track_height)
             z = np.array([xt[0], yt[0]]) if np.isfinite(xt[0] + yt[0]) else \
                 np.array([x[bi], y[bi]])
             box = np.array([blobs['x0'][bi], blobs['y0'][bi], blobs['w'][bi], blobs['h'][bi]],
                            np.float64)
-            cov = self._meas_cov(blobs[one], u[one], v[one], on_road[one], size)[0]
+            cov = self._meas_cov(blobs[one], u[one], v[one], on_road[one], size,
+                                 track_height)[0]
             trk.update(z, np.array([u[bi], v[bi]]), box, stamp, cov)
             if not trk.confirmed and trk.hits >= self.min_hits and not self._stitch(trk):
                 trk.history.track_id = self._next_id
                 self._next_id += 1
             if clipped and sum(trk.history.measured) >= _LEAVING_AFTER:
                 trk.leaving = True
-            trk.record(frame_index, stamp, z, measured=not (clipped or trk.leaving))
+            self._record(trk, frame_index, stamp, z, not (clipped or trk.leaving))
         survivors = []
         assigned_tracks = {ti for ti, _ in pairs}
         for ti in coast_only | self._hidden(blobs, assigned_tracks):
@@ -609,7 +696,7 @@ class Tracker:
                 trk.seen_stamp = stamp
                 survivors.append(trk)
             elif trk.confirmed and stamp - trk.seen_stamp <= self.max_coast_s:
-                trk.record(frame_index, stamp, trk.s[:2], measured=False)
+                self._record(trk, frame_index, stamp, trk.s[:2], False)
                 survivors.append(trk)
             else:
                 self._end(trk)
@@ -627,12 +714,21 @@ class Tracker:
             if self.min_hits <= 1:
                 trk.history.track_id = self._next_id
                 self._next_id += 1
-            trk.record(frame_index, stamp, np.array([x[bi], y[bi]]),
-                       measured=not bool(blobs['clipped'][bi]))
+            self._record(trk, frame_index, stamp, np.array([x[bi], y[bi]]),
+                         not bool(blobs['clipped'][bi]))
             self._tracks.append(trk)
         return self._vehicle_table()
 
     # -- steps ------------------------------------------------------------------------
+
+    def _record(self, trk: _Track, frame: int, stamp: float, z: np.ndarray,
+                measured: bool) -> None:
+        """Record a track's frame with its live speed at the track's own scale."""
+        footprint = trk.footprint if trk.footprints else float('nan')
+        sigma = float(self.meas_sigma_of(footprint)) if math.isfinite(footprint) else 0.0
+        accel = self.accel_of(footprint)[0] if math.isfinite(footprint) else 0.0
+        trk.record(frame, stamp, z, measured, method=self.live_method,
+                   meas_var=sigma ** 2, accel=accel, stable_sigma=self.stable_sigma)
 
     def _end(self, trk: _Track) -> None:
         if not trk.confirmed:
@@ -741,15 +837,15 @@ class Tracker:
         return blobs, coast_only, consumed
 
     def _meas_cov(self, blobs: np.ndarray, u: np.ndarray, v: np.ndarray,
-                  on_road: np.ndarray, footprint: np.ndarray) -> np.ndarray:
+                  on_road: np.ndarray, footprint: np.ndarray, height: Any = 0.0) -> np.ndarray:
         """
         Return the ``(N, 2, 2)`` measurement covariances ``R`` of the blobs' road points.
 
         ``R = r^2 I + s^2 J J^T``: ``r`` the standard deviation of a road
         position (:meth:`meas_sigma_of` the footprint), ``s`` =
         ``meas_noise_px`` (pixels) through ``J = d(x, y)/d(u, v)`` of the
-        mapping at the point (central differences at +-1/2 px): a pixel of
-        the far field spans metres along the view. Times
+        mapping at the point on the plane ``height`` (central differences at
+        +-1/2 px): a pixel of the far field spans metres along the view. Times
         ``_CLIPPED_NOISE_FACTOR`` for clipped blobs.
         """
         n = len(blobs)
@@ -757,14 +853,13 @@ class Tracker:
         sigma = np.where(np.isfinite(footprint), self.meas_sigma_of(footprint), 0.0)
         cov[:, 0, 0] = cov[:, 1, 1] = sigma ** 2
         if self.meas_noise_px > 0.0 and self.mapping is not None and n:
-            jac = self._jacobian(np.where(on_road, u, 0.0), np.where(on_road, v, 0.0),
-                                 self.height_of(footprint))
+            jac = self._jacobian(np.where(on_road, u, 0.0), np.where(on_road, v, 0.0), height)
             cov += self.meas_noise_px ** 2 * jac @ np.transpose(jac, (0, 2, 1))
         factor = np.where(blobs['clipped'] > 0, _CLIPPED_NOISE_FACTOR, 1.0)
         return cov * factor[:, None, None]
 
     def _jacobian(self, u: np.ndarray, v: np.ndarray, height: Any) -> np.ndarray:
-        """Return ``(N, 2, 2)`` ``d(x, y)/d(u, v)`` on the plane ``height`` (0 where not finite)."""
+        """Return ``(N, 2, 2)`` ``d(x, y)/d(u, v)`` on the plane ``height`` (0 if not finite)."""
         if self.mapping is None:
             return np.broadcast_to(np.eye(2), (len(u), 2, 2)).copy()
         # One mapping call for the four points (u +- 1/2, v) and (u, v +- 1/2).
@@ -787,9 +882,10 @@ class Tracker:
         The blob's pixel area through the mapping's area scale at its measured
         point on the road plane, ``f = sqrt(A |det J|)`` with ``J = d(x, y)/d(u,
         v)`` on z = 0: the side of a square of the blob's road area. It is a
-        vehicle's size as the camera sees it: toy cars and trucks differ by
-        it, and so do their gates, noises and heights. Without a mapping,
-        ``sqrt(A)`` pixels. NaN where the point misses the road.
+        vehicle's size as the camera sees it (flow spill included): toy cars
+        and trucks differ by it, and so do their gates, noises and centroid
+        heights. Without a mapping, ``sqrt(A)`` pixels. NaN where the point
+        misses the road.
 
         Parameters
         ----------
@@ -804,17 +900,17 @@ class Tracker:
             ``(N,)`` footprint sizes.
 
         """
-        area = blobs['area'].astype(np.float64)
         if len(blobs) == 0:
             return np.zeros(0)
+        area = blobs['area'].astype(np.float64)
         if self.mapping is None:
             return np.sqrt(area)
         x0, y0 = map_points(self.mapping, u, v, 'centroid', 0.0)
-        jac = self._jacobian(np.where(np.isfinite(x0), u, 0.0),
-                             np.where(np.isfinite(y0), v, 0.0), 0.0)
+        ok = np.isfinite(x0) & np.isfinite(y0)
+        jac = self._jacobian(np.where(ok, u, 0.0), np.where(ok, v, 0.0), 0.0)
         det = np.abs(jac[:, 0, 0] * jac[:, 1, 1] - jac[:, 0, 1] * jac[:, 1, 0])
         size = np.sqrt(area * det)
-        return np.where(np.isfinite(x0) & np.isfinite(y0) & (size > 0), size, np.nan)
+        return np.where(ok & (size > 0), size, np.nan)
 
     def gate_of(self, footprint: Any) -> Any:
         """
@@ -890,15 +986,16 @@ class Tracker:
             homography) and without a mapping. Used for ``centroid_at_height``.
 
         """
-        foot = np.asarray(footprint, np.float64)
+        value = np.asarray(footprint, np.float64)
         if not self._heights:
-            return np.zeros_like(foot)
+            return np.zeros_like(value)
         if self.point_height_m > 0.0:
-            return np.full_like(foot, self.point_height_m)
-        return np.where(np.isfinite(foot), self.point_height_footprints * foot, 0.0)
+            return np.full_like(value, self.point_height_m)
+        return np.where(np.isfinite(value), self.point_height_footprints * value, 0.0)
 
     def _associate(self, blobs: np.ndarray, x: np.ndarray, y: np.ndarray, on_road: np.ndarray,
-                   coast_only: set, meas_cov: np.ndarray) -> list[tuple[int, int]]:
+                   coast_only: set, meas_cov: np.ndarray, foot: np.ndarray
+                   ) -> list[tuple[int, int]]:
         """Return (track index, blob index) pairs of the Hungarian assignment."""
         if not self._tracks or len(blobs) == 0:
             return []
@@ -921,7 +1018,13 @@ class Tracker:
                     allowed[ti] &= trk.mahalanobis(xf, yf, meas_cov) <= self.gate_sigma
         for ti in coast_only:
             allowed[ti, :] = False
-        cost = np.where(allowed, np.minimum(dist, gate) / gate
+        # Distances in units of each blob's own gate: tracks competing for one
+        # blob compare on one scale, whatever their own gates.
+        if self.gate > 0.0:
+            scale = np.full(len(blobs), self.gate)
+        else:
+            scale = np.where(np.isfinite(foot) & (foot > 0), self.gate_of(foot), 1.0)
+        cost = np.where(allowed, np.minimum(dist / scale[None, :], 1.0)
                         + self.iou_weight * (1.0 - iou), _FORBIDDEN)
         rows, cols = linear_sum_assignment(cost)
         return [(int(r), int(c)) for r, c in zip(rows, cols) if allowed[r, c]]
@@ -969,4 +1072,7 @@ class Tracker:
             row['age'] = hist.t[-1] - trk.birth_stamp
             row['distance'] = trk.distance
             row['measured'] = int(hist.measured[-1])
+            row['speed_sigma'] = hist.speed_sigma[-1]
+            row['heading_sigma'] = hist.heading_sigma[-1]
+            row['stable'] = int(hist.stable[-1])
         return table

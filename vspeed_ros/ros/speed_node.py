@@ -496,17 +496,20 @@ def vehicle_line(entry: dict[str, Any], units: str) -> str:
     Returns
     -------
     str
-        Id, speed, heading, distance, duration and frames.
+        Id, speed with its 95 % interval, heading, distance, duration and frames.
 
     """
     def num(value: Any, spec: str) -> str:
         return '-' if value is None else format(value, spec)
 
+    interval = entry.get('speed_interval_mps') or (None, None)
+    within = f'95 % {num(interval[0], ".2f")}-{num(interval[1], ".2f")}'
     if units == 'm':
-        speed = f'{num(entry["speed_kmh"], ".1f")} km/h ({num(entry["speed_mps"], ".2f")} m/s)'
+        speed = (f'{num(entry["speed_kmh"], ".1f")} km/h ({num(entry["speed_mps"], ".2f")} m/s, '
+                 f'{within} m/s)')
         distance = f'{num(entry["distance_m"], ".1f")} m'
     else:
-        speed = f'{num(entry["speed_mps"], ".1f")} px/s'
+        speed = f'{num(entry["speed_mps"], ".1f")} px/s ({within} px/s)'
         distance = f'{num(entry["distance_m"], ".1f")} px'
     return (f'vehicle {entry["id"]}: {speed}, heading {num(entry["heading_deg"], ".1f")} deg, '
             f'{distance} in {num(entry["duration_s"], ".2f")} s, frames '
