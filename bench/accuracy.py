@@ -22,7 +22,11 @@ found, mean <= 0.5 %, none over 1.5 %; the others, recall >= 95 %, false
 tracks <= 5 %, mean |error| <= 1.0 km/h, max <= 3 km/h. The dissertation's
 own errors are printed beside the replicas (single vehicle: mean 0.986 %;
 two vehicles: 1.34 % and 0.57 %). A vehicle is *measurable* when it is fully
-inside the image, at least 8 px tall, for 10 frames or more. Results are
+inside the image, at least 8 px tall, for 10 frames or more. The live speed
+(what ``vehicles`` published, the report's trajectory points) is scored on
+every frame from the one a matched track turns ``stable``: |error| p50 and
+p95, the share of those frames within 2 published sigmas, and the share of
+tracks stable within 1 s of their first measured frame. Results are
 also written to ``DIR/accuracy.json``. ``--roi`` restricts the blobs to the
 road region ``simulate`` writes (``roi.yaml``, ``blobs.roi``), as a real
 deployment sets ``blobs.roi`` to its road.
@@ -444,7 +448,7 @@ def main() -> int:
                         help="presets to run (default: the suite's)")
     parser.add_argument('--suite', choices=sorted(SUITES), default='issue',
                         help='named set of scenes and its targets: issue (default; the '
-                             "issue's scenes, toy-scale parameters for the replicas) or "
+                             "issue's scenes, toy-scale segmentation for the replicas) or "
                              'robust (the disturbances of a real camera, default parameters '
                              'only)')
     parser.add_argument('--out', type=Path, default=Path('out/accuracy'),

@@ -18,12 +18,11 @@ def estimated(tmp_path_factory: pytest.TempPathFactory) -> dict:
     out = tmp_path_factory.mktemp('replica_estimate')
     assert simulate_main([RUN, '-o', str(out)]) == 0
     report = out / 'report.json'
-    # The measured point is the centroid at half the toy's height (0.065 m).
-    params = out / 'params.yaml'
-    params.write_text('/**:\n  ros__parameters:\n    tracking: {point_height_m: 0.0325}\n')
+    # The defaults: the tracker's gate, noises and centroid height follow the
+    # toy's own footprint, with no parameter file.
     assert estimate_main([str(out / 'video.avi'), '--calibration',
                           str(out / 'calibration_extrinsics.yaml'), '--report', str(report),
-                          '--params', str(params), '--quiet']) == 0
+                          '--quiet']) == 0
     return json.loads(Path(report).read_text())
 
 
@@ -34,3 +33,15 @@ def test_replica_run_meets_the_issue_target(estimated: dict) -> None:
     assert abs((vehicle['heading_deg'] + 180.0) % 360.0 - 180.0) < 5.0
     # Issue 6 target for a replica vehicle: no error over 1.5 %.
     assert vehicle['speed_mps'] == pytest.approx(TRUE_MPS, rel=0.015)
+    low, high = vehicle['speed_interval_mps']
+    assert low < vehicle['speed_mps'] < high
+
+
+def test_replica_live_speed_turns_stable(estimated: dict) -> None:
+    vehicle, = [v for v in estimated['vehicles'] if v['speed_mps'] is not None]
+    stable = [p for p in vehicle['trajectory'] if p['stable']]
+    assert stable, 'the live speed never turned stable'
+    # From its stable frame on, the live speed is within 2 sigma of the truth
+    # on most frames (a uniform toy, rendered with exact truth).
+    within = [abs(p['speed_mps'] - TRUE_MPS) <= 2.0 * p['speed_sigma_mps'] for p in stable]
+    assert sum(within) >= 0.8 * len(within)
