@@ -22,7 +22,11 @@ found, mean <= 0.5 %, none over 1.5 %; the others, recall >= 95 %, false
 tracks <= 5 %, mean |error| <= 1.0 km/h, max <= 3 km/h. The dissertation's
 own errors are printed beside the replicas (single vehicle: mean 0.986 %;
 two vehicles: 1.34 % and 0.57 %). A vehicle is *measurable* when it is fully
-inside the image, at least 8 px tall, for 10 frames or more. Results are
+inside the image, at least 8 px tall, for 10 frames or more. The live speed
+(what ``vehicles`` published, the report's trajectory points) is scored on
+every frame from the one a matched track turns ``stable``: |error| p50 and
+p95, the share of those frames within 2 published sigmas, and the share of
+tracks stable within 1 s of their first measured frame. Results are
 also written to ``DIR/accuracy.json``. ``--roi`` restricts the blobs to the
 road region ``simulate`` writes (``roi.yaml``, ``blobs.roi``), as a real
 deployment sets ``blobs.roi`` to its road.
@@ -61,15 +65,9 @@ SEED_ERRORS = {'replica_single': 'dissertation: mean 0.986 %',
                'replica_pair': 'dissertation: 1.34 % and 0.57 %'}
 MIN_FULL_FRAMES = 10
 MIN_HEIGHT_PX = 8.0
-# The live speed (the filtered speed a vehicles table carries) is scored from a
-# track's third frame on: the default tracking.min_hits 3 gives it its id there.
-LIVE_FROM = 2
 # Segmentation of the toy-scale (sub-pixel to 3 px/frame) replicas.
 TOY_FLOOR = 0.1
 TOY_REFINE = 0.3
-# Length of a car (the tracking defaults' world) in toy-car lengths: the toys are
-# 1:20 models (0.20 m against 4.4 m long, 0.065 m against 1.45 m high).
-TOY_SCALE = 0.05
 
 
 def measurable(vehicle: dict) -> bool:
@@ -166,13 +164,22 @@ def evaluate(name: str, variant: str, truth: dict, report: dict, lane_width: flo
                      'computed': est, 'abs_error': abs(est - true),
                      'pct_error': 100.0 * abs(est - true) / true if true else float('nan'),
                      'measurable': measurable(vehicle)})
-    # Live speed: |filtered speed - true speed| on each published frame of a match.
-    live = []
+    # Live speed, from the frame a track is stable: |published speed - true speed|,
+    # and whether it is within 2 published sigmas; and how long after its first
+    # measured frame a track turns stable.
+    live, within, to_stable = [], [], []
     for i, j in pairs:
         true_at = {f['frame']: f['speed_mps'] for f in truth['vehicles'][i]['frames']}
-        live.extend(abs(p['speed_mps'] - true_at[p['frame']]) * factor
-                    for p in report['vehicles'][j]['trajectory'][LIVE_FROM:]
-                    if p['frame'] in true_at and p['speed_mps'] is not None)
+        points = report['vehicles'][j]['trajectory']
+        for p in points:
+            if p.get('stable') and p['frame'] in true_at and p['speed_mps'] is not None:
+                error = abs(p['speed_mps'] - true_at[p['frame']])
+                live.append(error * factor)
+                within.append(error <= 2.0 * (p.get('speed_sigma_mps') or 0.0))
+        first = next((p['t'] for p in points if p.get('measured')), None)
+        stable = next((p['t'] for p in points if p.get('stable')), None)
+        if first is not None:
+            to_stable.append(float('inf') if stable is None else max(stable - first, 0.0))
     wanted = [v['id'] for v in truth['vehicles'] if measurable(v)]
     found = {r['id'] for r in rows if r['measurable']}
     matched_tracks = {j for _, j in pairs}
@@ -190,6 +197,10 @@ def evaluate(name: str, variant: str, truth: dict, report: dict, lane_width: flo
         'max_pct': float(pct.max()) if pct.size else float('nan'),
         'live_p50': float(np.percentile(live, 50)) if live else float('nan'),
         'live_p95': float(np.percentile(live, 95)) if live else float('nan'),
+        'live_within_2sigma': float(np.mean(within)) if within else float('nan'),
+        'stable_within_1s': (float(np.mean(np.array(to_stable) <= 1.0)) if to_stable
+                             else float('nan')),
+        'to_stable_s_p50': (float(np.median(to_stable)) if to_stable else float('nan')),
     }
     summary['false_rate'] = (summary['false_tracks'] / summary['n_tracks']
                              if summary['n_tracks'] else 0.0)
@@ -238,8 +249,11 @@ def print_table(result: dict) -> None:
           f'mean |error| {result["mean_abs"]:.3f} {unit}, max {result["max_abs"]:.3f} {unit}, '
           f'mean {result["mean_pct"]:.2f} %  '
           f'{SEED_ERRORS.get(result["scene"], "")}')
-    print(f'live speed |error| per published frame: p50 {result["live_p50"]:.2f}, '
-          f'p95 {result["live_p95"]:.2f} {unit}')
+    print(f'live speed |error| per published stable frame: p50 {result["live_p50"]:.2f}, '
+          f'p95 {result["live_p95"]:.2f} {unit}, within 2 sigma '
+          f'{100 * result["live_within_2sigma"]:.0f} %; tracks stable within 1 s of their '
+          f'first measured frame {100 * result["stable_within_1s"]:.0f} % (median '
+          f'{result["to_stable_s_p50"]:.2f} s)')
     print('targets: ' + ', '.join(f'{k}: {"ok" if v else "MISSED"}' for k, v in missed.items()))
 
 
@@ -267,20 +281,16 @@ def print_summary(results: list) -> None:
 
 def write_scale_params(scene: object, path: Path) -> Path | None:
     """
-    Write estimate parameters for a toy-scale scene (the replicas).
+    Write the segmentation parameters of a toy-scale scene (the replicas).
 
-    ``tracking.point_height_m`` (the height of a blob centroid above the
-    road, 0.7 m by default for cars) is set to half the toy car's height, as
-    a user measuring toy cars would set it. The toy cars move 0.4-3 px per
-    frame, so the absolute floor of the threshold is lowered to
+    The tracker needs none: its gate, noises and centroid height follow each
+    track's measured footprint (``tracking.*_footprints``), so the toys run on
+    its defaults. The segmentation's threshold floor is in (px/frame)^2: the
+    toy cars move 0.4-3 px per frame, so it is lowered to
     ``segmentation.floor: 0.1`` ((0.32 px/frame)^2; the default 0.25 loses
     the 5.6 cm/s car) and each blob is tightened at 0.3 of its peak flow
     (``segmentation.refine_fraction``), which removes the spill that a lower
-    floor lets in around the fast cars. The tracking distances are those of
-    the car world scaled to the toys' 1:20 (``TOY_SCALE``): ``gate`` 5 m ->
-    0.25 m and ``meas_noise`` 0.2 m -> 0.01 m, and the acceleration noise
-    densities (m^2/s^3) by its square; with the car-world 5 m gate the track
-    of a toy leaving the view jumps onto the other toy's blob 0.4 m away.
+    floor lets in around the fast cars.
 
     Parameters
     ----------
@@ -298,17 +308,7 @@ def write_scale_params(scene: object, path: Path) -> Path | None:
     heights = [v.size[2] for v in scene.vehicles]
     if max(heights) > 0.5:
         return None
-    height = 0.5 * float(np.median(heights))
-    defaults = default_params()
-    tracking = {'point_height_m': height}
-    for name, power in (('gate', 1), ('meas_noise', 1), ('accel_noise', 2),
-                        ('lateral_accel_noise', 2)):
-        tracking[name] = defaults[f'tracking.{name}'] * TOY_SCALE ** power
-    # Fixed-point with a decimal point: ROS takes '5.' as a double, never '5' or '1e-05'.
-    lines = ''.join(f"      {name}: {f'{value:.6f}'.rstrip('0')}\n"
-                    for name, value in tracking.items())
-    path.write_text(f'/**:\n  ros__parameters:\n    tracking:\n{lines}'
-                    f'    segmentation:\n      floor: {TOY_FLOOR}\n'
+    path.write_text(f'/**:\n  ros__parameters:\n    segmentation:\n      floor: {TOY_FLOOR}\n'
                     f'      refine_fraction: {TOY_REFINE}\n')
     return path
 
@@ -448,7 +448,7 @@ def main() -> int:
                         help="presets to run (default: the suite's)")
     parser.add_argument('--suite', choices=sorted(SUITES), default='issue',
                         help='named set of scenes and its targets: issue (default; the '
-                             "issue's scenes, toy-scale parameters for the replicas) or "
+                             "issue's scenes, toy-scale segmentation for the replicas) or "
                              'robust (the disturbances of a real camera, default parameters '
                              'only)')
     parser.add_argument('--out', type=Path, default=Path('out/accuracy'),
