@@ -5,13 +5,22 @@ Every source yields :class:`vspeed_ros.core.frame.Frame` objects with a
 strictly increasing ``stamp`` and ``index`` and never yields the same frame
 twice. Time stamps:
 
-- video file: the presentation time of the frame (``CAP_PROP_POS_MSEC``) when
-  it is valid (finite, non-negative, increasing), else ``index / fps``; when
-  looping, each pass is shifted by the duration of the previous passes.
+- video file: the presentation time of the frame (PyAV: ``pts * time_base``
+  of the stream, decode times for AVI, which stores none; OpenCV:
+  ``CAP_PROP_POS_MSEC``) when it is valid (finite, non-negative,
+  increasing), else ``index / fps``; when looping, each pass is shifted by
+  the duration of the previous passes.
 - image directory or glob: ``index / fps`` (files in natural sort order).
 - V4L2 device and RTSP/HTTP stream: the capture time (``time.time()`` when
   the read returned), since a live camera's own clock is not comparable
   across reconnects.
+
+Video files and streams are decoded in a child process
+(:mod:`vspeed_ros.core.decoder`), by PyAV or, as a fallback, OpenCV, so a
+decoder that crashes on a bad input cannot take this process with it: a file
+ends with a :class:`~vspeed_ros.core.decoder.DecoderCrash` naming the frame,
+a stream reconnects. V4L2 devices and image folders are read by OpenCV in
+this process.
 
 Live sources reconnect with exponential backoff when the stream goes down;
 while they are down, :attr:`FrameSource.connected` is False. Errors are
@@ -30,6 +39,8 @@ from typing import Any
 import cv2
 import numpy as np
 
+from vspeed_ros.core.decoder import BACKENDS, DecoderError, DecoderProcess, \
+    RTSP_TRANSPORTS, SourceError
 from vspeed_ros.core.frame import Frame
 
 #: File name suffixes read as images by :class:`ImageSequenceSource`.
@@ -42,10 +53,6 @@ STREAM_SCHEMES = ('rtsp', 'rtsps', 'rtmp', 'http', 'https', 'udp', 'tcp', 'srt')
 DEFAULT_FPS = 30.0
 #: Largest frame (width * height) a source yields unless told otherwise.
 DEFAULT_MAX_PIXELS = 50_000_000
-
-
-class SourceError(ValueError):
-    """A source that cannot be opened or read; the message names the source."""
 
 
 class FrameSource:
@@ -209,7 +216,12 @@ def _check_range(name: str, start_frame: int, end_frame: int) -> None:
 
 class VideoFileSource(FrameSource):
     """
-    Frames of a video file (any format OpenCV/FFmpeg reads).
+    Frames of a video file, decoded in a child process (see :mod:`.decoder`).
+
+    A decoder that crashes on a bad file takes only its child process with
+    it: the iteration raises :class:`~vspeed_ros.core.decoder.DecoderCrash`
+    (a :class:`SourceError`) naming the file, the frame and the signal, after
+    every frame before it was yielded.
 
     Parameters
     ----------
@@ -226,40 +238,73 @@ class VideoFileSource(FrameSource):
         :data:`DEFAULT_FPS` when the header has none).
     max_pixels : int, optional
         Larger frames are dropped and counted.
+    decoder : str, optional
+        ``'pyav'`` (PyAV, the default) or ``'opencv'`` (``cv2.VideoCapture``,
+        the fallback); both run in the child process.
+
+    Attributes
+    ----------
+    frame_count : int
+        Frames the header announces (0 when it does not say).
 
     Raises
     ------
     SourceError
-        Missing file, a file OpenCV cannot open or that has no frames, or a
-        bad frame range.
+        Missing file, a file the decoder cannot open or that has no frames,
+        a bad frame range or decoder, or a decoder crash while probing.
 
     """
 
     def __init__(self, path: str | Path, *, loop: bool = False, start_frame: int = 0,
                  end_frame: int = -1, fps: float = 0.0,
-                 max_pixels: int = DEFAULT_MAX_PIXELS) -> None:
+                 max_pixels: int = DEFAULT_MAX_PIXELS, decoder: str = 'pyav') -> None:
         super().__init__(str(path), max_pixels=max_pixels)
         _check_range(self.name, start_frame, end_frame)
+        if decoder not in BACKENDS:
+            raise SourceError(f'video file {path}: decoder must be one of '
+                              f'{", ".join(BACKENDS)}, got {decoder!r}')
         if not Path(path).is_file():
             raise SourceError(f'video file {path}: no such file')
-        capture = cv2.VideoCapture(str(path))
+        self.path = Path(path)
+        self.decoder = decoder
+        self.loop = loop
+        self.start_frame = start_frame
+        self.end_frame = end_frame
+        # Probe: open the file and decode up to its first frame; the first pass
+        # goes on from there (one child process, not two).
+        process = self._start()
         try:
-            if not capture.isOpened():
-                raise SourceError(f'video file {path}: OpenCV cannot open it (not a video?)')
-            header_fps = capture.get(cv2.CAP_PROP_FPS)
-            ok, _ = capture.read()
-            if not ok:
-                raise SourceError(f'video file {path}: has no readable frames')
-        finally:
-            capture.release()
+            header = process.open()
+            first = process.read()
+        except BaseException:
+            process.close()
+            raise
+        if first is None:
+            process.close()
+            if start_frame > 0 and not process.end_message:
+                raise SourceError(f'video file {path}: start_frame {start_frame} is beyond '
+                                  f'its last frame ({process.next_index - 1})')
+            raise SourceError(f'video file {path}: has no readable frames'
+                              + (f' ({process.end_message})' if process.end_message else ''))
+        self._pending: tuple[DecoderProcess, tuple] | None = (process, first)
+        self._drop_reason = ''
+        header_fps = header.get('fps', 0.0)
+        self.frame_count = int(header.get('frame_count', 0))
         if fps > 0:
             self.fps = float(fps)
         elif math.isfinite(header_fps) and 0 < header_fps <= 1000:
             self.fps = float(header_fps)
-        self.path = Path(path)
-        self.loop = loop
-        self.start_frame = start_frame
-        self.end_frame = end_frame
+
+    def _start(self) -> DecoderProcess:
+        """Start a decoder child at ``start_frame``."""
+        return DecoderProcess(str(self.path), backend=self.decoder,
+                              start_frame=self.start_frame, max_pixels=self.max_pixels)
+
+    def close(self) -> None:
+        """Stop the decoder child kept from the probe (iteration not started)."""
+        if self._pending is not None:
+            self._pending[0].close()
+            self._pending = None
 
     def _one_pass(self) -> Iterator[tuple[np.ndarray | None, int, float]]:
         """
@@ -273,37 +318,46 @@ class VideoFileSource(FrameSource):
         Raises
         ------
         SourceError
-            When the file can no longer be opened or ``start_frame`` lies
-            beyond its end.
+            When the file can no longer be opened, ``start_frame`` lies
+            beyond its end, or the decoder crashed (the frames before were
+            yielded).
 
         """
-        capture = cv2.VideoCapture(str(self.path))
-        if not capture.isOpened():
-            raise SourceError(f'video file {self.path}: OpenCV cannot open it')
+        if self._pending is not None:
+            process, first = self._pending
+            self._pending = None
+        else:
+            process, first = self._start(), None
         try:
-            # Skip exactly start_frame frames (grab() is exact where seeking
-            # by CAP_PROP_POS_FRAMES is not for every codec).
-            for skipped in range(self.start_frame):
-                if not capture.grab():
-                    raise SourceError(f'video file {self.path}: start_frame {self.start_frame} '
-                                      f'is beyond its last frame ({skipped - 1})')
-            index = self.start_frame
+            if first is None:
+                process.open()
+                first = process.read()
+                if first is None and not process.end_message:
+                    raise SourceError(f'video file {self.path}: start_frame '
+                                      f'{self.start_frame} is beyond its last frame '
+                                      f'({process.next_index - 1})')
+            item = first
             last_time = -math.inf
-            while not self.stopped and (self.end_frame == -1 or index < self.end_frame):
-                if not capture.grab():
+            while item is not None and not self.stopped:
+                image, index, pts = item
+                if self.end_frame != -1 and index >= self.end_frame:
                     return
-                ok, image = capture.retrieve()
-                msec = capture.get(cv2.CAP_PROP_POS_MSEC)
-                # Presentation time when valid, else the nominal t = index / fps.
-                pts = msec / 1000.0 if math.isfinite(msec) and msec >= 0 else -1.0
-                stamp = pts if pts > last_time else index / self.fps
-                if stamp <= last_time:
-                    stamp = last_time + 1.0 / self.fps
-                last_time = stamp
-                yield (image if ok else None), index, stamp
-                index += 1
+                if image is None:
+                    self._drop_reason = process.last_drop
+                    yield None, index, last_time
+                else:
+                    # Presentation time when valid, else the nominal t = index / fps.
+                    pts = pts if pts is not None and math.isfinite(pts) and pts >= 0 else -1.0
+                    stamp = pts if pts > last_time else index / self.fps
+                    if stamp <= last_time:
+                        stamp = last_time + 1.0 / self.fps
+                    last_time = stamp
+                    yield image, index, stamp
+                item = process.read()
+            if process.end_message:
+                self.last_error = process.end_message
         finally:
-            capture.release()
+            process.close()
 
     def frames(self) -> Iterator[Frame]:
         """
@@ -320,9 +374,15 @@ class VideoFileSource(FrameSource):
         while not self.stopped:
             first = last = None
             for image, _, stamp in self._one_pass():
-                first = stamp if first is None else first
-                last = stamp
-                if self._accept(image):
+                if image is not None:
+                    first = stamp if first is None else first
+                    last = stamp
+                if image is None:
+                    # The decoder could not decode it, or it was too large.
+                    self.dropped += 1
+                    self.last_error = self._drop_reason or \
+                        f'source {self.name}: empty or unreadable frame'
+                elif self._accept(image):
                     self.frames_read += 1
                     yield Frame(image=image, stamp=offset + stamp,
                                 index=self.start_frame + count)
@@ -449,6 +509,103 @@ def _opencv_capture(target: Any, api: int, params: list[int]) -> Any:
     return cv2.VideoCapture(target, api, params)
 
 
+class ContainedCapture:
+    """
+    A stream read by a :class:`DecoderProcess`, with the OpenCV capture methods.
+
+    :class:`LiveSource` drives it like a ``cv2.VideoCapture``; a decoder
+    crash reads as a failed read (the source reconnects with its backoff)
+    and :attr:`error` says what happened.
+
+    Parameters
+    ----------
+    url : str
+        The stream.
+    decoder : str
+        One of :data:`~vspeed_ros.core.decoder.BACKENDS`.
+    open_timeout_s, read_timeout_s : float
+        Stream timeouts.
+    rtsp_transport : str
+        One of :data:`~vspeed_ros.core.decoder.RTSP_TRANSPORTS`.
+    max_pixels : int
+        Larger frames come back as drops.
+
+    """
+
+    def __init__(self, url: str, *, decoder: str, open_timeout_s: float,
+                 read_timeout_s: float, rtsp_transport: str, max_pixels: int) -> None:
+        self.error = ''
+        self._msec = 0.0
+        self._process = DecoderProcess(url, backend=decoder, live=True,
+                                       open_timeout_s=open_timeout_s,
+                                       read_timeout_s=read_timeout_s,
+                                       rtsp_transport=rtsp_transport, max_pixels=max_pixels)
+        try:
+            self._process.open()
+            self._opened = True
+        except DecoderError as err:
+            self.error = str(err)
+            self._opened = False
+
+    def isOpened(self) -> bool:  # noqa: N802 - OpenCV's name
+        """
+        Tell whether the stream opened.
+
+        Returns
+        -------
+        bool
+            True when the decoder opened the stream.
+
+        """
+        return self._opened
+
+    def read(self) -> tuple[bool, np.ndarray | None]:
+        """
+        Return the next frame.
+
+        Returns
+        -------
+        tuple
+            ``(True, image)``; ``(True, None)`` for a frame that could not be
+            decoded (counted as dropped); ``(False, None)`` when the stream
+            ended, failed or its decoder crashed (:attr:`error` says which).
+
+        """
+        try:
+            item = self._process.read()
+        except DecoderError as err:
+            self.error = str(err)
+            return False, None
+        if item is None:
+            self.error = self._process.end_message
+            return False, None
+        image, _, time_s = item
+        # A drop has no time: -1 keeps LiveSource from taking it for a repeat.
+        self._msec = -1.0 if image is None or time_s is None else time_s * 1000.0
+        return True, image
+
+    def get(self, prop: int) -> float:
+        """
+        Return the stream time of the last frame (``CAP_PROP_POS_MSEC``), else 0.
+
+        Parameters
+        ----------
+        prop : int
+            OpenCV property id.
+
+        Returns
+        -------
+        float
+            Milliseconds for ``cv2.CAP_PROP_POS_MSEC``, 0 otherwise.
+
+        """
+        return self._msec if prop == cv2.CAP_PROP_POS_MSEC else 0.0
+
+    def release(self) -> None:
+        """Stop the decoder child."""
+        self._process.close()
+
+
 class LiveSource(FrameSource):
     """
     A device or a stream: capture-time stamps, reconnects with backoff.
@@ -541,12 +698,15 @@ class LiveSource(FrameSource):
             capture = self._factory(self.target, self.api, params)
             if capture is not None and capture.isOpened():
                 return capture
+            detail = getattr(capture, 'error', '')
             if capture is not None:
                 capture.release()
-            self.last_error = f'source {self.name}: cannot open (attempt {attempt + 1})'
+            self.last_error = (f'source {self.name}: cannot open (attempt {attempt + 1})'
+                               + (f': {detail}' if detail else ''))
             attempt += 1
             if 0 <= self.max_attempts <= attempt:
-                raise SourceError(f'source {self.name}: cannot open after {attempt} attempt(s)')
+                raise SourceError(f'source {self.name}: cannot open after {attempt} attempt(s)'
+                                  + (f' ({detail})' if detail else ''))
             self.wait(self.backoff_delay(attempt - 1))
         return None
 
@@ -580,7 +740,9 @@ class LiveSource(FrameSource):
                 while not self.stopped:
                     ok, image = capture.read()
                     if not ok:
-                        self.last_error = f'source {self.name}: read failed, reconnecting'
+                        detail = getattr(capture, 'error', '')
+                        self.last_error = (f'source {self.name}: read failed, reconnecting'
+                                           + (f' ({detail})' if detail else ''))
                         break
                     msec = capture.get(cv2.CAP_PROP_POS_MSEC)
                     if last_pts is not None and msec > 0 and msec == last_pts:
@@ -621,33 +783,58 @@ class DeviceSource(LiveSource):
 
 class StreamSource(LiveSource):
     """
-    An RTSP/HTTP/... stream read through FFmpeg with open and read timeouts.
+    An RTSP/HTTP/... stream, decoded in a child process with open and read timeouts.
 
     Parameters
     ----------
     url : str
         Stream URL; the scheme must be one of :data:`STREAM_SCHEMES`.
+    decoder : str, optional
+        ``'pyav'`` (default) or ``'opencv'``; both in a child process
+        (:class:`ContainedCapture`), so a decoder crash is a reconnect.
+    rtsp_transport : str, optional
+        ``'tcp'`` (default), ``'udp'`` or ``'auto'`` (PyAV, ``rtsp://``).
     **kwargs
-        As for :class:`LiveSource` (``api`` is FFmpeg).
+        As for :class:`LiveSource` (``api`` is FFmpeg); a ``capture_factory``
+        replaces the child process (tests).
 
     Raises
     ------
     SourceError
-        Unsupported scheme.
+        Unsupported scheme, decoder or transport.
 
     """
 
-    def __init__(self, url: str, **kwargs: Any) -> None:
+    def __init__(self, url: str, *, decoder: str = 'pyav', rtsp_transport: str = 'tcp',
+                 **kwargs: Any) -> None:
         scheme = url.split('://', 1)[0].lower()
         if scheme not in STREAM_SCHEMES:
             raise SourceError(f'stream {url}: unsupported scheme {scheme!r} '
                               f'(supported: {", ".join(STREAM_SCHEMES)})')
+        if decoder not in BACKENDS:
+            raise SourceError(f'stream {url}: decoder must be one of {", ".join(BACKENDS)}, '
+                              f'got {decoder!r}')
+        if rtsp_transport not in RTSP_TRANSPORTS:
+            raise SourceError(f'stream {url}: rtsp_transport must be one of '
+                              f'{", ".join(RTSP_TRANSPORTS)}, got {rtsp_transport!r}')
         super().__init__(url, api=cv2.CAP_FFMPEG, **kwargs)
+        self.decoder = decoder
+        self.rtsp_transport = rtsp_transport
+        if kwargs.get('capture_factory') is None:
+            self._factory = self._contained
+
+    def _contained(self, target: Any, api: int, params: list[int]) -> ContainedCapture:
+        """Open the stream in a decoder child (the default factory)."""
+        return ContainedCapture(str(target), decoder=self.decoder,
+                                open_timeout_s=self.open_timeout_s,
+                                read_timeout_s=self.read_timeout_s,
+                                rtsp_transport=self.rtsp_transport, max_pixels=self.max_pixels)
 
 
 def open_source(spec: str, *, loop: bool = False, start_frame: int = 0, end_frame: int = -1,
                 fps: float = 0.0, open_timeout_s: float = 5.0, read_timeout_s: float = 5.0,
-                max_pixels: int = DEFAULT_MAX_PIXELS) -> FrameSource:
+                max_pixels: int = DEFAULT_MAX_PIXELS, decoder: str = 'pyav',
+                rtsp_transport: str = 'tcp') -> FrameSource:
     """
     Open a source from its description.
 
@@ -665,6 +852,11 @@ def open_source(spec: str, *, loop: bool = False, start_frame: int = 0, end_fram
         For live sources.
     max_pixels : int, optional
         Larger frames are dropped and counted.
+    decoder : str, optional
+        Decoder of video files and streams: ``'pyav'`` or ``'opencv'``
+        (both in a child process; devices and images use OpenCV in-process).
+    rtsp_transport : str, optional
+        For ``rtsp://`` streams read with PyAV: ``'tcp'``, ``'udp'``, ``'auto'``.
 
     Returns
     -------
@@ -683,7 +875,8 @@ def open_source(spec: str, *, loop: bool = False, start_frame: int = 0, end_fram
         raise SourceError('source is empty: give a file, directory, device or URL')
     if '://' in spec:
         return StreamSource(spec, open_timeout_s=open_timeout_s,
-                            read_timeout_s=read_timeout_s, max_pixels=max_pixels)
+                            read_timeout_s=read_timeout_s, max_pixels=max_pixels,
+                            decoder=decoder, rtsp_transport=rtsp_transport)
     if spec.isdigit() or re.fullmatch(r'/dev/video\d+', spec):
         return DeviceSource(spec, open_timeout_s=open_timeout_s,
                             read_timeout_s=read_timeout_s, max_pixels=max_pixels)
@@ -698,7 +891,7 @@ def open_source(spec: str, *, loop: bool = False, start_frame: int = 0, end_fram
         return ImageSequenceSource(spec, fps=image_fps, loop=loop, start_frame=start_frame,
                                    end_frame=end_frame, max_pixels=max_pixels)
     return VideoFileSource(spec, loop=loop, start_frame=start_frame, end_frame=end_frame,
-                           fps=fps, max_pixels=max_pixels)
+                           fps=fps, max_pixels=max_pixels, decoder=decoder)
 
 
 def prepare_image(image: np.ndarray, *, width: int = 0, height: int = 0,
