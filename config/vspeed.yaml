@@ -85,6 +85,14 @@
     # Stream read timeout in seconds; a stream that stays silent longer is reconnected (with
     # exponential backoff). Range [0.1, 600]. Read-only.
     read_timeout_s: 5.0
+    # Decoder of video files and streams, run in a child process so a crash on a bad input ends
+    # the file or reconnects the stream instead of the node: pyav (PyAV) or opencv
+    # (cv2.VideoCapture, the fallback). Devices and image folders are read by OpenCV. One of:
+    # pyav, opencv. Read-only.
+    decoder: pyav
+    # Transport of rtsp:// streams read with pyav: tcp, udp or auto. One of: tcp, udp, auto.
+    # Read-only.
+    rtsp_transport: tcp
 
 /**/flow_node:
   ros__parameters:

@@ -201,8 +201,8 @@ def test_input_breaking_off_keeps_the_report(scene, tmp_path, capsys, monkeypatc
     from vspeed_ros.core.sources import SourceError, VideoFileSource
     real_open = cli.open_input
 
-    def breaking(spec, topic, fps):
-        source, info = real_open(spec, topic, fps)
+    def breaking(spec, topic, fps, *options):
+        source, info = real_open(spec, topic, fps, *options)
 
         def frames():
             for frame in source:
@@ -224,6 +224,59 @@ def test_input_breaking_off_keeps_the_report(scene, tmp_path, capsys, monkeypatc
     (v,) = [v for v in kept['vehicles'] if v['speed_mps'] is not None]
     assert v['speed_mps'] == pytest.approx(TRUE_MPS, rel=0.02)
     assert stdout.splitlines()[0].split()[0] == 'id'
+
+
+def test_decoder_crash_mid_run_keeps_the_report(scene, tmp_path, capsys, monkeypatch):
+    # The decoder child dies by SIGSEGV while the video is read (the frame it
+    # decodes is >= 100): estimate lives, writes the report of the frames before
+    # and exits 1 with a message naming the file, the signal and the frame.
+    import os
+    import signal
+
+    import vspeed_ros.cli.estimate as cli
+    real_open = cli.open_input
+
+    def crashing(spec, topic, fps, *options):
+        source, info = real_open(spec, topic, fps, *options)
+
+        def frames():
+            for frame in source:
+                yield frame
+                if frame.index == 99:
+                    os.kill(source.decoder_pid, signal.SIGSEGV)
+        return frames(), info
+
+    monkeypatch.setattr(cli, 'open_input', crashing)
+    report = tmp_path / 'r.json'
+    rc, stdout, err = estimate([scene / 'video.avi', '--calibration',
+                                scene / 'calibration_extrinsics.yaml', '--params',
+                                scene / 'params.yaml', '--report', report, '--quiet'], capsys)
+    line = one_line_error(err)
+    assert rc == 1 and 'video.avi' in line and 'killed by signal 11 (SIGSEGV) at frame' in line
+    assert int(line.rsplit('at frame ', 1)[1].split()[0]) >= 100
+    kept = json.loads(report.read_text())
+    validate_report(kept)
+    # Frames already handed over before the signal (at most the ring's 4) are kept.
+    assert 100 <= kept['frames'] <= 104
+    assert stdout.splitlines()[0].split()[0] == 'id'
+
+
+@pytest.mark.parametrize('option, target', [
+    ('--report', 'file/r.json'), ('--csv', 'file/v.csv'), ('--overlay', 'file/o.avi'),
+    ('--plots', 'file'), ('--report', '/proc/vspeed/r.json'), ('--report', 'folder')])
+def test_unwritable_output_refused_before_any_work(scene, tmp_path, capsys, monkeypatch,
+                                                   option, target):
+    import vspeed_ros.cli.estimate as cli
+    (tmp_path / 'file').write_text('a file, not a folder')
+    (tmp_path / 'folder').mkdir()
+    opened = []
+    monkeypatch.setattr(cli, 'open_input', lambda *a: opened.append(a))
+    path = target if target.startswith('/') else tmp_path / target
+    rc, _, err = estimate([scene / 'video.avi', option, path, '--quiet'], capsys)
+    line = one_line_error(err)
+    assert rc == 1 and str(path) in line and option in line
+    # Refused before the video was opened.
+    assert opened == []
 
 
 @pytest.mark.parametrize('existing', ['overlay.avi', 'plots/road_trajectories.png'])

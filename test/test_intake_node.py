@@ -63,6 +63,8 @@ def _run_intake(context, overrides, n_expected):
     executor.add_node(listener)
     try:
         assert wait_for(node.done.done, 60, spin=lambda t: executor.spin_once(timeout_sec=t))
+        # Statuses published while the file was read say less than the final one.
+        got['diag'].clear()
         wait_for(lambda: len(got['image']) >= n_expected and got['diag'], 10,
                  spin=lambda t: executor.spin_once(timeout_sec=t))
         # Nothing more arrives after the end: the last frame is never republished.

@@ -21,7 +21,8 @@ import cv2
 from vspeed_ros.cli.common import EXIT_INTERRUPTED, run_reporting_errors
 from vspeed_ros.core.calibration import check_image_size, load_calibration
 from vspeed_ros.core.frame_pipeline import MotionPipeline
-from vspeed_ros.core.output_files import atomic_output
+from vspeed_ros.core.decoder import BACKENDS
+from vspeed_ros.core.output_files import atomic_output, check_writable, OutputPathError
 from vspeed_ros.core.params import load_params_yaml, validate_params
 from vspeed_ros.core.plots import write_plots
 from vspeed_ros.core.process_setup import setup_frame_process
@@ -88,6 +89,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--fps', type=float, default=0.0,
                         help='frame rate of an image directory, or to override a video '
                              "header (default: the video's, 30 for images)")
+    parser.add_argument('--decoder', choices=BACKENDS, default='pyav',
+                        help='decoder of a video file, run in a child process so a crash on a '
+                             'bad file ends the run with a message and the report so far: '
+                             'pyav (default) or opencv (the fallback)')
     parser.add_argument('--force', action='store_true',
                         help='overwrite output files that exist')
     parser.add_argument('--quiet', action='store_true', help='no progress on stderr')
@@ -99,7 +104,8 @@ def _is_bag(path: Path) -> bool:
         path.is_file() and path.suffix in _BAG_SUFFIXES)
 
 
-def open_input(spec: str, topic: str | None, fps: float) -> tuple[Iterable, dict[str, Any]]:
+def open_input(spec: str, topic: str | None, fps: float,
+               decoder: str = 'pyav') -> tuple[Iterable, dict[str, Any]]:
     """
     Open INPUT as an iterable of Frames.
 
@@ -111,6 +117,8 @@ def open_input(spec: str, topic: str | None, fps: float) -> tuple[Iterable, dict
         Image topic of a bag.
     fps : float
         Frame rate for images (0: the default) or a video override.
+    decoder : str, optional
+        Decoder of a video file (``'pyav'`` or ``'opencv'``).
 
     Returns
     -------
@@ -141,10 +149,10 @@ def open_input(spec: str, topic: str | None, fps: float) -> tuple[Iterable, dict
         if topic:
             raise EstimateError(f'{spec}: --topic is for bags, and this is not a bag')
         if path.is_file():
-            source = VideoFileSource(path, fps=fps)
-            capture = cv2.VideoCapture(str(path))
-            total = int(capture.get(cv2.CAP_PROP_FRAME_COUNT))
-            capture.release()
+            # Nothing of the file is opened in this process: the decoder child
+            # probes it (its header's frame count too).
+            source = VideoFileSource(path, fps=fps, decoder=decoder)
+            total = source.frame_count
             return source, {'kind': 'video', 'fps': source.fps,
                             'total': total if total > 0 else None, 'source': source}
         if path.is_dir() or any(c in spec for c in '*?['):
@@ -199,10 +207,20 @@ def run(args: argparse.Namespace) -> int:
         Exit status.
 
     """
-    # Refuse, before any work, every output that exists and is not ours.
     targets = [getattr(args, name) for name in ('report', 'csv', 'overlay')]
     if args.plots and Path(args.plots).is_dir():
         targets += sorted(Path(args.plots).glob('*.png'))
+    # Refuse, before any work, every output that cannot be written (a folder that is a
+    # file, a read-only file system, a file where a folder is wanted) ...
+    try:
+        for option in ('report', 'csv', 'overlay'):
+            if getattr(args, option):
+                check_writable(getattr(args, option), what=f'--{option}')
+        if args.plots:
+            check_writable(args.plots, directory=True, what='--plots')
+    except OutputPathError as err:
+        raise EstimateError(str(err)) from err
+    # ... and every output that exists and is not ours.
     for target in filter(None, targets):
         if Path(target).exists() and not args.force:
             raise EstimateError(f'{target}: exists (use --force to overwrite)')
@@ -223,7 +241,7 @@ def run(args: argparse.Namespace) -> int:
             truth = read_truth(args.truth)
         except ValueError as err:
             raise EstimateError(str(err)) from err
-    frames, info = open_input(args.input, args.topic, args.fps)
+    frames, info = open_input(args.input, args.topic, args.fps, args.decoder)
     pipeline = MotionPipeline(params, None if calibration is None else calibration.mapping)
     tracking = pipeline.tracking
     if calibration is None and not args.quiet:

@@ -166,6 +166,19 @@ class DecoderProcess:
                                'max_pixels': int(max_pixels), 'slots': int(max(1, slots))}))
         self._slots = int(max(1, slots))
 
+    @property
+    def pid(self) -> int:
+        """
+        Return the process id of the decoder child.
+
+        Returns
+        -------
+        int
+            The child's pid.
+
+        """
+        return self._proc.pid
+
     # -- messages ---------------------------------------------------------
     def _send(self, message: tuple) -> None:
         """Send a message to the child; a dead child shows at the next receive."""
@@ -569,6 +582,9 @@ def child_main(fd: int) -> int:
         0 (also when the input cannot be opened: that is a message).
 
     """
+    # Ctrl-C in a terminal reaches the whole process group: the parent stops
+    # this child itself.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     conn = Connection(fd)
     try:
         _, config = conn.recv()

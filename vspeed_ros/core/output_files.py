@@ -6,6 +6,11 @@ Every file vspeed_ros writes (reports, CSVs, plots) goes through
 folder and renamed over the target with :func:`os.replace`, so a crash leaves
 either the old file or the new one, never a truncated one. An existing file
 is replaced only when this process wrote it before or the caller says so.
+
+:func:`check_writable` is called by every tool before its work on each of
+its output paths (``estimate``, ``simulate``, ``video_to_bag``,
+``bag_record``, speed_node's report), so a path that cannot be written is
+refused at once, not after the whole video was processed.
 """
 
 import contextlib
@@ -17,6 +22,66 @@ from typing import Iterator
 #: Resolved paths this process has written: it may rewrite them freely
 #: (speed_node rewrites its report on every finished vehicle).
 _CREATED: set[str] = set()
+
+
+class OutputPathError(ValueError):
+    """An output path that cannot be written; the message starts with the path."""
+
+
+def check_writable(path: str | Path, *, directory: bool = False,
+                   what: str = 'output') -> Path:
+    """
+    Refuse, before any work, an output path that cannot be written.
+
+    The nearest folder of ``path`` that exists (the folders in between are
+    created by the writers) must be a directory in which this process can
+    create a file: one is created there and removed, which is the only test
+    that holds for every user (root included) and file system (read-only
+    mounts, ``/proc``).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        Output file, or output directory when ``directory`` is True.
+    directory : bool, optional
+        ``path`` is a directory to create or write into (a plots folder, a
+        bag); a file already there is refused.
+    what : str, optional
+        What the path is, for the message (``'--report'``).
+
+    Returns
+    -------
+    pathlib.Path
+        The path.
+
+    Raises
+    ------
+    OutputPathError
+        An empty path, a file where a directory is wanted or the reverse, a
+        parent that is a file, or a folder where no file can be created.
+
+    """
+    if not str(path).strip():
+        raise OutputPathError(f'{what}: the path is empty')
+    path = Path(path)
+    if directory and path.exists() and not path.is_dir():
+        raise OutputPathError(f'{path}: {what} must be a directory, and this is a file')
+    if not directory and path.is_dir():
+        raise OutputPathError(f'{path}: {what} is a directory, not a file')
+    folder = path if directory else path.parent
+    folder = folder if str(folder) else Path('.')
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    if not folder.is_dir():
+        raise OutputPathError(f'{path}: cannot write {what} there: {folder} is not a directory')
+    try:
+        fd, probe = tempfile.mkstemp(prefix='.vspeed-write-check-', dir=folder)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as err:
+        raise OutputPathError(f'{path}: cannot write {what} there: {folder}: '
+                              f'{err.strerror or err}') from None
+    return path
 
 
 def check_overwrite(path: str | Path, overwrite: bool) -> Path:

@@ -287,6 +287,8 @@ class VideoFileSource(FrameSource):
             raise SourceError(f'video file {path}: has no readable frames'
                               + (f' ({process.end_message})' if process.end_message else ''))
         self._pending: tuple[DecoderProcess, tuple] | None = (process, first)
+        #: Process id of the decoder child of the current pass.
+        self.decoder_pid = process.pid
         self._drop_reason = ''
         header_fps = header.get('fps', 0.0)
         self.frame_count = int(header.get('frame_count', 0))
@@ -328,6 +330,7 @@ class VideoFileSource(FrameSource):
             self._pending = None
         else:
             process, first = self._start(), None
+        self.decoder_pid = process.pid
         try:
             if first is None:
                 process.open()

@@ -37,6 +37,7 @@ from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 from std_msgs.msg import Header
 
 from vspeed_ros.core.frame import Frame
+from vspeed_ros.core.decoder import BACKENDS, RTSP_TRANSPORTS
 from vspeed_ros.core.params import ParamSpec
 from vspeed_ros.core.process_setup import setup_frame_process
 from vspeed_ros.core.sources import FrameSource, open_source, prepare_image, SourceError
@@ -83,6 +84,14 @@ INTAKE_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec('read_timeout_s', 5.0,
               'Stream read timeout in seconds; a stream that stays silent longer is '
               'reconnected (with exponential backoff).', min=0.1, max=600.0, read_only=True),
+    ParamSpec('decoder', 'pyav',
+              'Decoder of video files and streams, run in a child process so a crash on a '
+              'bad input ends the file or reconnects the stream instead of the node: pyav '
+              '(PyAV) or opencv (cv2.VideoCapture, the fallback). Devices and image folders '
+              'are read by OpenCV.', choices=BACKENDS, read_only=True),
+    ParamSpec('rtsp_transport', 'tcp',
+              'Transport of rtsp:// streams read with pyav: tcp, udp or auto.',
+              choices=RTSP_TRANSPORTS, read_only=True),
     ParamSpec('max_pixels', DEFAULT_MAX_PIXELS,
               'Frames with more pixels (width*height) are dropped and counted.',
               min=1, max=2 ** 40, read_only=True),
@@ -215,7 +224,8 @@ class IntakeNode(Node):
             end_frame=self.values['end_frame'], fps=self.values['fps'],
             open_timeout_s=self.values['open_timeout_s'],
             read_timeout_s=self.values['read_timeout_s'],
-            max_pixels=self.values['max_pixels'])
+            max_pixels=self.values['max_pixels'], decoder=self.values['decoder'],
+            rtsp_transport=self.values['rtsp_transport'])
         self._thread = threading.Thread(target=self._run, name='intake', daemon=True)
         self._thread.start()
 
