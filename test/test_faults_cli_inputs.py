@@ -167,3 +167,53 @@ def test_installed_tools_fail_without_traceback(tool, argv, tmp_path):
     lines = [line for line in result.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and Path(names['missing' if tool == 'estimate' else 'random']).name \
         in lines[0], result.stderr
+
+
+# Output checks: each tool refuses an output it cannot write before any work.
+UNWRITABLE = ('under_a_file', 'proc', 'file_for_a_folder')
+
+
+def unwritable(where: str, folder: Path, name: str) -> Path:
+    """
+    Return an output path that cannot be written.
+
+    Parameters
+    ----------
+    where : str
+        One of :data:`UNWRITABLE`: below a regular file, on the read-only
+        ``/proc``, or a regular file where a directory is wanted.
+    folder : pathlib.Path
+        A scratch folder.
+    name : str
+        Last part of the path.
+
+    Returns
+    -------
+    pathlib.Path
+        The path.
+
+    """
+    (folder / 'plain_file').write_text('a file, not a folder')
+    if where == 'under_a_file':
+        return folder / 'plain_file' / name
+    if where == 'proc':
+        return Path('/proc/vspeed_no_such') / name
+    return folder / 'plain_file'
+
+
+@pytest.mark.parametrize('where', UNWRITABLE)
+@pytest.mark.parametrize('tool', ['simulate', 'video_to_bag', 'bag_record'])
+def test_unwritable_output_refused_at_start(tool, where, real_files, tmp_path):
+    output = unwritable(where, tmp_path, 'out')
+    argv = {'simulate': [str(real_files['scene']), '-o', str(output)],
+            'video_to_bag': [str(real_files['video']), '-o', str(output), '--quiet'],
+            # Discovery would wait 30 s for the topic: the refusal comes before it.
+            'bag_record': ['/never_published:std_msgs/msg/String', '-o', str(output),
+                           '--discover-timeout', '30']}[tool]
+    result = subprocess.run([executable(tool), *argv], capture_output=True, text=True,
+                            timeout=25)
+    assert result.returncode not in (0, None) and 'Traceback' not in result.stderr
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and str(output) in lines[0] and '-o/--output' in lines[0], \
+        result.stderr
+    assert not (tmp_path / 'plain_file').is_dir()

@@ -79,6 +79,17 @@ def test_speed_node_refuses_to_replace_a_report_it_did_not_write(context, tmp_pa
         node.destroy_node()
 
 
+@pytest.mark.parametrize('where', ['under_a_file', 'proc', 'a_folder'])
+def test_speed_node_refuses_a_report_path_it_cannot_write(context, tmp_path, where):
+    (tmp_path / 'file').write_text('a file')
+    (tmp_path / 'folder').mkdir()
+    report = {'under_a_file': tmp_path / 'file' / 'report.json',
+              'proc': Path('/proc/vspeed/report.json'), 'a_folder': tmp_path / 'folder'}[where]
+    with pytest.raises(ValueError, match=f'{report}: .*parameter report.path'):
+        SpeedNode(context=context, parameter_overrides=[
+            Parameter('report.path', value=str(report))])
+
+
 def test_speed_node_refuses_rotated_parts_of_an_earlier_run(context, tmp_path):
     part = tmp_path / 'report-0001.json'
     part.write_text('{"earlier": true}\n')

@@ -19,6 +19,7 @@ import time
 
 import cv2
 from vspeed_ros.cli.common import run_reporting_errors
+from vspeed_ros.core.output_files import check_writable
 from vspeed_ros.core.process_setup import setup_frame_process
 from vspeed_ros.core.render.calibration_files import calibration_dict, VARIANTS
 from vspeed_ros.core.render.presets import load_preset, preset_dict, PRESETS
@@ -270,6 +271,7 @@ def render_command(parser: argparse.ArgumentParser, args: argparse.Namespace) ->
         return 0
     if args.output is None:
         parser.error('-o/--output DIR is required')
+    check_writable(args.output, directory=True, what='-o/--output')
     try:
         result = simulate(scene, args.output, args.codec, args.quality)
     except (ValueError, OSError) as err:

@@ -17,6 +17,8 @@ import sys
 import cv2
 
 from vspeed_ros.cli.common import run_reporting_errors
+from vspeed_ros.core.decoder import BACKENDS
+from vspeed_ros.core.output_files import check_writable
 from vspeed_ros.core.sources import open_source, prepare_image, SourceError, VIDEO_SUFFIXES
 from vspeed_ros.ros.bag_io import BagError, BagWriter, camera_info_cdr, image_cdr, STORAGES
 from vspeed_ros.ros.codec import camera_info_fields
@@ -65,6 +67,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--width', type=int, default=0, help='resize width (0 = keep)')
     parser.add_argument('--height', type=int, default=0, help='resize height (0 = keep)')
     parser.add_argument('--grayscale', action='store_true', help='write mono8 images')
+    parser.add_argument('--decoder', choices=BACKENDS, default='pyav',
+                        help='decoder of a video file, in a child process (default pyav; '
+                             'opencv is the fallback)')
     parser.add_argument('--quiet', action='store_true', help='no progress on stderr')
     return parser
 
@@ -127,6 +132,10 @@ def convert(options: argparse.Namespace) -> dict[str, int]:
         Bad input, calibration or output (SourceError, BagError).
 
     """
+    # The bag directory is checked before any frame is read.
+    check_writable(options.output, directory=True, what='-o/--output')
+    if Path(options.output).exists():
+        raise ValueError(f'{options.output}: exists (-o/--output names a new bag directory)')
     source_path, calibration = resolve_input(options.input, options.calibration)
     info = None
     if calibration:
@@ -137,7 +146,7 @@ def convert(options: argparse.Namespace) -> dict[str, int]:
     if options.start_time < 0:
         raise ValueError(f'--start-time must be >= 0, got {options.start_time}')
     source = open_source(source_path, start_frame=options.start_frame,
-                         end_frame=options.end_frame, fps=options.fps)
+                         end_frame=options.end_frame, fps=options.fps, decoder=options.decoder)
     topic = '/' + options.topic.lstrip('/')
     info_topic = '/' + options.info_topic.lstrip('/')
     encoding = 'mono8' if options.grayscale else 'bgr8'

@@ -10,6 +10,7 @@ given as ``TOPIC:pkg/msg/Type`` to record before its publisher exists.
 """
 
 import argparse
+from pathlib import Path
 import signal
 import sys
 import time
@@ -20,6 +21,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
+from vspeed_ros.core.output_files import check_writable
 from vspeed_ros.ros.bag_io import BagError, BagWriter, STORAGES
 from vspeed_ros.ros.bag_play import absolute, message_class, parse_qos, QosSpec
 from vspeed_ros.ros.node_common import shutdown_executor
@@ -267,6 +269,11 @@ def main(args: list[str] | None = None) -> int:
         qos = dict(parse_qos(q) for q in options.qos)
         for msgtype in {m for m in wanted.values() if m}:
             message_class(msgtype)
+        # The bag directory is checked before discovery (which can wait for long).
+        check_writable(options.output, directory=True, what='-o/--output')
+        if Path(options.output).exists():
+            raise ValueError(f'{options.output}: exists (-o/--output names a new bag '
+                             f'directory)')
     except ValueError as err:
         print(f'bag_record: {err}', file=sys.stderr)
         return 1

@@ -28,6 +28,7 @@ from visualization_msgs.msg import MarkerArray
 
 from vspeed_ros.core.calibration import load_calibration
 from vspeed_ros.core.frame_pipeline import TrackingStep
+from vspeed_ros.core.output_files import check_writable
 from vspeed_ros.core.params import ParamSpec
 from vspeed_ros.core.report import build_report, vehicles_csv_text, write_report_json, \
     write_vehicles_csv
@@ -126,6 +127,9 @@ class SpeedNode(Node):
         self._last_stamp: float | None = None
         self._stamp_drops: dict[str, int] = {}
         self._report_path = Path(local['report.path']) if local['report.path'] else None
+        if self._report_path is not None:
+            # A report that could not be written is refused now, not at the first vehicle.
+            check_writable(self._report_path, what='parameter report.path')
         if self._report_path is not None and not local['report.overwrite']:
             # Never replace a file this node did not create, unless told to.
             # Rotated parts of an earlier run (report-0001.json, ...) count too.
