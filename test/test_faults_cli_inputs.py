@@ -14,6 +14,7 @@ from pathlib import Path
 import subprocess
 
 import cv2
+import fault_videos
 import nodes_synthetic
 import numpy as np
 from proc_utils import executable
@@ -217,3 +218,70 @@ def test_unwritable_output_refused_at_start(tool, where, real_files, tmp_path):
     assert len(lines) == 1 and str(output) in lines[0] and '-o/--output' in lines[0], \
         result.stderr
     assert not (tmp_path / 'plain_file').is_dir()
+
+
+# The corpus of bad video (fault_videos) and the shared fault clip, through every
+# executable that reads a video: each ends with a message or a clean result, never
+# a signal. 'fault_clip_opencv' reads the shared clip with the OpenCV decoder, whose
+# bundled FFmpeg corrupts the heap on it: the decoder child dies, the tool does not.
+VIDEO_CASES = (*sorted(fault_videos.CORPUS), 'fault_clip', 'fault_clip_opencv')
+VIDEO_TOOLS = ('estimate', 'video_to_bag', 'intake_node', 'calibrate check')
+
+
+@pytest.fixture(scope='module')
+def bad_videos(tmp_path_factory, shared_data):
+    """Return ``{case: (path, decoder)}`` for :data:`VIDEO_CASES`."""
+    folder = tmp_path_factory.mktemp('bad_videos')
+    cases = {name: (build(folder), 'pyav') for name, build in fault_videos.CORPUS.items()}
+    clip = shared_data / 'faults' / 'bgslibrary_demo_48x48.avi'
+    cases['fault_clip'] = (clip, 'pyav')
+    cases['fault_clip_opencv'] = (clip, 'opencv')
+    return cases
+
+
+def _video_tool_argv(tool: str, video: Path, decoder: str, out: Path, repo_root: Path) -> list:
+    """Return the command line of a tool reading ``video``."""
+    if tool == 'estimate':
+        return [executable('estimate'), str(video), '--report', str(out / 'r.json'),
+                '--decoder', decoder, '--quiet']
+    if tool == 'video_to_bag':
+        return [executable('video_to_bag'), str(video), '-o', str(out / 'bag'), '--decoder',
+                decoder, '--quiet']
+    if tool == 'intake_node':
+        return [executable('intake_node'), '--ros-args', '-p', f'source:={video}', '-p',
+                'exit_when_done:=true', '-p', 'rate:=100.0', '-p', f'decoder:={decoder}']
+    return [executable('calibrate'), 'check', str(repo_root / 'config' / 'example_road.yaml'),
+            '--image', str(video), '-o', str(out / 'check.png')]
+
+
+@pytest.mark.parametrize('tool', VIDEO_TOOLS)
+@pytest.mark.parametrize('case', VIDEO_CASES)
+def test_bad_video_never_ends_a_tool_with_a_signal(tool, case, bad_videos, tmp_path,
+                                                   repo_root):
+    video, decoder = bad_videos[case]
+    if tool == 'calibrate check' and decoder != 'pyav':
+        pytest.skip('calibrate reads videos with the default decoder only')
+    result = subprocess.run(_video_tool_argv(tool, video, decoder, tmp_path, repo_root),
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode >= 0, f'{tool} killed by signal {-result.returncode}'
+    assert 'Traceback' not in result.stderr, result.stderr
+    if result.returncode != 0:
+        # One clear line naming the file ends stderr.
+        lines = [line for line in result.stderr.splitlines() if line.strip()]
+        assert lines and video.name in lines[-1], result.stderr
+        # The good clips are read (calibrate check refuses their size: the example
+        # calibration is for 640x480).
+        assert tool == 'calibrate check' or case not in ('variable_frame_rate', 'fault_clip'), \
+            result.stderr
+    elif tool == 'estimate':
+        from vspeed_ros.core.report import validate_report
+        import json
+        report = json.loads((tmp_path / 'r.json').read_text())
+        validate_report(report)
+        expected = {'fault_clip': 51, 'variable_frame_rate': len(fault_videos.VFR_TIMES)}
+        if case in expected:
+            assert report['frames'] == expected[case]
+    if case == 'fault_clip_opencv' and tool != 'calibrate check':
+        # The decoder child died of the heap corruption; the tool said so.
+        assert 'opencv decoder killed by signal' in result.stderr and 'at frame 0' in \
+            result.stderr, result.stderr

@@ -24,6 +24,7 @@ from vspeed_ros.core.calibration import (calibration_from_dict, check_image_size
                                          save_calibration, save_intrinsics)
 from vspeed_ros.core.chessboard import calibrate_chessboard, parse_board
 from vspeed_ros.core.road_grid import draw_road_grid
+from vspeed_ros.core.sources import SourceError, VideoFileSource
 
 PROG = 'calibrate'
 
@@ -170,11 +171,15 @@ def _read_frame(path: str) -> np.ndarray:
     """
     image = cv2.imread(path, cv2.IMREAD_COLOR)
     if image is None:
-        capture = cv2.VideoCapture(path)
-        ok, image = capture.read()
-        capture.release()
-        if not ok:
-            raise ValueError(f'{path}: not a readable image or video')
+        # A video is decoded in a child process: a bad file cannot crash this one.
+        try:
+            source = VideoFileSource(path, end_frame=1)
+            frame = next(iter(source), None)
+        except SourceError as err:
+            raise ValueError(f'{path}: not a readable image or video ({err})') from err
+        if frame is None:
+            raise ValueError(f'{path}: not a readable image or video ({source.last_error})')
+        image = frame.image
     return image
 
 

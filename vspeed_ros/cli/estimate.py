@@ -293,7 +293,9 @@ def run(args: argparse.Namespace) -> int:
                 writer.release()
     if n_frames == 0:
         # Nothing computed: no report to keep.
-        raise error or EstimateError(f'{args.input}: no frames could be read')
+        why = getattr(info['source'], 'last_error', '')
+        raise error or EstimateError(f'{args.input}: no frames could be read'
+                                     + (f' (last problem: {why})' if why else ''))
     entries.extend(tracking.vehicle_entry(h) for h in pipeline.finish())
     progress.update(n_frames, 0, force=True)
     fps = info['fps']

@@ -43,6 +43,7 @@ import signal
 import socket
 import subprocess
 import sys
+import tempfile
 from typing import Any, Iterator
 
 import numpy as np
@@ -150,11 +151,19 @@ class DecoderProcess:
         package_root = str(Path(__file__).resolve().parents[2])
         env['PYTHONPATH'] = os.pathsep.join(filter(None, [package_root,
                                                           env.get('PYTHONPATH', '')]))
+        # FFmpeg's messages are the frames' drop reasons already (PyAV keeps
+        # FFmpeg quiet; OpenCV is told to). What the child still prints, glibc's
+        # last words included (to stderr, not the terminal), goes to a file read
+        # for the crash message.
+        env.setdefault('OPENCV_FFMPEG_LOGLEVEL', '-8')
+        env['LIBC_FATAL_STDERR_'] = '1'
+        self._stderr = tempfile.TemporaryFile()
         fd = child_sock.fileno()
         try:
             self._proc = subprocess.Popen(
                 [sys.executable, '-m', 'vspeed_ros.core.decoder', str(fd)],
-                pass_fds=(fd,), env=env, stdin=subprocess.DEVNULL)
+                pass_fds=(fd,), env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                stderr=self._stderr)
         finally:
             child_sock.close()
         self._conn = Connection(parent_sock.detach())
@@ -196,8 +205,27 @@ class DecoderProcess:
             self._proc.wait()
         self._ended = True
         how = _describe_exit(self._proc.returncode)
+        said = self.child_stderr().strip().splitlines()
+        last = f': {said[-1].strip()[:200]}' if said else ''
         return DecoderCrash(f'source {self.spec}: {self.backend} decoder {how} at frame '
-                            f'{self.next_index}')
+                            f'{self.next_index}{last}')
+
+    def child_stderr(self) -> str:
+        """
+        Return the end of what the child wrote on stderr (at most 4 kB).
+
+        Returns
+        -------
+        str
+            The text ('' when it wrote nothing).
+
+        """
+        try:
+            size = self._stderr.seek(0, os.SEEK_END)
+            self._stderr.seek(max(0, size - 4096))
+            return self._stderr.read().decode('utf-8', 'replace')
+        except (OSError, ValueError):
+            return ''
 
     def _receive(self) -> tuple:
         """
@@ -326,6 +354,7 @@ class DecoderProcess:
                 self._proc.kill()
                 self._proc.wait()
         self._conn.close()
+        self._stderr.close()
         self._drop_ring()
         self._ended = True
 
@@ -388,6 +417,9 @@ def _pyav_frames(config: dict[str, Any], info: dict[str, Any]) -> Iterator[tuple
         stream.thread_type = 'AUTO'
         codec = stream.codec_context
         width, height = int(codec.width or 0), int(codec.height or 0)
+        # A header larger than max_pixels explains the decoder's refusals below.
+        hint = (f'; its header claims {width}x{height} pixels, more than max_pixels='
+                f'{config["max_pixels"]}' if width * height > config['max_pixels'] else '')
         rate = stream.average_rate or stream.guessed_rate
         info.update(fps=float(rate) if rate else 0.0, frame_count=int(stream.frames or 0),
                     width=width, height=height, codec=codec.name,
@@ -414,7 +446,7 @@ def _pyav_frames(config: dict[str, Any], info: dict[str, Any]) -> Iterator[tuple
                 decoded = packet.decode()
             except av.FFmpegError as err:
                 yield ('drop', index, f'source {spec}: frame {index} cannot be decoded '
-                                      f'({_reason(err)})')
+                                      f'({_reason(err)}{hint})')
                 index += 1
                 continue
             for frame in decoded:
@@ -439,7 +471,8 @@ def _pyav_frames(config: dict[str, Any], info: dict[str, Any]) -> Iterator[tuple
 
 def _reason(err: BaseException) -> str:
     """Return a one-line reason from a decoder exception."""
-    text = str(err).strip().splitlines()
+    # FFmpeg errors carry FFmpeg's text without the errno and file name.
+    text = (getattr(err, 'strerror', None) or str(err)).strip().splitlines()
     return text[0] if text else type(err).__name__
 
 
