@@ -220,3 +220,66 @@ def test_real_clip_stamps(shared_data):
     # 25 fps: presentation times 40 ms apart (this clip starts at 0.12 s).
     np.testing.assert_allclose(np.diff(stamps), 0.04, atol=1e-6)
     assert stamps[0] == pytest.approx(0.12)
+
+
+@pytest.mark.parametrize('decoder', ['pyav', 'opencv'])
+def test_variable_frame_rate_stamps_are_the_written_times(tmp_path, decoder):
+    import fault_videos
+    clip = fault_videos.variable_frame_rate(tmp_path)
+    frames = list(VideoFileSource(clip, decoder=decoder))
+    assert [f.index for f in frames] == list(range(len(fault_videos.VFR_TIMES)))
+    # Gaps of 20 ms to 300 ms: each stamp within 1 ms of the time written.
+    np.testing.assert_allclose([f.stamp for f in frames], fault_videos.VFR_TIMES, atol=1e-3)
+
+
+def test_frames_changing_size_are_yielded_at_their_size(tmp_path):
+    import fault_videos
+    source = VideoFileSource(fault_videos.changing_size(tmp_path))
+    frames = list(source)
+    shapes = [f.image.shape for f in frames]
+    # 6 + 6 written; MPEG-2 may lose the frame at the splice.
+    assert shapes[0] == (48, 64, 3) and shapes[-1] == (72, 96, 3) and len(frames) >= 11
+    assert shapes == sorted(shapes) and source.resolution_changes == 1
+    stamps = [f.stamp for f in frames]
+    assert all(b > a for a, b in zip(stamps, stamps[1:]))
+
+
+def test_fault_clip_decoded_by_pyav_and_a_crash_of_opencv_contained(shared_data):
+    from vspeed_ros.core.decoder import DecoderCrash
+    clip = shared_data / 'faults' / 'bgslibrary_demo_48x48.avi'
+    frames = list(VideoFileSource(clip))
+    assert len(frames) == 51 and frames[0].image.shape == (48, 48, 3)
+    np.testing.assert_allclose([f.stamp for f in frames], np.arange(51) / 15.0, atol=1e-9)
+    # OpenCV's bundled FFmpeg corrupts the heap on this file: its child dies, we do not.
+    with pytest.raises(DecoderCrash, match=r'bgslibrary_demo_48x48.avi: opencv decoder '
+                                           r'killed by signal \d+ \(SIG\w+\) at frame 0'):
+        list(VideoFileSource(clip, decoder='opencv'))
+
+
+def test_stream_decoder_crash_reconnects_with_backoff():
+    import os
+    import signal
+
+    from mjpeg_server import MjpegServer
+    with MjpegServer(size=(64, 48), fps=20.0) as server:
+        source = StreamSource(server.url, open_timeout_s=2.0, read_timeout_s=2.0,
+                              backoff_initial_s=0.2)
+        waits = []
+        real_wait = source.wait
+        source.wait = lambda seconds: waits.append(seconds) or real_wait(seconds)
+        frames, pids = [], []
+        for frame in source:
+            frames.append(frame)
+            pid = source.capture.pid
+            if len(frames) == 5:
+                pids.append(pid)
+                os.kill(pid, signal.SIGSEGV)
+            if len(frames) == 10:
+                pids.append(pid)
+                source.stop()
+    assert source.reconnects == 1 and pids[0] != pids[1]
+    assert 'killed by signal 11 (SIGSEGV)' in source.last_error
+    # The pause after the crash is the backoff's first step.
+    assert waits[0] == pytest.approx(0.2)
+    stamps = [f.stamp for f in frames]
+    assert all(b > a for a, b in zip(stamps, stamps[1:]))

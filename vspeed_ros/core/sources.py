@@ -550,6 +550,19 @@ class ContainedCapture:
             self.error = str(err)
             self._opened = False
 
+    @property
+    def pid(self) -> int:
+        """
+        Return the process id of the decoder child.
+
+        Returns
+        -------
+        int
+            The child's pid.
+
+        """
+        return self._process.pid
+
     def isOpened(self) -> bool:  # noqa: N802 - OpenCV's name
         """
         Tell whether the stream opened.
@@ -659,6 +672,8 @@ class LiveSource(FrameSource):
         self.backoff_max_s = backoff_max_s
         self.max_attempts = max_attempts
         self.connected = False
+        #: The open capture while connected (None while down).
+        self.capture: Any = None
         self._factory = capture_factory or _opencv_capture
         self._clock = clock
 
@@ -738,6 +753,7 @@ class LiveSource(FrameSource):
             if ever_opened:
                 self.reconnects += 1
             ever_opened, self.connected = True, True
+            self.capture = capture
             last_pts = None
             try:
                 while not self.stopped:
@@ -761,6 +777,7 @@ class LiveSource(FrameSource):
                     index += 1
             finally:
                 self.connected = False
+                self.capture = None
                 capture.release()
             if not self.stopped:
                 self.wait(self.backoff_delay(0))
