@@ -463,10 +463,35 @@ def _pyav_frames(config: dict[str, Any], info: dict[str, Any]) -> Iterator[tuple
                 if ticks is None:
                     ticks = frame.pts if use_dts else frame.dts
                 time_s = None if ticks is None else float(ticks * frame.time_base)
-                yield ('frame', index, time_s, frame.to_ndarray(format='bgr24'))
+                yield ('frame', index, time_s, _bgr_view(frame))
                 index += 1
     finally:
         container.close()
+
+
+def _bgr_view(frame: Any) -> np.ndarray:
+    """
+    Return a PyAV frame converted to BGR, as a view of the converted frame's plane.
+
+    ``VideoFrame.to_ndarray`` would copy the plane into a new array, which
+    is then copied into the ring: the view saves that copy (the ring slot is
+    the only copy this process makes).
+
+    Parameters
+    ----------
+    frame : av.VideoFrame
+        A decoded frame.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(height, width, 3)`` uint8, rows ``line_size`` bytes apart.
+
+    """
+    bgr = frame if frame.format.name == 'bgr24' else frame.reformat(format='bgr24')
+    plane = bgr.planes[0]
+    rows = np.frombuffer(plane, np.uint8).reshape(bgr.height, plane.line_size)
+    return rows[:, :3 * bgr.width].reshape(bgr.height, bgr.width, 3)
 
 
 def _reason(err: BaseException) -> str:
@@ -580,7 +605,6 @@ class _ChildRing:
 
     def put(self, image: np.ndarray) -> int:
         """Copy an image into a free slot (a bigger ring first if needed); return the slot."""
-        image = np.ascontiguousarray(image, np.uint8)
         if self.memory is None or image.nbytes > self.slot_bytes:
             wanted = self.generation + 1
             self.conn.send(('ring', image.nbytes))
@@ -590,7 +614,7 @@ class _ChildRing:
             self.receive()
         slot = self.free.pop()
         target = np.frombuffer(self.memory.buf, np.uint8, image.nbytes, slot * self.slot_bytes)
-        target[:] = image.reshape(-1)
+        np.copyto(target.reshape(image.shape), image)
         return slot
 
     def close(self) -> None:
