@@ -30,7 +30,8 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <!-- numba and rosbags have no rosdep key for Ubuntu 24.04 (noble):
+  <!-- numba, rosbags and PyAV (av==18.1.1: noble's python3-av is far older) have
+       no rosdep key for Ubuntu 24.04 (noble) at the pinned versions:
        install them with `pip install -r requirements/apt-ros.txt`
        (see README, "On a machine with ROS 2 Jazzy from apt"). -->
 

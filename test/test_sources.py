@@ -283,3 +283,13 @@ def test_stream_decoder_crash_reconnects_with_backoff():
     assert waits[0] == pytest.approx(0.2)
     stamps = [f.stamp for f in frames]
     assert all(b > a for a, b in zip(stamps, stamps[1:]))
+
+
+def test_decoder_child_needs_no_ros_libraries(video, monkeypatch):
+    # The ROS wheels' bootstrap re-executes Python once with LD_LIBRARY_PATH set;
+    # a child that inherits the "done" flag without the path cannot load rclpy.
+    # The decoder child imports no ROS module, so it decodes all the same.
+    monkeypatch.setenv('_ROS_WHEELS_BOOTSTRAP_COMPLETE', '1')
+    monkeypatch.delenv('LD_LIBRARY_PATH', raising=False)
+    frames = list(VideoFileSource(video))
+    assert [_level(f.image) for f in frames] == list(range(N_FRAMES))

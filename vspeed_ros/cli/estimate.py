@@ -20,8 +20,8 @@ import cv2
 
 from vspeed_ros.cli.common import EXIT_INTERRUPTED, run_reporting_errors
 from vspeed_ros.core.calibration import check_image_size, load_calibration
-from vspeed_ros.core.frame_pipeline import MotionPipeline
 from vspeed_ros.core.decoder import BACKENDS
+from vspeed_ros.core.frame_pipeline import MotionPipeline
 from vspeed_ros.core.output_files import atomic_output, check_writable, OutputPathError
 from vspeed_ros.core.params import load_params_yaml, validate_params
 from vspeed_ros.core.plots import write_plots

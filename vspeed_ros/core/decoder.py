@@ -266,7 +266,7 @@ class DecoderProcess:
             self._ring = None
 
     # -- API --------------------------------------------------------------
-    def open(self) -> dict[str, Any]:
+    def wait_open(self) -> dict[str, Any]:
         """
         Wait until the child has opened the input.
 

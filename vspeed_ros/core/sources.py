@@ -274,7 +274,7 @@ class VideoFileSource(FrameSource):
         # goes on from there (one child process, not two).
         process = self._start()
         try:
-            header = process.open()
+            header = process.wait_open()
             first = process.read()
         except BaseException:
             process.close()
@@ -333,7 +333,7 @@ class VideoFileSource(FrameSource):
         self.decoder_pid = process.pid
         try:
             if first is None:
-                process.open()
+                process.wait_open()
                 first = process.read()
                 if first is None and not process.end_message:
                     raise SourceError(f'video file {self.path}: start_frame '
@@ -544,7 +544,7 @@ class ContainedCapture:
                                        read_timeout_s=read_timeout_s,
                                        rtsp_transport=rtsp_transport, max_pixels=max_pixels)
         try:
-            self._process.open()
+            self._process.wait_open()
             self._opened = True
         except DecoderError as err:
             self.error = str(err)

@@ -36,8 +36,8 @@ from rclpy.task import Future
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 from std_msgs.msg import Header
 
-from vspeed_ros.core.frame import Frame
 from vspeed_ros.core.decoder import BACKENDS, RTSP_TRANSPORTS
+from vspeed_ros.core.frame import Frame
 from vspeed_ros.core.params import ParamSpec
 from vspeed_ros.core.process_setup import setup_frame_process
 from vspeed_ros.core.sources import FrameSource, open_source, prepare_image, SourceError
