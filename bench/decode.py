@@ -23,6 +23,11 @@ a child that starts, probes the file and stops counted apart
 hand-over. CPU time is the cost that load on a shared machine disturbs
 least; wall times there are noisy. Prints a table and the ratios to the
 baseline; ``--json`` writes them.
+
+A second table times the same ways with a consumer that works on each frame
+(``--work-ms``, about that many ms of OpenCV filtering per frame, as the
+pipeline's flow step would): in-process decoding adds its time to the work,
+while the child decodes the next frames during it.
 """
 
 import argparse
@@ -138,7 +143,30 @@ def startup_cpu(path: Path, decoder: str) -> float:
     return cpu_seconds() - cpu0
 
 
-def time_pass(reader: Callable[[Path], Iterator[np.ndarray]], path: Path) -> tuple:
+def make_work(ms: float) -> Callable[[np.ndarray], None]:
+    """
+    Return a per-frame consumer that filters the frame for about ``ms`` ms.
+
+    The number of 9x9 Gaussian blurs of the gray frame is calibrated once
+    on a 640x480 frame.
+    """
+    image = np.zeros((HEIGHT, WIDTH, 3), np.uint8)
+    gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+    start = time.perf_counter()
+    for _ in range(20):
+        cv2.GaussianBlur(gray, (9, 9), 0)
+    one = (time.perf_counter() - start) / 20
+    rounds = max(1, round(ms / 1000.0 / one))
+
+    def work(frame: np.ndarray) -> None:
+        small = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
+        for _ in range(rounds):
+            cv2.GaussianBlur(small, (9, 9), 0)
+    return work
+
+
+def time_pass(reader: Callable[[Path], Iterator[np.ndarray]], path: Path,
+              work: Callable[[np.ndarray], None] | None = None) -> tuple:
     """
     Decode the clip once.
 
@@ -158,6 +186,8 @@ def time_pass(reader: Callable[[Path], Iterator[np.ndarray]], path: Path) -> tup
             first = time.perf_counter()
         if count == 10:
             check = int(image.astype(np.int64).sum())
+        if work is not None:
+            work(image)
         count += 1
     end = time.perf_counter()
     return count, end - start, end - first, check, cpu_seconds() - cpu0
@@ -182,6 +212,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--frames', type=int, default=300, help='clip length (default 300)')
     parser.add_argument('--repeats', type=int, default=5,
                         help='interleaved rounds; medians reported (default 5)')
+    parser.add_argument('--work-ms', type=float, default=10.0,
+                        help='per-frame work of the second table, ms (default 10; 0: none)')
     parser.add_argument('--json', metavar='OUT.json', help='write the results')
     args = parser.parse_args(argv)
     cv2.setNumThreads(1)
@@ -189,12 +221,17 @@ def main(argv: list[str] | None = None) -> int:
         clip = Path(folder) / 'clip.mp4'
         codec = write_clip(clip, args.frames)
         runs: dict[str, list[tuple]] = {name: [] for name in WAYS}
+        worked: dict[str, list[tuple]] = {name: [] for name in WAYS}
         startups: dict[str, list[float]] = {'pyav': [], 'opencv': []}
+        work = make_work(args.work_ms) if args.work_ms > 0 else None
         for _ in range(args.repeats):
             for name, reader in WAYS.items():
                 runs[name].append(time_pass(reader, clip))
             for decoder, values in startups.items():
                 values.append(startup_cpu(clip, decoder))
+            if work is not None:
+                for name, reader in WAYS.items():
+                    worked[name].append(time_pass(reader, clip, work))
     base = 'cv2.VideoCapture (in-process)'
     results = {}
     for name, passes in runs.items():
@@ -224,9 +261,19 @@ def main(argv: list[str] | None = None) -> int:
               f'{r["ratio_cpu_per_frame"]:5.2f}')
     checks = {r['checksum_frame10'] for r in results.values()}
     print(f'frame 10 identical in every way: {len(checks) == 1}')
+    with_work = {}
+    if work is not None:
+        print(f'\nwith {args.work_ms:g} ms of work per frame (wall, after the first frame)')
+        print(f'{"way":31s} {"ms/frame":>9s} {"ratio":>5s}')
+        base_ms = statistics.median(p[2] for p in worked[base]) / (args.frames - 1) * 1000
+        for name, passes in worked.items():
+            ms = statistics.median(p[2] for p in passes) / (passes[0][0] - 1) * 1000.0
+            with_work[name] = {'ms_per_frame': ms, 'ratio': ms / base_ms}
+            print(f'{name:31s} {ms:9.2f} {ms / base_ms:5.2f}')
     if args.json:
         Path(args.json).write_text(json.dumps({'codec': codec, 'frames': args.frames,
-                                               'results': results}, indent=2))
+                                               'results': results, 'work_ms': args.work_ms,
+                                               'with_work': with_work}, indent=2))
     return 0
 
 

@@ -18,7 +18,7 @@ creates, owns and unlinks:
   message)``, ``('ring', nbytes)`` (a frame does not fit the slots: make a
   bigger ring) and finally ``('end', message)``;
 - parent -> child: the configuration, ``('ring', generation, name,
-  slot_bytes)``, ``('free', generation, slot)`` once a frame is copied out,
+  slot_bytes, slots)``, ``('free', generation, slot)`` once a frame is copied out,
   and ``('stop',)``.
 
 The child blocks when every slot holds a frame the parent has not read, so
@@ -248,12 +248,33 @@ class DecoderProcess:
             raise self._crash() from None
 
     def _make_ring(self, nbytes: int) -> None:
-        """Replace the ring with one whose slots hold ``nbytes`` each."""
+        """
+        Replace the ring with one whose slots hold ``nbytes`` each.
+
+        Fewer slots are made when the shared-memory file system has not room
+        for all of them (a child writing past it would die of SIGBUS).
+
+        Raises
+        ------
+        DecoderError
+            Not even one frame fits.
+
+        """
         self._drop_ring()
         self._generation += 1
         self._slot_bytes = int(nbytes)
-        self._ring = SharedMemory(create=True, size=self._slot_bytes * self._slots)
-        self._send(('ring', self._generation, self._ring.name, self._slot_bytes))
+        slots = self._slots
+        try:
+            stat = os.statvfs('/dev/shm')
+            slots = min(slots, int(stat.f_bavail * stat.f_frsize // max(1, nbytes)))
+        except OSError:
+            pass  # no /dev/shm to ask: take the slots asked for
+        if slots < 1:
+            self.close()
+            raise DecoderError(f'source {self.spec}: no room in /dev/shm for one frame of '
+                               f'{nbytes} bytes')
+        self._ring = SharedMemory(create=True, size=self._slot_bytes * slots)
+        self._send(('ring', self._generation, self._ring.name, self._slot_bytes, slots))
 
     def _drop_ring(self) -> None:
         """Close and unlink the ring (the parent owns it)."""
@@ -581,7 +602,7 @@ class _ChildRing:
         elif message[0] == 'ring':
             if self.memory is not None:
                 self.memory.close()
-            _, self.generation, name, self.slot_bytes = message
+            _, self.generation, name, self.slot_bytes, self.slots = message
             self.memory = SharedMemory(name=name)
             # The parent owns the block: this process's resource tracker must not
             # unlink it when the child exits.
@@ -642,6 +663,10 @@ def child_main(fd: int) -> int:
     # Ctrl-C in a terminal reaches the whole process group: the parent stops
     # this child itself.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # Every frame's converted copy is the same size: keep freed blocks for reuse
+    # instead of faulting their pages in again (see vspeed_ros.core.allocator).
+    from vspeed_ros.core.allocator import keep_freed_memory
+    keep_freed_memory()
     conn = Connection(fd)
     try:
         _, config = conn.recv()
