@@ -281,6 +281,11 @@ def test_bad_video_never_ends_a_tool_with_a_signal(tool, case, bad_videos, tmp_p
         expected = {'fault_clip': 51, 'variable_frame_rate': len(fault_videos.VFR_TIMES)}
         if case in expected:
             assert report['frames'] == expected[case]
+    if tool == 'video_to_bag' and case == 'variable_frame_rate':
+        # header.stamp of each image = the presentation time written, to 1 ms.
+        from vspeed_ros.ros.bag_io import iter_image_frames
+        stamps = [frame.stamp for frame in iter_image_frames(tmp_path / 'bag')]
+        np.testing.assert_allclose(stamps, fault_videos.VFR_TIMES, atol=1e-3)
     if case == 'fault_clip_opencv' and tool != 'calibrate check':
         # The decoder child died of the heap corruption; the tool said so.
         assert 'opencv decoder killed by signal' in result.stderr and 'at frame 0' in \
