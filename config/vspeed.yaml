@@ -103,6 +103,14 @@
       # Start anyway, with a warning, after waiting this many seconds; 0: wait as long as it takes.
       # Range [0, 86400]. Read-only.
       timeout_s: 60.0
+    # Decoder of video files and streams, run in a child process so a crash on a bad input ends
+    # the file or reconnects the stream instead of the node: pyav (PyAV) or opencv
+    # (cv2.VideoCapture, the fallback). Devices and image folders are read by OpenCV. One of:
+    # pyav, opencv. Read-only.
+    decoder: pyav
+    # Transport of rtsp:// streams read with pyav: tcp, udp or auto. One of: tcp, udp, auto.
+    # Read-only.
+    rtsp_transport: tcp
 
 /**/flow_node:
   ros__parameters:
