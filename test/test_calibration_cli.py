@@ -61,7 +61,7 @@ def test_road_command_homography_and_check(tmp_path, capsys):
     camera = _camera(dist=None)
     _points_csv(tmp_path / 'points.csv', camera)
     rc = main(['road', '--points', str(tmp_path / 'points.csv'), '--size', '640x480',
-               '-o', str(tmp_path / 'road.yaml')])
+               '--plane-only', '-o', str(tmp_path / 'road.yaml')])
     assert rc == 0
     assert load_calibration(tmp_path / 'road.yaml').mode == 'homography'
     frame = tmp_path / 'frame.png'

@@ -5,25 +5,28 @@ Command-line calibration: intrinsics from a chessboard, the road plane, a visual
 
     calibrate intrinsics --images 'DIR/*.jpg' --board 9x6 --square 0.025 -o camera.yaml
     calibrate road --intrinsics camera.yaml --points points.csv -o road.yaml
-    calibrate road --points points.csv --size 640x480 -o road.yaml     # homography
+    calibrate road --points points.csv --size 640x480 -o road.yaml     # f and pose too
     calibrate check road.yaml --image frame.png -o check.png
 """
 
 import argparse
 import csv
 import glob
+import math
 from pathlib import Path
 import sys
 
 import cv2
 import numpy as np
 from vspeed_ros.cli.common import run_reporting_errors
-from vspeed_ros.core.calibration import (calibration_from_dict, check_image_size,
-                                         Intrinsics, intrinsics_to_dict,
+from vspeed_ros.core.calibration import (Calibration, calibration_from_dict,
+                                         check_image_size, Intrinsics, intrinsics_to_dict,
                                          load_calibration, load_intrinsics,
                                          save_calibration, save_intrinsics)
 from vspeed_ros.core.chessboard import calibrate_chessboard, parse_board
 from vspeed_ros.core.road_grid import draw_road_grid
+from vspeed_ros.core.self_calibration import (camera_geometry, DEFAULT_NOISE_PX,
+                                              self_calibrate, SelfCalibration)
 
 PROG = 'calibrate'
 
@@ -218,9 +221,73 @@ def cmd_intrinsics(args: argparse.Namespace) -> int:
     return 0
 
 
+def _self_calibration_block(fit: SelfCalibration) -> dict:
+    """
+    Return the ``self_calibration`` block of a camera solved from ground points.
+
+    Parameters
+    ----------
+    fit : SelfCalibration
+        An observable self-calibration.
+
+    Returns
+    -------
+    dict
+        ``method: ground_points`` with the focal length, height and pitch
+        and their standard deviations, the pixel noise they assume and the
+        RMS reprojection error.
+
+    """
+    geometry = camera_geometry(fit.camera_matrix, fit.rotation, fit.translation)
+    return {'method': 'ground_points',
+            'principal_point': 'image_centre',
+            'focal_px': round(fit.focal_px, 6),
+            'focal_sigma_px': round(fit.focal_sigma_px, 6),
+            'height_m': round(geometry.height_m, 6),
+            'height_sigma_m': round(fit.height_sigma_m, 6),
+            'pitch_deg': round(geometry.pitch_deg, 6),
+            'pitch_sigma_deg': round(fit.pitch_sigma_deg, 6),
+            'noise_px': round(fit.noise_px, 6),
+            'rms_px': round(fit.rms_px, 9)}
+
+
+def _print_camera(cal: Calibration) -> None:
+    """
+    Print where the camera of a calibration stands: position, height, pitch, horizon.
+
+    Parameters
+    ----------
+    cal : Calibration
+        A calibration with a camera model.
+
+    """
+    camera = cal.camera
+    g = camera_geometry(camera.K, camera.R, camera.t)
+    c = camera.camera_center
+    block = cal.self_calibration or {}
+    if 'focal_px' in block:
+        print(f'focal length {camera.K[0, 0]:.2f} +- {block["focal_sigma_px"]:.2f} px '
+              f'(principal point at the image centre ({camera.K[0, 2]:.1f}, '
+              f'{camera.K[1, 2]:.1f}), square pixels, no distortion; +- is one standard '
+              f'deviation for {block["noise_px"]:.2g} px of point noise)')
+    height = f'{g.height_m:.3f}'
+    pitch = f'{g.pitch_deg:.2f}'
+    if 'height_sigma_m' in block:
+        height += f' +- {block["height_sigma_m"]:.3f}'
+        pitch += f' +- {block["pitch_sigma_deg"]:.2f}'
+    print(f'camera at ({c[0]:.3f}, {c[1]:.3f}, {c[2]:.3f}) m: height {height} m, pitch '
+          f'{pitch} deg below the horizon, roll {g.roll_deg:.2f} deg, horizon at row '
+          f'{g.horizon_v:.1f} (column {camera.K[0, 2]:.1f})')
+
+
 def cmd_road(args: argparse.Namespace) -> int:
     """
     Run ``calibrate road``.
+
+    Without ``--intrinsics`` the focal length and pose are solved from the
+    points (:func:`vspeed_ros.core.self_calibration.self_calibrate`); the
+    plane-only homography is kept only when the view leaves the focal length
+    unobservable (or with ``--plane-only``).
 
     Parameters
     ----------
@@ -234,8 +301,11 @@ def cmd_road(args: argparse.Namespace) -> int:
 
     """
     pixels, world = read_points_csv(args.points)
+    unobservable = None
     if args.intrinsics:
         d = intrinsics_to_dict(load_intrinsics(args.intrinsics))
+        if args.name:
+            d['camera_name'] = args.name
     else:
         if args.size:
             width, height = _parse_size(args.size)
@@ -245,8 +315,29 @@ def cmd_road(args: argparse.Namespace) -> int:
             raise ValueError('--size: the image size is needed without --intrinsics '
                              '(give --size WxH or --image frame.png)')
         d = {'image_width': width, 'image_height': height}
-    if args.name:
-        d['camera_name'] = args.name
+        if args.name:
+            d['camera_name'] = args.name
+        if not args.plane_only:
+            if not (math.isfinite(args.noise) and args.noise > 0.0):
+                raise ValueError(f'--noise: must be a positive number of pixels, got '
+                                 f'{args.noise}')
+            try:
+                fit = self_calibrate(pixels, world, width, height, noise_px=args.noise)
+            except ValueError as err:
+                raise ValueError(f'{args.points}: {err}') from err
+            if fit.observable:
+                intrinsics = Intrinsics(fit.camera_matrix, np.zeros(5), 'plumb_bob', width,
+                                        height, args.name or '')
+                d = intrinsics_to_dict(intrinsics)
+                if not args.name:
+                    d.pop('camera_name')
+                d['extrinsics'] = {'rotation': {'rows': 3, 'cols': 3,
+                                                'data': [float(v) for v in
+                                                         fit.rotation.ravel()]},
+                                   'translation': [float(v) for v in fit.translation]}
+                d['self_calibration'] = _self_calibration_block(fit)
+            else:
+                unobservable = fit.reason
     d['ground_points'] = [{'pixel': p.tolist(), 'world': w.tolist()}
                           for p, w in zip(pixels, world)]
     if args.reference:
@@ -255,16 +346,19 @@ def cmd_road(args: argparse.Namespace) -> int:
         cal = calibration_from_dict(d)
     except ValueError as err:
         raise ValueError(f'{args.points}: {err}') from err
-    print(f'mode: {cal.mode}, RMS reprojection error {cal.reprojection_error_px:.4f} px')
+    origin = ' (focal length and pose solved from the ground points)' \
+        if cal.self_calibration is not None else ''
+    print(f'mode: {cal.mode}{origin}, RMS reprojection error '
+          f'{cal.reprojection_error_px:.4f} px')
     for i, (p, w, e) in enumerate(zip(pixels, world, cal.point_errors_px)):
         print(f'  point {i}: pixel ({p[0]:.2f}, {p[1]:.2f}) road ({w[0]:.3f}, {w[1]:.3f}) '
               f'error {e:.4f} px')
+    if unobservable is not None:
+        print(f'focal length unobservable: {unobservable}; kept the plane-only homography '
+              f'(road plane only: estimate measures vehicles on the road plane, with a '
+              f'warning)')
     if cal.camera is not None:
-        c = cal.camera.camera_center
-        # Pitch: angle of the optical axis (third row of R) below the horizon.
-        pitch = np.degrees(np.arcsin(np.clip(-cal.camera.R[2, 2], -1.0, 1.0)))
-        print(f'camera at ({c[0]:.3f}, {c[1]:.3f}, {c[2]:.3f}) m, {pitch:.2f} deg below '
-              f'the horizon')
+        _print_camera(cal)
     if cal.reference is not None:
         print(f'reference distance: ctod = {cal.scale:.6f}')
     save_calibration(cal, args.output)
@@ -334,17 +428,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_intrinsics)
 
     p = sub.add_parser('road', help='locate the road plane from ground points',
-                       description='Solve the camera pose (with --intrinsics) or a plane '
-                       'homography (without) from measured ground points, write road.yaml.')
+                       description='Solve the camera pose (with --intrinsics), or the focal '
+                       'length and the pose (without: principal point at the image centre, '
+                       'square pixels, no distortion) from measured ground points, write '
+                       'road.yaml. A view that leaves the focal length unobservable (near '
+                       'top-down) keeps a plane homography (road plane only).')
     p.add_argument('--points', required=True,
                    help='CSV of u,v,x,y rows: pixel and road position in metres (>= 4, '
                    'spread over the road, not on one line)')
     p.add_argument('--intrinsics', help='camera.yaml from "calibrate intrinsics" '
-                   '(omit for a distortion-free homography)')
+                   '(omit to solve the focal length from the points)')
     p.add_argument('--size', help='image size WxH (needed without --intrinsics)')
     p.add_argument('--image', help='a frame of the camera, to take the image size from')
     p.add_argument('--reference', help='u1,v1,u2,v2,meters: two road pixels and their '
                    'measured distance; rescales road coordinates by ctod')
+    p.add_argument('--plane-only', action='store_true',
+                   help='without --intrinsics, keep the plane homography (no focal length, '
+                   'no heights) instead of solving the camera')
+    p.add_argument('--noise', type=float, default=DEFAULT_NOISE_PX,
+                   help='pixel noise of the clicked points, for the printed uncertainties '
+                   f'(default {DEFAULT_NOISE_PX}; the residuals are used when larger)')
     p.add_argument('--name', help='camera_name written to the file')
     p.add_argument('-o', '--output', required=True, help='output YAML (road.yaml)')
     p.set_defaults(func=cmd_road)

@@ -21,6 +21,7 @@ import cv2
 from vspeed_ros.cli.common import EXIT_INTERRUPTED, run_reporting_errors
 from vspeed_ros.core.calibration import check_image_size, load_calibration
 from vspeed_ros.core.frame_pipeline import MotionPipeline
+from vspeed_ros.core.measure_point import road_plane_fallback
 from vspeed_ros.core.output_files import atomic_output
 from vspeed_ros.core.params import load_params_yaml, validate_params
 from vspeed_ros.core.plots import write_plots
@@ -223,6 +224,10 @@ def run(args: argparse.Namespace) -> int:
             truth = read_truth(args.truth)
         except ValueError as err:
             raise EstimateError(str(err)) from err
+    if calibration is not None:
+        params, warning = road_plane_fallback(params, calibration.camera is not None)
+        if warning is not None:
+            print(f'estimate: WARNING: {args.calibration}: {warning}', file=sys.stderr)
     frames, info = open_input(args.input, args.topic, args.fps)
     pipeline = MotionPipeline(params, None if calibration is None else calibration.mapping)
     tracking = pipeline.tracking

@@ -10,6 +10,12 @@ The file is a superset of the ROS ``camera_calibration`` YAML (see
   ``'pose_from_points'``;
 * ``ground_points`` alone: a plane homography, mode ``'homography'``.
 
+An optional ``self_calibration`` block records how intrinsics and extrinsics
+were found when no chessboard was used (``method: ground_points``, by
+:mod:`vspeed_ros.core.self_calibration`; ``method: auto``, from the traffic by
+``calibrate auto``, mode ``'auto'``) with the uncertainties and residuals of
+that fit; it is kept as read and written back.
+
 An optional ``reference_distance`` (two road pixels and their measured
 distance) rescales road coordinates by the seed's ratio
 ``ctod = d_manual / d_calculated`` (eq. 5.1; distances ``d = ctod d_calc``,
@@ -29,7 +35,10 @@ from vspeed_ros.core.road_fit import fit_homography, solve_pose
 from vspeed_ros.core.text_files import load_yaml_file
 import yaml
 
-MODES = ('extrinsics', 'pose_from_points', 'homography')
+MODES = ('extrinsics', 'pose_from_points', 'homography', 'auto')
+
+#: Values of ``self_calibration.method``.
+SELF_CALIBRATION_METHODS = ('ground_points', 'auto')
 
 # Image positions (fractions of width, height) sampled to decide whether the
 # camera sees the road plane at all.
@@ -95,7 +104,8 @@ class Calibration:
     camera : CameraModel or None
         Full camera model (unscaled) when intrinsics are known.
     mode : str
-        ``'extrinsics'``, ``'pose_from_points'`` or ``'homography'``.
+        ``'extrinsics'``, ``'pose_from_points'``, ``'homography'`` or
+        ``'auto'`` (extrinsics found by ``calibrate auto``).
     reprojection_error_px : float or None
         RMS reprojection error of the ground points (None without points).
     scale : float
@@ -116,6 +126,9 @@ class Calibration:
         Road-to-image homography in homography mode.
     extrinsics_given : bool
         True when the pose came from the file's ``extrinsics`` block.
+    self_calibration : dict or None
+        The file's ``self_calibration`` block (how the camera was found
+        without a chessboard), when given.
 
     """
 
@@ -134,6 +147,7 @@ class Calibration:
     reference: ReferenceDistance | None = None
     homography: np.ndarray | None = None
     extrinsics_given: bool = field(default=False)
+    self_calibration: dict | None = None
 
     def to_dict(self) -> dict:
         """
@@ -397,6 +411,43 @@ def _reference_field(d: dict) -> ReferenceDistance | None:
     return ReferenceDistance(pixels, meters)
 
 
+def _self_calibration_field(d: dict) -> dict | None:
+    """
+    Read the optional ``self_calibration`` block.
+
+    Parameters
+    ----------
+    d : dict
+        Calibration dictionary.
+
+    Returns
+    -------
+    dict or None
+        The block as read, or None if absent.
+
+    Raises
+    ------
+    ValueError
+        If it is not a mapping, its ``method`` is unknown, or ``method:
+        auto`` comes without ``extrinsics``.
+
+    """
+    block = d.get('self_calibration')
+    if block is None:
+        return None
+    if not isinstance(block, dict):
+        raise ValueError('self_calibration: expected a mapping {method: ground_points|auto, '
+                         '...}')
+    method = block.get('method')
+    if method not in SELF_CALIBRATION_METHODS:
+        raise ValueError(f'self_calibration.method: must be one of '
+                         f'{", ".join(SELF_CALIBRATION_METHODS)}, got {method!r}')
+    if d.get('extrinsics') is None or 'camera_matrix' not in d:
+        raise ValueError('self_calibration: describes a camera found without a chessboard, '
+                         'but the file has no camera_matrix and extrinsics')
+    return dict(block)
+
+
 def _check_camera_sees_road(camera: CameraModel, field_name: str) -> None:
     """
     Refuse a pose with the camera on or below the road, or facing away from it.
@@ -452,6 +503,7 @@ def calibration_from_dict(d: dict) -> Calibration:
     pixels, world = _ground_points_field(d)
     reference = _reference_field(d)
     extrinsics = d.get('extrinsics')
+    self_calibration = _self_calibration_field(d)
 
     camera = None
     homography = None
@@ -467,7 +519,8 @@ def calibration_from_dict(d: dict) -> Calibration:
         R = _matrix_field(extrinsics, 'rotation', 3, 3, 'extrinsics.rotation')
         t = _matrix_field(extrinsics, 'translation', 3, 1, 'extrinsics.translation').ravel()
         camera = _camera(intrinsics, R, t, 'extrinsics')
-        mode = 'extrinsics'
+        mode = 'auto' if self_calibration is not None and \
+            self_calibration['method'] == 'auto' else 'extrinsics'
         if pixels is not None:
             # Points given as well: report how well the pose explains them.
             u, v = camera.road_to_image(world[:, 0], world[:, 1])
@@ -514,7 +567,8 @@ def calibration_from_dict(d: dict) -> Calibration:
                        scale=scale, width=width, height=height, camera_name=name,
                        intrinsics=intrinsics, ground_pixels=pixels, ground_world=world,
                        point_errors_px=errors, reference=reference, homography=homography,
-                       extrinsics_given=extrinsics is not None)
+                       extrinsics_given=extrinsics is not None,
+                       self_calibration=self_calibration)
 
 
 def _camera(intrinsics: Intrinsics, R: np.ndarray, t: np.ndarray,
@@ -631,7 +685,7 @@ def calibration_to_dict(cal: Calibration) -> dict:
         d = {'image_width': int(cal.width), 'image_height': int(cal.height)}
     if cal.camera_name:
         d['camera_name'] = cal.camera_name
-    if cal.mode == 'extrinsics' and cal.camera is not None:
+    if cal.mode in ('extrinsics', 'auto') and cal.camera is not None:
         d['extrinsics'] = {'rotation': _matrix_block(cal.camera.R),
                            'translation': [float(v) for v in cal.camera.t]}
     if cal.ground_pixels is not None:
@@ -642,6 +696,8 @@ def calibration_to_dict(cal: Calibration) -> dict:
         d['reference_distance'] = {'pixels': [[float(v) for v in p]
                                               for p in cal.reference.pixels],
                                    'meters': float(cal.reference.meters)}
+    if cal.self_calibration is not None:
+        d['self_calibration'] = cal.self_calibration
     return d
 
 

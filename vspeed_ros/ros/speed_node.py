@@ -28,6 +28,7 @@ from visualization_msgs.msg import MarkerArray
 
 from vspeed_ros.core.calibration import load_calibration
 from vspeed_ros.core.frame_pipeline import TrackingStep
+from vspeed_ros.core.measure_point import road_plane_fallback
 from vspeed_ros.core.params import ParamSpec
 from vspeed_ros.core.report import build_report, vehicles_csv_text, write_report_json, \
     write_vehicles_csv
@@ -177,6 +178,10 @@ class SpeedNode(Node):
 
         """
         mapping = None if self.calibration is None else self.calibration.mapping
+        if self.calibration is not None:
+            values, warning = road_plane_fallback(values, self.calibration.camera is not None)
+            if warning is not None:
+                self.get_logger().warning(warning)
         step = TrackingStep(values, mapping)
         if self.step is not None:
             self._report(self.step.finish())
