@@ -1,7 +1,7 @@
 """
 Benchmark: speed accuracy of ``estimate`` on the simulate presets.
 
-    python bench/accuracy.py [--out DIR] [--frames N] [--variants ...]
+    python bench/accuracy.py [--out DIR] [--frames N] [--variants ...] [--reuse]
                              [--set NAME=VALUE ...] [--roi] [--suite issue|robust]
                              [PRESET ...]
 
@@ -47,6 +47,7 @@ import sys
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 from vspeed_ros.cli.simulate import ROI_HEIGHT_M, ROI_MARGIN_M, simulate
+from vspeed_ros.core.calibration import load_calibration
 from vspeed_ros.core.params import default_params, load_params_yaml, validate_params
 from vspeed_ros.core.render import load_preset
 from vspeed_ros.core.render.presets import ROBUST_PRESETS
@@ -432,6 +433,81 @@ def run_estimate(video: Path, calibration: Path, report: Path,
         raise RuntimeError(f'estimate failed on {video}: {last}')
 
 
+def run_auto_calibration(video: Path, lane_width: float, out: Path) -> dict:
+    """
+    Run ``calibrate auto`` with the scene's lane width.
+
+    Parameters
+    ----------
+    video : pathlib.Path
+        Rendered video.
+    lane_width : float
+        The scene's lane width, metres (the scale cue).
+    out : pathlib.Path
+        Calibration file to write (``calibration_auto.yaml``; the check
+        picture beside it).
+
+    Returns
+    -------
+    dict
+        Its ``self_calibration`` block.
+
+    Raises
+    ------
+    RuntimeError
+        If ``calibrate auto`` fails; the message holds its last stderr line.
+
+    """
+    command = [sys.executable, '-m', 'vspeed_ros.cli.calibrate', 'auto', str(video),
+               '--lane-width', str(lane_width), '-o', str(out)]
+    result = subprocess.run(command, capture_output=True, text=True, env=dict(os.environ))
+    if result.returncode != 0:
+        last = (result.stderr.strip().splitlines() or ['(no output)'])[-1]
+        raise RuntimeError(f'calibrate auto failed on {video}: {last}')
+    return yaml.safe_load(out.read_text())['self_calibration']
+
+
+def to_truth_frame(report: dict, found: Path, true: Path) -> dict:
+    """
+    Move a report's road positions from an auto calibration's frame into the scene's.
+
+    ``calibrate auto`` chooses its own road frame (y along the traffic); the
+    rigid motion (rotation, possibly a reflection, and translation) that
+    best maps road points of the image under the found camera onto the same
+    pixels' road points under the true camera (Procrustes on a grid of road
+    pixels) carries the trajectories over, for matching only: speeds are
+    left as estimated.
+
+    Parameters
+    ----------
+    report : dict
+        Estimate report with the auto calibration.
+    found, true : pathlib.Path
+        The auto calibration and the scene's extrinsics calibration.
+
+    Returns
+    -------
+    dict
+        The report with trajectory ``x, y`` in the scene's frame.
+
+    """
+    a, b = load_calibration(found).mapping, load_calibration(true).mapping
+    width, height = load_calibration(true).width, load_calibration(true).height
+    u, v = np.meshgrid(np.linspace(0, width - 1, 16), np.linspace(0.5 * height, height - 1, 8))
+    xa, ya = a.image_to_road(u.ravel(), v.ravel())
+    xb, yb = b.image_to_road(u.ravel(), v.ravel())
+    ok = np.isfinite(xa) & np.isfinite(xb)
+    P, Q = np.column_stack([xa[ok], ya[ok]]), np.column_stack([xb[ok], yb[ok]])
+    pm, qm = P.mean(axis=0), Q.mean(axis=0)
+    U, _, Vt = np.linalg.svd((P - pm).T @ (Q - qm))
+    M = U @ Vt          # rotation or reflection: q = (p - pm) M + qm
+    for vehicle in report['vehicles']:
+        for point in vehicle['trajectory']:
+            q = (np.array([point['x'], point['y']]) - pm) @ M + qm
+            point['x'], point['y'] = float(q[0]), float(q[1])
+    return report
+
+
 def main() -> int:
     """
     Run the benchmark.
@@ -456,11 +532,15 @@ def main() -> int:
     parser.add_argument('--frames', type=int, default=None,
                         help='render only the first N frames of each preset')
     parser.add_argument('--variants', nargs='+', default=['extrinsics', 'points'],
-                        choices=['extrinsics', 'points', 'homography'])
+                        choices=['extrinsics', 'points', 'homography', 'auto'],
+                        help='calibrations to run; auto: calibrate auto on the video with '
+                             'the lane-width cue')
     parser.add_argument('--set', dest='overrides', type=parse_set, action='append',
                         default=[], metavar='NAME=VALUE',
                         help='estimate parameter for every scene, e.g. '
                              'segmentation.low_factor=0.5 (repeatable)')
+    parser.add_argument('--reuse', action='store_true',
+                        help='keep a scene already rendered in the work directory')
     parser.add_argument('--roi', action='store_true',
                         help='set blobs.roi to the road region of each scene (roi.yaml)')
     args = parser.parse_args()
@@ -477,8 +557,12 @@ def main() -> int:
         if args.frames is not None:
             scene = scene.with_overrides(frames=min(args.frames, scene.frames))
         directory = args.out / name
-        print(f'accuracy: rendering {name} ({scene.frames} frames)', file=sys.stderr)
-        simulate(scene, directory, progress=False)
+        if args.reuse and (directory / 'truth.json').is_file() and \
+                (directory / 'video.avi').is_file():
+            print(f'accuracy: reusing the rendered {directory}', file=sys.stderr)
+        else:
+            print(f'accuracy: rendering {name} ({scene.frames} frames)', file=sys.stderr)
+            simulate(scene, directory, progress=False)
         truth = json.loads((directory / 'truth.json').read_text())
         scene_extra = dict(extra, **{'blobs.roi': scene_roi(scene, directory)}) if args.roi \
             else extra
@@ -489,6 +573,13 @@ def main() -> int:
             report_path = directory / f'report_{variant}.json'
             print(f'accuracy: estimate {name} with {variant} calibration', file=sys.stderr)
             try:
+                if variant == 'auto':
+                    block = run_auto_calibration(directory / 'video.avi',
+                                                 scene.road.lane_width,
+                                                 directory / 'calibration_auto.yaml')
+                    print(f'accuracy: auto {name}: f {block["focal_px"]:.1f} px (true '
+                          f'{scene.camera.focal_px:g}), pitch {block["pitch_deg"]:.2f} deg, '
+                          f'height {block["height_m"]:.2f} m', file=sys.stderr)
                 run_estimate(directory / 'video.avi', directory / f'calibration_{variant}.yaml',
                              report_path, params)
             except RuntimeError as err:
@@ -496,6 +587,9 @@ def main() -> int:
                 failures += 1
                 continue
             report = json.loads(report_path.read_text())
+            if variant == 'auto':
+                report = to_truth_frame(report, directory / 'calibration_auto.yaml',
+                                        directory / 'calibration_extrinsics.yaml')
             result = evaluate(name, variant, truth, report, scene.road.lane_width, robust)
             print_table(result)
             results.append(result)

@@ -6,6 +6,7 @@ Command-line calibration: intrinsics from a chessboard, the road plane, a visual
     calibrate intrinsics --images 'DIR/*.jpg' --board 9x6 --square 0.025 -o camera.yaml
     calibrate road --intrinsics camera.yaml --points points.csv -o road.yaml
     calibrate road --points points.csv --size 640x480 -o road.yaml     # f and pose too
+    calibrate auto clip.mp4 --lane-width 3.5 -o road.yaml              # from the traffic
     calibrate check road.yaml --image frame.png -o check.png
 """
 
@@ -19,6 +20,8 @@ import sys
 import cv2
 import numpy as np
 from vspeed_ros.cli.common import run_reporting_errors
+from vspeed_ros.core.auto_calibration import (AutoCalibrationError, calibrate_from_traffic,
+                                              MIN_TRACKS, observe_traffic)
 from vspeed_ros.core.calibration import (Calibration, calibration_from_dict,
                                          check_image_size, Intrinsics, intrinsics_to_dict,
                                          load_calibration, load_intrinsics,
@@ -366,6 +369,166 @@ def cmd_road(args: argparse.Namespace) -> int:
     return 0
 
 
+def _video_frames(path: str, capture: cv2.VideoCapture):
+    """
+    Yield the frames of an open video.
+
+    Parameters
+    ----------
+    path : str
+        The video (for messages).
+    capture : cv2.VideoCapture
+        The open capture.
+
+    Yields
+    ------
+    numpy.ndarray
+        BGR frames.
+
+    """
+    while True:
+        ok, image = capture.read()
+        if not ok:
+            return
+        yield image
+
+
+def _auto_cue(args: argparse.Namespace) -> dict:
+    """
+    Return the scale cue of ``calibrate auto``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed arguments.
+
+    Returns
+    -------
+    dict
+        ``{'lane_width_m': M}``, ``{'reference': pixels, 'meters': M}`` or
+        ``{'vehicle_length_m': M}``.
+
+    Raises
+    ------
+    ValueError
+        Unless exactly one cue is given, with a positive length.
+
+    """
+    given = [name for name in ('lane_width', 'reference', 'vehicle_length')
+             if getattr(args, name) is not None]
+    if len(given) != 1:
+        raise ValueError('calibrate auto: give exactly one scale cue: --lane-width M, '
+                         '--reference u1,v1,u2,v2,METERS or --vehicle-length M (got '
+                         f'{len(given)})')
+    if args.reference is not None:
+        block = _parse_reference(args.reference)
+        if not (math.isfinite(block['meters']) and block['meters'] > 0):
+            raise ValueError(f'--reference: the distance must be positive, got '
+                             f'{block["meters"]}')
+        return {'reference': block['pixels'], 'meters': block['meters']}
+    name = given[0]
+    value = getattr(args, name)
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(f'--{name.replace("_", "-")}: must be a positive length in metres, '
+                         f'got {value}')
+    return {f'{name}_m': float(value)}
+
+
+def cmd_auto(args: argparse.Namespace) -> int:
+    """
+    Run ``calibrate auto``: the camera from the traffic of a video and one scale cue.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed arguments.
+
+    Returns
+    -------
+    int
+        Exit status.
+
+    """
+    cue = _auto_cue(args)
+    if not (math.isfinite(args.seconds) and args.seconds > 0):
+        raise ValueError(f'--seconds: must be positive, got {args.seconds}')
+    if not Path(args.video).is_file():
+        raise ValueError(f'{args.video}: no such file')
+    capture = cv2.VideoCapture(args.video)
+    if not capture.isOpened():
+        raise ValueError(f'{args.video}: not a readable video')
+    fps = args.fps or capture.get(cv2.CAP_PROP_FPS)
+    if not fps or not math.isfinite(fps) or fps <= 0:
+        capture.release()
+        raise ValueError(f'{args.video}: the video has no frame rate (give --fps)')
+    _progress(f'{args.video}: tracking the traffic (up to {args.seconds:g} s at {fps:g} fps)')
+    try:
+        obs = observe_traffic(_video_frames(args.video, capture), fps,
+                              max_seconds=args.seconds, progress=_progress)
+        found = calibrate_from_traffic(obs, cue, progress=_progress)
+    except AutoCalibrationError as err:
+        raise ValueError(f'{args.video}: {err}') from err
+    finally:
+        capture.release()
+    camera = found.camera
+    g = camera_geometry(camera.K, camera.R, camera.t)
+    height_sigma = g.height_m * found.focal_sigma_px / camera.K[0, 0]
+    block = {'method': 'auto', 'principal_point': 'image_centre',
+             'cue': {k: (v if not isinstance(v, float) else round(v, 6))
+                     for k, v in found.scale_cue.items()},
+             'focal_px': round(float(camera.K[0, 0]), 6),
+             'focal_sigma_px': round(found.focal_sigma_px, 6),
+             'height_m': round(g.height_m, 6),
+             'pitch_deg': round(g.pitch_deg, 6),
+             'pitch_sigma_deg': round(found.pitch_sigma_deg, 6),
+             'vanishing_points': {name: [round(float(c), 9) for c in vp / np.linalg.norm(vp)]
+                                  for name, vp in (('motion', found.vp1),
+                                                   ('across', found.vp2),
+                                                   ('vertical', found.vp3))},
+             'residuals': {'motion_tracks_rms_deg': round(found.vp1_rms_deg, 6),
+                           'edges_rms_deg': round(found.edges_rms_deg, 6)},
+             'tracks': found.n_tracks, 'edge_segments': found.n_segments,
+             'seconds': round(found.seconds, 3)}
+    d = intrinsics_to_dict(Intrinsics(camera.K, np.zeros(5), 'plumb_bob', camera.width,
+                                      camera.height, args.name or ''))
+    if not args.name:
+        d.pop('camera_name')
+    d['extrinsics'] = {'rotation': {'rows': 3, 'cols': 3,
+                                    'data': [float(v) for v in camera.R.ravel()]},
+                       'translation': [float(v) for v in camera.t]}
+    if 'reference' in cue:
+        d['reference_distance'] = {'pixels': cue['reference'], 'meters': cue['meters']}
+    d['self_calibration'] = block
+    cal = calibration_from_dict(d)
+    vp1 = found.vp1
+    where = f'({vp1[0] / vp1[2]:.1f}, {vp1[1] / vp1[2]:.1f})' if abs(vp1[2]) > 1e-12 \
+        else 'at infinity'
+    print(f'mode: {cal.mode}; {found.seconds:.1f} s of footage: motion vanishing point '
+          f'{where} from {found.n_tracks} straight tracks (RMS {found.vp1_rms_deg:.2f} deg), '
+          f'second and vertical vanishing points from {found.n_segments} vehicle edges (RMS '
+          f'{found.edges_rms_deg:.2f} deg)')
+    print(f'focal length {camera.K[0, 0]:.1f} +- {found.focal_sigma_px:.1f} px (principal '
+          f'point at the image centre, square pixels, no distortion; +- from the two halves '
+          f'of the footage solved apart)')
+    c = camera.camera_center
+    print(f'camera at ({c[0]:.3f}, {c[1]:.3f}, {c[2]:.3f}) m: height {g.height_m:.2f} +- '
+          f'{height_sigma:.2f} m, pitch {g.pitch_deg:.2f} +- {found.pitch_sigma_deg:.2f} deg '
+          f'below the horizon, roll {g.roll_deg:.2f} deg, horizon at row {g.horizon_v:.1f}')
+    print(f'scale: {", ".join(f"{k} {v}" for k, v in found.scale_cue.items() if k != "reference")}'
+          f'; road frame: y along the traffic, x across the road, z up')
+    save_calibration(cal, args.output)
+    print(f'wrote {args.output}')
+    check = args.check or str(Path(args.output).with_suffix('.png'))
+    spacing = args.spacing or cue.get('lane_width_m', 2.0)
+    picture = draw_road_grid(obs.background, cal.mapping, spacing=spacing,
+                             label_every=1 if 'lane_width_m' in cue else 5,
+                             reference=cal.reference)
+    if not cv2.imwrite(check, picture):
+        raise ValueError(f'{check}: cannot write the image')
+    print(f'wrote {check} (the road grid over the background: it must follow the lane lines)')
+    return 0
+
+
 def cmd_check(args: argparse.Namespace) -> int:
     """
     Run ``calibrate check``.
@@ -405,12 +568,13 @@ def build_parser() -> argparse.ArgumentParser:
     Returns
     -------
     argparse.ArgumentParser
-        Parser with the ``intrinsics``, ``road`` and ``check`` sub-commands.
+        Parser with the ``intrinsics``, ``road``, ``auto`` and ``check`` sub-commands.
 
     """
     parser = argparse.ArgumentParser(
         prog=PROG, description='Calibrate a traffic camera: intrinsics from chessboard '
-        'photos, the road plane from measured ground points, and a visual check.')
+        'photos, the road plane from ground points or from the traffic, and a visual check.')
+
     sub = parser.add_subparsers(dest='command', required=True)
 
     p = sub.add_parser('intrinsics', help='intrinsics from chessboard photographs',
@@ -451,6 +615,33 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--name', help='camera_name written to the file')
     p.add_argument('-o', '--output', required=True, help='output YAML (road.yaml)')
     p.set_defaults(func=cmd_road)
+
+    p = sub.add_parser('auto', help='the camera from the traffic of a video and one scale cue',
+                       description='Find the camera from the traffic: the vanishing point of '
+                       "the vehicles' motion (tracked features), the second and vertical "
+                       'ones from the edges of the moving vehicles, the principal point at '
+                       'the image centre (Dubska et al. 2014, Sochor et al. 2017); the scale '
+                       'from one cue. Writes road.yaml (mode auto) and the check picture. '
+                       f'Needs at least {MIN_TRACKS} straight vehicle tracks on a straight '
+                       'road (typically 10-30 s of traffic).')
+    p.add_argument('video', help='video file of the camera (a straight stretch of road)')
+    cue = p.add_argument_group('scale cue (exactly one)')
+    cue.add_argument('--lane-width', type=float, metavar='M',
+                     help='lane width in metres (measured between the lane markings)')
+    cue.add_argument('--reference', metavar='u1,v1,u2,v2,METERS',
+                     help='two road pixels and their measured distance')
+    cue.add_argument('--vehicle-length', type=float, metavar='M',
+                     help='mean length of the vehicles seen, metres')
+    p.add_argument('--seconds', type=float, default=60.0,
+                   help='longest stretch of footage used, from the start (default 60)')
+    p.add_argument('--fps', type=float, help='frame rate, when the video has none')
+    p.add_argument('--check', help='check picture (default: the output with .png)')
+    p.add_argument('--spacing', type=float,
+                   help='grid spacing of the check picture, metres (default: the lane width, '
+                   'else 2)')
+    p.add_argument('--name', help='camera_name written to the file')
+    p.add_argument('-o', '--output', required=True, help='output YAML (road.yaml)')
+    p.set_defaults(func=cmd_auto)
 
     p = sub.add_parser('check', help='draw the road grid over a frame',
                        description='Draw the road grid (every metre, labelled every 5 m), '

@@ -1,0 +1,247 @@
+"""`calibrate auto` (issue 14): the camera from the traffic, known answers and each refusal."""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from vspeed_ros.cli.calibrate import main as calibrate_main
+from vspeed_ros.cli.simulate import simulate
+from vspeed_ros.core.auto_calibration import (AutoCalibrationError, calibrate_from_traffic,
+                                              lane_spacing, MIN_TRACKS, Observations)
+from vspeed_ros.core.calibration import load_calibration
+from vspeed_ros.core.camera import CameraModel
+from vspeed_ros.core.render.presets import preset_dict
+from vspeed_ros.core.render.render import scene_camera
+from vspeed_ros.core.render.scene import scene_from_dict
+from vspeed_ros.core.self_calibration import camera_geometry, image_centre
+
+# The issue's targets.
+FOCAL_REL = 0.05
+PITCH_DEG = 1.0
+
+WIDTH, HEIGHT = 640, 480
+
+
+def true_camera(focal=600.0, position=(-8.0, -14.0, 11.0), target=(28.0, 0.0, 0.0),
+                roll_deg=0.0) -> CameraModel:
+    """Return a camera over a road along +x, principal point at the centre."""
+    cx, cy = image_centre(WIDTH, HEIGHT)
+    K = np.array([[focal, 0.0, cx], [0.0, focal, cy], [0.0, 0.0, 1.0]])
+    return CameraModel.looking_at(position, target, K, WIDTH, HEIGHT,
+                                  roll=math.radians(roll_deg))
+
+
+def synthetic_observations(camera: CameraModel, rng: np.random.Generator, n_vehicles=30,
+                           noise_px=0.2, curved=False, edges=True) -> Observations:
+    """
+    Project the features and edges of box vehicles driving along +x.
+
+    Each vehicle gives 6 feature tracks (points on its body at random
+    heights, 20 frames) and edges across the road (y) and vertical (z), with
+    Gaussian pixel noise; ``curved`` bends the tracks (a circular road).
+    """
+    obs = Observations(width=camera.width, height=camera.height, seconds=20.0, frames=600)
+    segments = []
+    for k in range(n_vehicles):
+        lane_y = rng.choice([-5.25, -1.75, 1.75, 5.25])
+        x0 = rng.uniform(5.0, 50.0)
+        t = 20.0 * k / n_vehicles
+        for _ in range(6):
+            dy, dz = rng.uniform(-0.9, 0.9), rng.uniform(0.2, 1.5)
+            s = np.linspace(0.0, 12.0, 20)
+            x = x0 + s
+            y = np.full_like(x, lane_y + dy) + (0.02 * s * s if curved else 0.0)
+            u, v = camera.road_to_image(x, y, np.full_like(x, dz))
+            p = np.column_stack([u, v]) + rng.normal(0.0, noise_px, (20, 2))
+            inside = (p[:, 0] > 0) & (p[:, 0] < WIDTH) & (p[:, 1] > 0) & (p[:, 1] < HEIGHT)
+            if np.count_nonzero(inside) >= 10:
+                obs.tracks.append(p[inside])
+                obs.track_times.append(t)
+        if not edges:
+            continue
+        for _ in range(12):
+            x = x0 + rng.uniform(0.0, 12.0)
+            y, z = lane_y + rng.uniform(-0.9, 0.9), rng.uniform(0.1, 1.4)
+            if rng.random() < 0.6:
+                a, b = (x, lane_y - 0.8, z), (x, lane_y + 0.8, z)     # across
+            else:
+                a, b = (x, y, 0.1), (x, y, 1.4)                        # vertical
+            ua, va = camera.road_to_image(*a)
+            ub, vb = camera.road_to_image(*b)
+            seg = np.array([ua, va, ub, vb], dtype=float) + rng.normal(0.0, noise_px, 4)
+            segments.append(np.append(seg, t))
+    obs.segments = np.array(segments).reshape(-1, 5)
+    return obs
+
+
+def reference_cue(camera: CameraModel) -> tuple[dict, float]:
+    """Return a --reference cue: two road pixels 20 m apart along the road."""
+    u, v = camera.road_to_image(np.array([10.0, 30.0]), np.array([0.0, 0.0]))
+    return {'reference': [[float(u[0]), float(v[0])], [float(u[1]), float(v[1])]],
+            'meters': 20.0}, 20.0
+
+
+@pytest.mark.parametrize('focal, position, target, roll', [
+    (600.0, (-8.0, -14.0, 11.0), (28.0, 0.0, 0.0), 0.0),     # the highway preset's view
+    (1100.0, (-12.0, -6.0, 12.0), (35.0, 0.0, 0.0), 0.0),    # hd: nearly along the road
+    (450.0, (-2.0, -12.0, 7.0), (20.0, 3.0, 0.0), 2.0),      # wide lens, rolled 2 deg
+])
+def test_synthetic_traffic_recovers_the_camera(focal, position, target, roll):
+    camera = true_camera(focal, position, target, roll)
+    obs = synthetic_observations(camera, np.random.default_rng(1))
+    cue, _ = reference_cue(camera)
+    found = calibrate_from_traffic(obs, cue)
+    truth = camera_geometry(camera.K, camera.R, camera.t)
+    g = camera_geometry(found.camera.K, found.camera.R, found.camera.t)
+    assert found.camera.K[0, 0] == pytest.approx(focal, rel=0.01)
+    assert g.pitch_deg == pytest.approx(truth.pitch_deg, abs=0.2)
+    assert g.roll_deg == pytest.approx(truth.roll_deg, abs=0.2)
+    assert g.height_m == pytest.approx(truth.height_m, rel=0.01)
+    # Road distances are the true ones (any frame: compare a distance).
+    u, v = camera.road_to_image(np.array([15.0, 40.0]), np.array([-3.0, 4.0]))
+    x, y = found.camera.image_to_road(u, v)
+    assert math.hypot(x[1] - x[0], y[1] - y[0]) == pytest.approx(math.hypot(25.0, 7.0),
+                                                                 rel=0.01)
+    assert found.n_tracks >= MIN_TRACKS and found.focal_sigma_px < 0.02 * focal
+
+
+def test_too_few_tracks_is_refused_with_the_seconds_needed():
+    camera = true_camera()
+    obs = synthetic_observations(camera, np.random.default_rng(2), n_vehicles=1)
+    with pytest.raises(AutoCalibrationError, match=r'too few tracks: \d+ straight vehicle '
+                       r'tracks in 20.0 s .* give about \d+ s of this traffic'):
+        calibrate_from_traffic(obs, reference_cue(camera)[0])
+
+
+def test_curved_tracks_are_refused():
+    camera = true_camera()
+    obs = synthetic_observations(camera, np.random.default_rng(3), curved=True)
+    with pytest.raises(AutoCalibrationError, match='tracks not straight'):
+        calibrate_from_traffic(obs, reference_cue(camera)[0])
+
+
+def test_no_edges_across_the_motion_is_refused():
+    camera = true_camera()
+    obs = synthetic_observations(camera, np.random.default_rng(4), edges=False)
+    with pytest.raises(AutoCalibrationError, match='no second vanishing point'):
+        calibrate_from_traffic(obs, reference_cue(camera)[0])
+
+
+def test_no_lane_markings_is_refused():
+    camera = true_camera()
+    obs = synthetic_observations(camera, np.random.default_rng(5))
+    obs.background = np.full((HEIGHT, WIDTH, 3), 90, np.uint8)
+    with pytest.raises(AutoCalibrationError, match='found 0 lane markings'):
+        calibrate_from_traffic(obs, {'lane_width_m': 3.5})
+
+
+def test_lane_spacing_of_painted_lines():
+    # A camera 9 m up looking along the road (+y), lines along y every 3.5 m.
+    position, target = np.array([4.0, -20.0, 9.0]), np.array([0.0, 10.0, 0.0])
+    camera = true_camera(600.0, position, target)
+    background = np.full((HEIGHT, WIDTH, 3), 80, np.uint8)
+    u, v = np.meshgrid(np.arange(WIDTH, dtype=float), np.arange(HEIGHT, dtype=float))
+    x, _ = camera.image_to_road(u.ravel(), v.ravel())
+    x = np.nan_to_num(x, nan=1e3)
+    r = (x + 7.0) % 3.5
+    on = ((r < 0.075) | (r > 3.5 - 0.075)) & (np.abs(x) <= 7.1)
+    background.reshape(-1, 3)[on] = 230
+    # The same camera at unit height finds the spacing 3.5 / 9.
+    unit = true_camera(600.0, position / 9.0, target / 9.0)
+    lanes = lane_spacing(background, unit)
+    assert lanes['spacing'] * 9.0 == pytest.approx(3.5, rel=0.02)
+    assert lanes['count'] >= 3
+
+
+# ----------------------------------------------------------------- rendered scene, CLI
+def short_highway() -> dict:
+    """Return the highway preset (640x480, f = 560 px), 6 s, traffic on every lane at once."""
+    d = preset_dict('highway')
+    d.update(frames=180, supersample=2, name='auto_highway')
+    kmh = 1.0 / 3.6
+    d['vehicles'] = []
+    for k in range(22):
+        forward = k % 2 == 0
+        wave = k // 14           # a second wave enters at 2.5 s
+        rank = (k % 14) // 2
+        x0 = (-10.0 + 9.0 * rank if forward else 110.0 - 9.0 * rank) if wave == 0 \
+            else (-30.0 - 8.0 * rank if forward else 150.0 + 8.0 * rank)
+        d['vehicles'].append({'id': k + 1, 'speed_mps': (70 + 3 * k) * kmh,
+                              'direction': 'forward' if forward else 'backward',
+                              'x0': x0, 't0': 2.5 * wave, 'lane': rank % 2,
+                              'kind': 'van' if k % 5 == 0 else 'car'})
+    return d
+
+
+@pytest.fixture(scope='module')
+def rendered(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp('auto_highway')
+    simulate(scene_from_dict(short_highway()), out, progress=False)
+    return out
+
+
+def test_calibrate_auto_on_a_rendered_scene(rendered, capsys):
+    out = rendered / 'auto.yaml'
+    rc = calibrate_main(['auto', str(rendered / 'video.avi'), '--lane-width', '3.5',
+                         '-o', str(out)])
+    stdout, err = capsys.readouterr()
+    assert rc == 0, err
+    cal = load_calibration(out)
+    assert cal.mode == 'auto' and cal.self_calibration['cue']['lane_width_m'] == 3.5
+    truth_camera = scene_camera(scene_from_dict(short_highway()))
+    truth = camera_geometry(truth_camera.K, truth_camera.R, truth_camera.t)
+    g = camera_geometry(cal.camera.K, cal.camera.R, cal.camera.t)
+    assert cal.camera.K[0, 0] == pytest.approx(560.0, rel=FOCAL_REL)
+    assert g.pitch_deg == pytest.approx(truth.pitch_deg, abs=PITCH_DEG)
+    assert g.height_m == pytest.approx(truth.height_m, rel=0.05)
+    assert 'focal length' in stdout and '+-' in stdout and 'horizon at row' in stdout
+    assert (rendered / 'auto.png').is_file()
+
+
+def test_calibrate_auto_reference_cue(rendered, capsys):
+    truth_camera = scene_camera(scene_from_dict(short_highway()))
+    u, v = truth_camera.road_to_image(np.array([10.0, 40.0]), np.array([-3.0, -3.0]))
+    ref = f'{u[0]:.3f},{v[0]:.3f},{u[1]:.3f},{v[1]:.3f},30'
+    rc = calibrate_main(['auto', str(rendered / 'video.avi'), '--reference', ref,
+                         '-o', str(rendered / 'ref.yaml'), '--check',
+                         str(rendered / 'ref_check.png')])
+    assert rc == 0, capsys.readouterr().err
+    cal = load_calibration(rendered / 'ref.yaml')
+    assert cal.scale == pytest.approx(1.0, abs=1e-6)
+    assert cal.camera.camera_center[2] == pytest.approx(11.0, rel=0.05)
+
+
+def test_calibrate_auto_refuses_a_clip_without_traffic(tmp_path, capsys):
+    d = short_highway()
+    d.update(frames=40, vehicles=[])
+    simulate(scene_from_dict(d), tmp_path, progress=False)
+    rc = calibrate_main(['auto', str(tmp_path / 'video.avi'), '--lane-width', '3.5',
+                         '-o', str(tmp_path / 'a.yaml')])
+    err = capsys.readouterr().err
+    assert rc == 1 and 'too few tracks: 0 straight vehicle tracks' in err
+    assert len([line for line in err.splitlines() if 'error' in line]) == 1
+    assert not (tmp_path / 'a.yaml').exists()
+
+
+@pytest.mark.parametrize('args, message', [
+    (['--lane-width', '3.5', '--vehicle-length', '4.5'], 'exactly one scale cue'),
+    ([], 'exactly one scale cue'),
+    (['--lane-width', '-1'], '--lane-width: must be a positive length'),
+    (['--reference', '1,2,3,4'], '--reference: expected 5 values'),
+    (['--lane-width', '3.5', '--seconds', '0'], '--seconds: must be positive'),
+])
+def test_calibrate_auto_bad_arguments(tmp_path, capsys, args, message):
+    video = tmp_path / 'clip.avi'
+    video.write_bytes(b'not a video')
+    rc = calibrate_main(['auto', str(video), *args, '-o', str(tmp_path / 'a.yaml')])
+    err = capsys.readouterr().err
+    assert rc == 1 and message in err and 'Traceback' not in err
+
+
+def test_calibrate_auto_unreadable_video(tmp_path, capsys):
+    video = tmp_path / 'clip.avi'
+    video.write_bytes(b'not a video')
+    rc = calibrate_main(['auto', str(video), '--lane-width', '3.5', '-o',
+                         str(tmp_path / 'a.yaml')])
+    assert rc == 1 and 'not a readable video' in capsys.readouterr().err

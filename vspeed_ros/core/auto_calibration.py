@@ -1,0 +1,1090 @@
+"""
+Camera calibration from the traffic itself: vanishing points of the vehicles, one scale cue.
+
+After Dubská et al. 2014 ("Automatic camera calibration for traffic
+understanding") and Sochor et al. 2017 ("Traffic surveillance camera
+calibration by 3D model bounding box alignment"):
+
+1. **First vanishing point** (the direction of motion): moving image features
+   (Shi-Tomasi corners inside the foreground of an OpenCV MOG2 background
+   model) are tracked by pyramidal Lucas-Kanade; each long, straight track is
+   a line, and vehicles on a straight road move on parallel 3-D lines, so
+   the lines meet in ``vp1``. RANSAC on pairs of lines, then least squares
+   on the sines of the angles between each track and the direction from its
+   midpoint to ``vp1``.
+2. **Second and third vanishing points**: line segments on the moving
+   vehicles (``cv2.createLineSegmentDetector`` inside the foreground) that do
+   not point at ``vp1`` are the vehicles' edges across the motion (``vp2``)
+   and vertical (``vp3``). With the principal point ``c`` at the image centre
+   and square pixels, the direction ``d1 = K^-1 vp1`` fixes everything but
+   the focal length ``f`` and the angle ``psi`` of ``d2`` about ``d1``
+   (``d2 . d1 = 0``, ``d3 = d1 x d2``: the orthogonality that gives
+   ``f^2 = -(vp1 - c) . (vp2 - c)``). ``(f, psi)`` is found by a grid search
+   maximising the edges' support of ``vp2`` or ``vp3`` (each segment counts
+   for the nearer one, a truncated quadratic in the sine of its angle), then
+   refined on a finer grid. Of ``d2`` and ``d3`` the road's up direction is the
+   one that levels the horizon (the smaller roll).
+3. **Scale** from one cue: the lane width (lane markings found across the
+   road in a bird's-eye view of the median background: the most frequent
+   spacing of adjacent markings), a measured distance between two road
+   pixels, or the mean length of the vehicles seen.
+
+The road frame: ``y`` along the motion (away from the camera), ``x`` across,
+``z`` up, the camera at ``(x_c, 0, H)``: ``x_c = 0`` except with the lane
+width cue, which puts ``x = 0`` on the lane marking nearest the camera's foot.
+"""
+
+from dataclasses import dataclass, field
+import math
+from typing import Any, Callable, Iterable
+
+import cv2
+import numpy as np
+from scipy.optimize import least_squares
+from scipy.signal import find_peaks
+from vspeed_ros.core.camera import CameraModel
+from vspeed_ros.core.self_calibration import camera_geometry, focal_matrix, image_centre
+
+#: Straight tracks needed for the first vanishing point.
+MIN_TRACKS = 15
+#: Line segments across the motion needed for the second vanishing point.
+MIN_SEGMENTS = 40
+#: Smallest share of the long tracks that must be straight.
+MIN_STRAIGHT_SHARE = 0.4
+
+# A track is a line when its points are within this many pixels (RMS) of
+# the fitted line, or this share of its length.
+_STRAIGHT_RMS_PX = 0.6
+_STRAIGHT_RMS_SHARE = 0.01
+# Inlier angle of a line to a vanishing point.
+_VP1_INLIER_DEG = 2.0
+_EDGE_INLIER_DEG = 1.0
+# Line segments: detected every this many frames, at least this share of
+# the image diagonal long.
+_SEGMENT_EVERY = 2
+_SEGMENT_MIN_SHARE = 0.015
+# Segments within this angle of the direction to vp1 are along the motion.
+_ALONG_VP1_DEG = 6.0
+
+
+class AutoCalibrationError(ValueError):
+    """The footage does not determine the camera; the message says why."""
+
+
+@dataclass
+class Observations:
+    """
+    What the traffic of a clip shows: motion tracks, edges, a background.
+
+    Attributes
+    ----------
+    width, height : int
+        Image size.
+    seconds : float
+        Footage used, seconds.
+    frames : int
+        Frames read.
+    tracks : list of numpy.ndarray
+        ``(n, 2)`` image positions of each finished long track.
+    track_times : list of float
+        Time of each track's middle, seconds.
+    segments : numpy.ndarray
+        ``(S, 5)`` line segments on moving vehicles: ``u1, v1, u2, v2, t``.
+    background : numpy.ndarray or None
+        Median of sampled frames (BGR): the road without the vehicles.
+
+    """
+
+    width: int
+    height: int
+    seconds: float = 0.0
+    frames: int = 0
+    tracks: list = field(default_factory=list)
+    track_times: list = field(default_factory=list)
+    segments: np.ndarray = field(default_factory=lambda: np.zeros((0, 5)))
+    background: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class MotionLines:
+    """
+    Straight tracks as image lines.
+
+    Attributes
+    ----------
+    lines : numpy.ndarray
+        ``(N, 3)`` lines ``a u + b v + c = 0``, ``a^2 + b^2 = 1``.
+    midpoints : numpy.ndarray
+        ``(N, 2)`` middle of each track.
+    directions : numpy.ndarray
+        ``(N, 2)`` unit direction of each track.
+    lengths : numpy.ndarray
+        ``(N,)`` length of each track, pixels.
+    times : numpy.ndarray
+        ``(N,)`` time of each track, seconds.
+    n_long : int
+        Long tracks seen (straight or not).
+
+    """
+
+    lines: np.ndarray
+    midpoints: np.ndarray
+    directions: np.ndarray
+    lengths: np.ndarray
+    times: np.ndarray
+    n_long: int
+
+
+@dataclass(frozen=True)
+class AutoCalibration:
+    """
+    A camera found from the traffic.
+
+    Attributes
+    ----------
+    camera : CameraModel
+        ``K`` (principal point at the centre), pose, the metric scale applied.
+    vp1, vp2, vp3 : numpy.ndarray
+        Homogeneous vanishing points: motion, across, vertical.
+    focal_sigma_px, pitch_sigma_deg : float
+        Split-half standard deviations (the footage's two halves solved apart).
+    scale_cue : dict
+        The cue and what was measured for it.
+    n_tracks, n_segments : int
+        Straight tracks and edge segments used.
+    vp1_rms_deg, edges_rms_deg : float
+        RMS angle of the inlier tracks to ``vp1`` and of the inlier edges to
+        ``vp2`` / ``vp3``.
+    seconds : float
+        Footage used.
+
+    """
+
+    camera: CameraModel
+    vp1: np.ndarray
+    vp2: np.ndarray
+    vp3: np.ndarray
+    focal_sigma_px: float
+    pitch_sigma_deg: float
+    scale_cue: dict
+    n_tracks: int
+    n_segments: int
+    vp1_rms_deg: float
+    edges_rms_deg: float
+    seconds: float
+
+
+# ------------------------------------------------------------------ observation
+def observe_traffic(frames: Iterable[np.ndarray], fps: float, *, max_seconds: float = 60.0,
+                    progress: Callable[[str], None] | None = None) -> Observations:
+    """
+    Track moving features, collect vehicle edges and the background of a clip.
+
+    Parameters
+    ----------
+    frames : iterable of numpy.ndarray
+        BGR frames.
+    fps : float
+        Frame rate (for the seconds of footage).
+    max_seconds : float
+        Stop after this much footage.
+    progress : callable, optional
+        Called with a progress line now and then.
+
+    Returns
+    -------
+    Observations
+        Tracks, segments and background.
+
+    """
+    subtractor = cv2.createBackgroundSubtractorMOG2(history=300, varThreshold=25,
+                                                    detectShadows=False)
+    lsd = cv2.createLineSegmentDetector()
+    obs: Observations | None = None
+    prev_small = None
+    points = np.zeros((0, 1, 2), np.float32)
+    paths: list[list] = []
+    starts: list[int] = []
+    samples: list[np.ndarray] = []
+    segments: list[np.ndarray] = []
+    max_frames = max(1, int(round(max_seconds * fps)))
+    index = -1
+    for index, image in enumerate(frames):
+        if index >= max_frames:
+            index -= 1
+            break
+        gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY) if image.ndim == 3 else image
+        if obs is None:
+            obs = Observations(width=gray.shape[1], height=gray.shape[0])
+            # Tracking and the background model run on a frame about 320 px wide.
+            scale = max(1, int(round(gray.shape[1] / 320)))
+            min_track_px = 0.06 * math.hypot(*gray.shape)
+            min_segment_px = max(8.0, _SEGMENT_MIN_SHARE * math.hypot(*gray.shape))
+        small = cv2.resize(gray, (gray.shape[1] // scale, gray.shape[0] // scale),
+                           interpolation=cv2.INTER_AREA) if scale > 1 else gray
+        fg = subtractor.apply(small)
+        fg = cv2.morphologyEx(fg, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+        warm = index >= min(30, max_frames // 10)
+        # Lucas-Kanade: carry the live tracks to this frame (forward-backward check).
+        if prev_small is not None and len(points):
+            nxt, st, _ = cv2.calcOpticalFlowPyrLK(prev_small, small, points, None,
+                                                  winSize=(11, 11), maxLevel=3)
+            back, st2, _ = cv2.calcOpticalFlowPyrLK(small, prev_small, nxt, None,
+                                                    winSize=(11, 11), maxLevel=3)
+            ok = (st.ravel() == 1) & (st2.ravel() == 1) & \
+                (np.linalg.norm((back - points).reshape(-1, 2), axis=1) < 0.3)
+            keep_points, keep_paths, keep_starts = [], [], []
+            full = nxt.reshape(-1, 2) * scale + 0.5 * (scale - 1)
+            for k in range(len(points)):
+                if ok[k]:
+                    paths[k].append(full[k].tolist())
+                    keep_points.append(nxt[k])
+                    keep_paths.append(paths[k])
+                    keep_starts.append(starts[k])
+                else:
+                    _finish_track(obs, paths[k], starts[k], fps, min_track_px)
+            points = np.array(keep_points, np.float32).reshape(-1, 1, 2)
+            paths, starts = keep_paths, keep_starts
+        if warm and index % 4 == 0 and len(points) < 300:
+            # New corners on the moving parts, away from the live tracks.
+            free = cv2.dilate(fg, np.ones((3, 3), np.uint8))
+            for p in points.reshape(-1, 2):
+                cv2.circle(free, (int(p[0]), int(p[1])), 4, 0, -1)
+            corners = cv2.goodFeaturesToTrack(small, 300 - len(points), 0.01, 4,
+                                              mask=free, blockSize=5)
+            if corners is not None:
+                corners = corners.astype(np.float32)
+                points = np.concatenate([points, corners])
+                full = corners.reshape(-1, 2) * scale + 0.5 * (scale - 1)
+                paths += [[c.tolist()] for c in full]
+                starts += [index] * len(corners)
+        if warm and index % _SEGMENT_EVERY == 0 and np.count_nonzero(fg) > 50 // (scale * scale):
+            _vehicle_segments(gray, fg, scale, lsd, min_segment_px, index / fps, segments)
+        if index % max(1, int(fps)) == 0:
+            samples.append(image.copy())
+            if len(samples) > 60:
+                samples = samples[::2]
+        prev_small = small
+        if progress is not None and index > 0 and index % max(1, int(10 * fps)) == 0:
+            progress(f'{index / fps:.0f} s of footage read, {len(obs.tracks)} tracks, '
+                     f'{sum(len(s) for s in segments)} edge segments')
+    if obs is None:
+        raise AutoCalibrationError('no frames could be read')
+    for path, start in zip(paths, starts):
+        _finish_track(obs, path, start, fps, min_track_px)
+    obs.frames = index + 1
+    obs.seconds = obs.frames / fps
+    obs.segments = np.concatenate(segments) if segments else np.zeros((0, 5))
+    if samples:
+        obs.background = np.median(np.stack(samples), axis=0).astype(np.uint8)
+    return obs
+
+
+def _vehicle_segments(gray: np.ndarray, fg: np.ndarray, scale: int, lsd: Any,
+                      min_length: float, t: float, out: list) -> None:
+    """
+    Detect line segments on the moving parts of a frame.
+
+    Parameters
+    ----------
+    gray : numpy.ndarray
+        Full-size grey frame.
+    fg : numpy.ndarray
+        Foreground mask of the working (downscaled) frame.
+    scale : int
+        Downscale factor of ``fg``.
+    lsd : cv2.LineSegmentDetector
+        The detector.
+    min_length : float
+        Shortest segment kept, full-size pixels.
+    t : float
+        Time of the frame, seconds.
+    out : list
+        Receives an ``(S, 5)`` array ``u1, v1, u2, v2, t``.
+
+    """
+    near = cv2.dilate(fg, np.ones((5, 5), np.uint8))
+    ys, xs = np.nonzero(near)
+    if len(xs) == 0:
+        return
+    # One crop around everything that moves (LSD costs in proportion to area).
+    x0, x1 = max(0, xs.min() * scale - 4), min(gray.shape[1], (xs.max() + 1) * scale + 4)
+    y0, y1 = max(0, ys.min() * scale - 4), min(gray.shape[0], (ys.max() + 1) * scale + 4)
+    found = lsd.detect(gray[y0:y1, x0:x1])[0]
+    if found is None:
+        return
+    s = found.reshape(-1, 4).astype(np.float64) + np.array([x0, y0, x0, y0])
+    length = np.hypot(s[:, 2] - s[:, 0], s[:, 3] - s[:, 1])
+    mid = (0.5 * (s[:, :2] + s[:, 2:]) / scale).astype(int)
+    inside = near[np.clip(mid[:, 1], 0, near.shape[0] - 1),
+                  np.clip(mid[:, 0], 0, near.shape[1] - 1)] > 0
+    s = s[inside & (length >= min_length)]
+    if len(s):
+        out.append(np.column_stack([s, np.full(len(s), t)]))
+
+
+def _finish_track(obs: Observations, path: list, start: int, fps: float,
+                  min_track_px: float) -> None:
+    """
+    Keep a finished track when it is long enough.
+
+    Parameters
+    ----------
+    obs : Observations
+        Collects the track.
+    path : list
+        ``[u, v]`` positions, one per frame.
+    start : int
+        Frame of its first position.
+    fps : float
+        Frame rate.
+    min_track_px : float
+        Shortest end-to-end displacement kept.
+
+    """
+    if len(path) < 8:
+        return
+    p = np.asarray(path, dtype=np.float64)
+    if np.linalg.norm(p[-1] - p[0]) < min_track_px:
+        return
+    obs.tracks.append(p)
+    obs.track_times.append((start + 0.5 * len(p)) / fps)
+
+
+# ------------------------------------------------------------------ vanishing points
+def motion_lines(obs: Observations) -> MotionLines:
+    """
+    Fit a line to each long track and keep the straight ones.
+
+    Parameters
+    ----------
+    obs : Observations
+        The clip's tracks.
+
+    Returns
+    -------
+    MotionLines
+        The straight tracks as lines.
+
+    """
+    rows = []
+    for p, t in zip(obs.tracks, obs.track_times):
+        centre = p.mean(axis=0)
+        _, s, vt = np.linalg.svd(p - centre, full_matrices=False)
+        direction = vt[0]
+        length = float(np.ptp((p - centre) @ direction))
+        rms = float(s[1] / math.sqrt(len(p))) if len(s) > 1 else 0.0
+        if rms > max(_STRAIGHT_RMS_PX, _STRAIGHT_RMS_SHARE * length):
+            rows.append(None)
+            continue
+        normal = np.array([-direction[1], direction[0]])
+        rows.append((normal[0], normal[1], -normal @ centre, centre[0], centre[1],
+                     direction[0], direction[1], length, t))
+    good = np.array([r for r in rows if r is not None]).reshape(-1, 9)
+    return MotionLines(good[:, 0:3], good[:, 3:5], good[:, 5:7], good[:, 7], good[:, 8],
+                       len(rows))
+
+
+def _sines(points_h: np.ndarray, midpoints: np.ndarray, directions: np.ndarray
+           ) -> np.ndarray:
+    """
+    Sine of the angle between each segment and the direction to each vanishing point.
+
+    Parameters
+    ----------
+    points_h : numpy.ndarray
+        ``(K, 3)`` homogeneous vanishing points (``w = 0``: at infinity).
+    midpoints, directions : numpy.ndarray
+        ``(S, 2)`` segment midpoints and unit directions.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(K, S)`` absolute sines.
+
+    """
+    dx = points_h[:, None, 0] - points_h[:, None, 2] * midpoints[None, :, 0]
+    dy = points_h[:, None, 1] - points_h[:, None, 2] * midpoints[None, :, 1]
+    norm = np.hypot(dx, dy) + 1e-300
+    return np.abs(directions[None, :, 0] * dy - directions[None, :, 1] * dx) / norm
+
+
+def _to_sphere(p: np.ndarray, centre: tuple, scale: float) -> np.ndarray:
+    """
+    Normalise a homogeneous image point: centred, scaled, unit norm.
+
+    Parameters
+    ----------
+    p : numpy.ndarray
+        ``(3,)`` homogeneous pixel.
+    centre : tuple of float
+        Image centre.
+    scale : float
+        Pixel scale.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(3,)`` unit vector.
+
+    """
+    q = np.array([(p[0] - centre[0] * p[2]) / scale, (p[1] - centre[1] * p[2]) / scale, p[2]])
+    return q / np.linalg.norm(q)
+
+
+def _from_sphere(q: np.ndarray, centre: tuple, scale: float) -> np.ndarray:
+    """
+    Undo :func:`_to_sphere`.
+
+    Parameters
+    ----------
+    q : numpy.ndarray
+        ``(3,)`` normalised point.
+    centre : tuple of float
+        Image centre.
+    scale : float
+        Pixel scale.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(3,)`` homogeneous pixel (``w >= 0``).
+
+    """
+    p = np.array([q[0] * scale + centre[0] * q[2], q[1] * scale + centre[1] * q[2], q[2]])
+    return p if p[2] >= 0 else -p
+
+
+def first_vanishing_point(lines: MotionLines, centre: tuple, scale: float,
+                          rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, float]:
+    """
+    Find the point the motion lines meet in: RANSAC, then least squares.
+
+    Parameters
+    ----------
+    lines : MotionLines
+        Straight tracks.
+    centre : tuple of float
+        Image centre (conditioning).
+    scale : float
+        Pixel scale (conditioning).
+    rng : numpy.random.Generator
+        Random numbers for RANSAC.
+
+    Returns
+    -------
+    tuple
+        ``(vp1, inliers, rms_deg)``: homogeneous point, boolean mask of the
+        inlier tracks, RMS angle of the inliers.
+
+    """
+    n = len(lines.lines)
+    threshold = math.sin(math.radians(_VP1_INLIER_DEG))
+    best, best_score = None, -1.0
+    for _ in range(400):
+        i, j = rng.choice(n, 2, replace=False)
+        p = np.cross(lines.lines[i], lines.lines[j])
+        if np.linalg.norm(p) < 1e-12:
+            continue
+        s = _sines(p[None, :], lines.midpoints, lines.directions)[0]
+        score = float(np.sum(lines.lengths * np.clip(1.0 - (s / threshold) ** 2, 0.0, None)))
+        if score > best_score:
+            best, best_score = p, score
+    inliers = _sines(best[None, :], lines.midpoints, lines.directions)[0] < threshold
+
+    vp1 = refine_vanishing_point(best, lines.midpoints[inliers], lines.directions[inliers],
+                                 lines.lengths[inliers], centre, scale)
+    s = _sines(vp1[None, :], lines.midpoints, lines.directions)[0]
+    inliers = s < threshold
+    rms = math.degrees(math.asin(float(np.sqrt(np.mean(s[inliers] ** 2))))) \
+        if np.any(inliers) else math.nan
+    return vp1, inliers, rms
+
+
+def refine_vanishing_point(p0: np.ndarray, midpoints: np.ndarray, directions: np.ndarray,
+                           lengths: np.ndarray, centre: tuple, scale: float) -> np.ndarray:
+    """
+    Refine a vanishing point on lines: least squares of ``L sin(angle)``.
+
+    A line of length ``L`` gives its direction to about ``1 / L``, so each
+    line's sine (the angle between it and the direction from its midpoint to
+    the point) is weighted by ``L``; soft-L1 loss. The point moves on the
+    sphere of normalised homogeneous pixels (it may go to infinity).
+
+    Parameters
+    ----------
+    p0 : numpy.ndarray
+        Initial homogeneous point.
+    midpoints, directions : numpy.ndarray
+        ``(N, 2)`` line midpoints and unit directions.
+    lengths : numpy.ndarray
+        ``(N,)`` line lengths, pixels.
+    centre : tuple of float
+        Image centre (conditioning).
+    scale : float
+        Pixel scale (conditioning).
+
+    Returns
+    -------
+    numpy.ndarray
+        Homogeneous point.
+
+    """
+    def point(x: np.ndarray) -> np.ndarray:
+        q = np.array([math.cos(x[0]) * math.cos(x[1]), math.cos(x[0]) * math.sin(x[1]),
+                      math.sin(x[0])])
+        return _from_sphere(q, centre, scale)
+
+    def residuals(x: np.ndarray) -> np.ndarray:
+        return _sines(point(x)[None, :], midpoints, directions)[0] * lengths
+
+    q0 = _to_sphere(p0, centre, scale)
+    x0 = np.array([math.asin(np.clip(q0[2], -1.0, 1.0)), math.atan2(q0[1], q0[0])])
+    f_scale = math.sin(math.radians(_VP1_INLIER_DEG)) * float(np.median(lengths))
+    return point(least_squares(residuals, x0, loss='soft_l1', f_scale=f_scale).x)
+
+
+def road_lines(background: np.ndarray, vp1: np.ndarray) -> tuple:
+    """
+    Return the long straight lines of the empty road that point at ``vp1``.
+
+    Lane markings and kerbs run along the traffic: their segments (LSD on
+    the median background, at least 4 % of the image diagonal long, within
+    :data:`_VP1_INLIER_DEG` of the direction to ``vp1``) pin ``vp1`` down
+    better than the vehicles' tracks, which converge at a shallow angle.
+
+    Parameters
+    ----------
+    background : numpy.ndarray
+        BGR median background.
+    vp1 : numpy.ndarray
+        Homogeneous first vanishing point from the tracks.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``(midpoints, directions, lengths)``.
+
+    """
+    gray = cv2.cvtColor(background, cv2.COLOR_BGR2GRAY)
+    found = cv2.createLineSegmentDetector().detect(gray)[0]
+    if found is None:
+        return np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0)
+    seg = found.reshape(-1, 4).astype(np.float64)
+    vec = seg[:, 2:] - seg[:, :2]
+    length = np.linalg.norm(vec, axis=1)
+    keep = length >= 0.04 * math.hypot(*gray.shape)
+    mid, dirs, length = 0.5 * (seg[keep, :2] + seg[keep, 2:]), vec[keep] / length[keep, None], \
+        length[keep]
+    close = _sines(vp1[None, :], mid, dirs)[0] < math.sin(math.radians(_VP1_INLIER_DEG))
+    return mid[close], dirs[close], length[close]
+
+
+def _frame(d1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Return two unit vectors completing ``d1`` to an orthonormal basis.
+
+    Parameters
+    ----------
+    d1 : numpy.ndarray
+        ``(3,)`` unit vector.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``(e1, e2)``.
+
+    """
+    helper = np.array([0.0, 1.0, 0.0]) if abs(d1[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    e1 = np.cross(d1, helper)
+    e1 /= np.linalg.norm(e1)
+    return e1, np.cross(d1, e1)
+
+
+def _directions(vp1: np.ndarray, f: float, psi: np.ndarray, centre: tuple) -> tuple:
+    """
+    Return the orthogonal directions ``d1``, ``d2(psi)``, ``d3(psi)`` for a focal length.
+
+    Parameters
+    ----------
+    vp1 : numpy.ndarray
+        Homogeneous first vanishing point.
+    f : float
+        Focal length, pixels.
+    psi : numpy.ndarray
+        ``(P,)`` angles of ``d2`` about ``d1``.
+    centre : tuple of float
+        Principal point.
+
+    Returns
+    -------
+    tuple
+        ``d1`` ``(3,)``, ``d2`` and ``d3`` ``(P, 3)``.
+
+    """
+    d1 = np.array([vp1[0] - centre[0] * vp1[2], vp1[1] - centre[1] * vp1[2], f * vp1[2]])
+    d1 /= np.linalg.norm(d1)
+    if d1[2] < 0:
+        d1 = -d1
+    e1, e2 = _frame(d1)
+    d2 = np.cos(psi)[:, None] * e1[None, :] + np.sin(psi)[:, None] * e2[None, :]
+    d3 = np.cross(d1[None, :], d2)
+    return d1, d2, d3
+
+
+def _edge_score(vp1: np.ndarray, f: float, psi: np.ndarray, centre: tuple,
+                mid: np.ndarray, dirs: np.ndarray, weights: np.ndarray,
+                threshold: float) -> np.ndarray:
+    """
+    Support of the edges for ``vp2`` and ``vp3`` at each ``psi`` (one focal length).
+
+    Parameters
+    ----------
+    vp1 : numpy.ndarray
+        Homogeneous first vanishing point.
+    f : float
+        Focal length.
+    psi : numpy.ndarray
+        ``(P,)`` angles.
+    centre : tuple of float
+        Principal point.
+    mid, dirs : numpy.ndarray
+        ``(S, 2)`` segment midpoints and directions.
+    weights : numpy.ndarray
+        ``(S,)`` segment weights (lengths).
+    threshold : float
+        Inlier sine.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(P,)`` scores.
+
+    """
+    K = focal_matrix(f, centre)
+    _, d2, d3 = _directions(vp1, f, psi, centre)
+    s2 = _sines(d2 @ K.T, mid, dirs)
+    s3 = _sines(d3 @ K.T, mid, dirs)
+    s = np.minimum(s2, s3)
+    return np.clip(1.0 - (s / threshold) ** 2, 0.0, None) @ weights
+
+
+def second_vanishing_point(vp1: np.ndarray, segments: np.ndarray, width: int, height: int
+                           ) -> tuple[float, float, float, int]:
+    """
+    Find the focal length and the angle of ``d2`` about ``d1`` from the vehicles' edges.
+
+    Parameters
+    ----------
+    vp1 : numpy.ndarray
+        Homogeneous first vanishing point.
+    segments : numpy.ndarray
+        ``(S, >= 4)`` segments ``u1, v1, u2, v2``.
+    width, height : int
+        Image size.
+
+    Returns
+    -------
+    tuple
+        ``(f, psi, rms_deg, n_inliers)``.
+
+    Raises
+    ------
+    AutoCalibrationError
+        If too few segments are across the motion.
+
+    """
+    centre = image_centre(width, height)
+    seg = np.asarray(segments, dtype=np.float64)
+    mid = 0.5 * (seg[:, :2] + seg[:, 2:4])
+    vec = seg[:, 2:4] - seg[:, :2]
+    length = np.linalg.norm(vec, axis=1)
+    dirs = vec / length[:, None]
+    along = _sines(vp1[None, :], mid, dirs)[0] < math.sin(math.radians(_ALONG_VP1_DEG))
+    mid, dirs, length = mid[~along], dirs[~along], length[~along]
+    if len(mid) < MIN_SEGMENTS:
+        raise AutoCalibrationError(
+            f'no second vanishing point: only {len(mid)} edge segments of moving vehicles '
+            f'lie across the motion (at least {MIN_SEGMENTS} are needed)')
+    if len(mid) > 20000:
+        keep = np.random.default_rng(0).choice(len(mid), 20000, replace=False)
+        mid, dirs, length = mid[keep], dirs[keep], length[keep]
+    threshold = math.sin(math.radians(_EDGE_INLIER_DEG))
+    diagonal = math.hypot(width, height)
+    f_grid = diagonal * np.exp(np.linspace(math.log(0.2), math.log(5.0), 90))
+    psi_grid = np.linspace(0.0, math.pi, 180, endpoint=False)
+    scores = np.array([_edge_score(vp1, f, psi_grid, centre, mid, dirs, length, threshold)
+                       for f in f_grid])
+    i, j = np.unravel_index(int(np.argmax(scores)), scores.shape)
+    f, psi = float(f_grid[i]), float(psi_grid[j])
+    # Finer grids about the best cell.
+    for df, dpsi in ((0.04, math.radians(1.0)), (0.008, math.radians(0.2))):
+        fs = f * np.exp(np.linspace(-2.5 * df, 2.5 * df, 11))
+        ps = psi + np.linspace(-2.5 * dpsi, 2.5 * dpsi, 11)
+        local = np.array([_edge_score(vp1, g, ps, centre, mid, dirs, length, threshold)
+                          for g in fs])
+        a, b = np.unravel_index(int(np.argmax(local)), local.shape)
+        f, psi = float(fs[a]), float(ps[b])
+    # Least squares on the inliers, each edge to the vanishing point it is
+    # nearer to (robust loss: an edge of neither barely counts).
+    K = focal_matrix(f, centre)
+    _, d2, d3 = _directions(vp1, f, np.array([psi]), centre)
+    s2, s3 = _sines(d2 @ K.T, mid, dirs)[0], _sines(d3 @ K.T, mid, dirs)[0]
+    use = np.minimum(s2, s3) < threshold
+    to_vp2 = (s2 <= s3)[use]
+    # An edge of length L gives its angle to about 1 / L: weight L.
+    m, dd, w = mid[use], dirs[use], length[use]
+
+    def residuals(x: np.ndarray) -> np.ndarray:
+        g = math.exp(x[0])
+        _, e2, e3 = _directions(vp1, g, np.array([x[1]]), centre)
+        Kg = focal_matrix(g, centre)
+        r2, r3 = _sines(e2 @ Kg.T, m, dd)[0], _sines(e3 @ Kg.T, m, dd)[0]
+        return np.where(to_vp2, r2, r3) * w
+
+    if len(m) >= 3:
+        x = least_squares(residuals, [math.log(f), psi], loss='soft_l1',
+                          f_scale=threshold * float(np.median(w))).x
+        if 0.5 * f < math.exp(x[0]) < 2.0 * f:
+            f, psi = math.exp(float(x[0])), float(x[1])
+    K = focal_matrix(f, centre)
+    _, d2, d3 = _directions(vp1, f, np.array([psi]), centre)
+    s = np.minimum(_sines(d2 @ K.T, mid, dirs), _sines(d3 @ K.T, mid, dirs))[0]
+    inliers = s < threshold
+    if np.count_nonzero(inliers) < MIN_SEGMENTS:
+        raise AutoCalibrationError(
+            f'no second vanishing point: only {np.count_nonzero(inliers)} edge segments '
+            f'agree on one (at least {MIN_SEGMENTS} are needed)')
+    rms = math.degrees(math.asin(float(np.sqrt(np.mean(s[inliers] ** 2)))))
+    return f, psi % math.pi, rms, int(np.count_nonzero(inliers))
+
+
+def rotation_from_directions(d1: np.ndarray, d2: np.ndarray, d3: np.ndarray,
+                             rays: np.ndarray) -> np.ndarray:
+    """
+    Build the road-to-camera rotation from three orthogonal directions.
+
+    The road's up direction is whichever of ``d2``, ``d3`` gives the smaller
+    roll, its sign such that the rays of the tracks go down to the road;
+    ``y`` is ``d1`` pointing away from the camera, ``x = y x z``.
+
+    Parameters
+    ----------
+    d1, d2, d3 : numpy.ndarray
+        ``(3,)`` unit directions in the camera frame (motion, two across it).
+    rays : numpy.ndarray
+        ``(N, 3)`` camera rays of image points on the vehicles.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(3, 3)`` rotation, ``x_cam = R x_road + t``.
+
+    """
+    candidates = []
+    for up, other in ((d2, d3), (d3, d2)):
+        if np.mean(rays @ up < 0.0) < 0.5:
+            up = -up
+        roll = abs(math.atan2(-up[0], -up[1]))
+        candidates.append((roll, up))
+    up = min(candidates, key=lambda c: c[0])[1]
+    y_axis = d1 if d1[2] >= 0 else -d1
+    x_axis = np.cross(y_axis, up)
+    R = np.column_stack([x_axis, y_axis, up])
+    U, _, Vt = np.linalg.svd(R)
+    return U @ Vt
+
+
+# ------------------------------------------------------------------ scale
+def lane_spacing(background: np.ndarray, camera: CameraModel, progress: Callable | None = None
+                 ) -> dict:
+    """
+    Measure the spacing of the lane markings across the road, in the camera's units.
+
+    The median background is resampled to a bird's-eye view of the road
+    (``x`` across, ``y`` along, on the camera's unit scale); the 85th
+    percentile of each column, less a running median, peaks at the
+    markings; the most frequent spacing of adjacent peaks is the lane width.
+
+    Parameters
+    ----------
+    background : numpy.ndarray
+        BGR median background.
+    camera : CameraModel
+        The camera at unit height (``H = 1``).
+    progress : callable, optional
+        Unused (kept for symmetry with the other steps).
+
+    Returns
+    -------
+    dict
+        ``spacing`` (camera units), ``markings`` (peak positions), ``count``
+        (spacings agreeing).
+
+    Raises
+    ------
+    AutoCalibrationError
+        If fewer than two lane markings are found.
+
+    """
+    gray = cv2.cvtColor(background, cv2.COLOR_BGR2GRAY).astype(np.float32)
+    h, w = gray.shape
+    # Near road: image rows from 55 % to 98 % of the height that see the road.
+    rows = np.linspace(0.45 * h, 0.98 * (h - 1), 24)
+    us = np.linspace(0.0, w - 1.0, 48)
+    uu, vv = np.meshgrid(us, rows)
+    x, y = camera.image_to_road(uu.ravel(), vv.ravel())
+    ok = np.isfinite(x)
+    if np.count_nonzero(ok) < 20:
+        raise AutoCalibrationError('lane width: the lower image does not see the road')
+    y_lo, y_hi = np.percentile(y[ok], [5, 60])
+    x_lo, x_hi = np.percentile(x[ok], [1, 99])
+    # Cell: the lateral footprint of a pixel in the middle of that range.
+    um, vm = camera.road_to_image(np.array([0.0, 0.01]) + 0.5 * (x_lo + x_hi),
+                                  np.full(2, 0.5 * (y_lo + y_hi)))
+    cell = 0.01 / max(math.hypot(um[1] - um[0], vm[1] - vm[0]), 1e-9) * 0.7
+    nx = int(min(2000, max(50, (x_hi - x_lo) / cell)))
+    ny = int(min(800, max(20, (y_hi - y_lo) / cell / 2)))
+    gx, gy = np.meshgrid(np.linspace(x_lo, x_hi, nx), np.linspace(y_lo, y_hi, ny))
+    u, v = camera.road_to_image(gx.ravel(), gy.ravel())
+    inside = np.isfinite(u) & (u >= 0) & (u <= w - 1) & (v >= 0) & (v <= h - 1)
+    bird = cv2.remap(gray, np.where(inside, u, -1).reshape(ny, nx).astype(np.float32),
+                     np.where(inside, v, -1).reshape(ny, nx).astype(np.float32),
+                     cv2.INTER_LINEAR, borderValue=np.nan)
+    bird[~inside.reshape(ny, nx)] = np.nan
+    valid = np.sum(np.isfinite(bird), axis=0) >= max(5, ny // 4)
+    profile = np.full(nx, np.nan)
+    profile[valid] = np.nanpercentile(bird[:, valid], 85, axis=0)
+    filled = np.where(np.isfinite(profile), profile, np.nanmedian(profile))
+    window = max(5, nx // 12) | 1
+    pad = np.pad(filled, window // 2, mode='edge')
+    base = np.array([np.median(pad[k:k + window]) for k in range(nx)])
+    detail = np.where(valid, filled - base, 0.0)
+    noise = 1.4826 * np.median(np.abs(detail[valid] - np.median(detail[valid]))) + 1.0
+    peaks, _ = find_peaks(detail, height=max(12.0, 4.0 * noise), distance=3)
+    xs = np.linspace(x_lo, x_hi, nx)[peaks]
+    if len(xs) < 2:
+        raise AutoCalibrationError(f'lane width: found {len(xs)} lane markings across the '
+                                   f'road in the background (2 or more are needed); give '
+                                   f'--reference or --vehicle-length instead')
+    gaps = np.diff(xs)
+    # Merge double lines (a gap under a quarter of the median gap).
+    gaps = gaps[gaps > 0.25 * np.median(gaps)]
+    # The most frequent gap (agreeing within 8 %) is the lane width.
+    counts = [np.sum(np.abs(gaps / g - 1.0) < 0.08) for g in gaps]
+    best = int(np.argmax(np.array(counts) + 1e-6 * gaps))
+    agree = np.abs(gaps / gaps[best] - 1.0) < 0.08
+    return {'spacing': float(np.median(gaps[agree])), 'markings': xs.tolist(),
+            'count': int(np.count_nonzero(agree))}
+
+
+def reference_scale(camera: CameraModel, pixels: np.ndarray) -> float:
+    """
+    Return the distance between two road pixels for the camera at unit height.
+
+    Parameters
+    ----------
+    camera : CameraModel
+        Camera at ``H = 1``.
+    pixels : numpy.ndarray
+        ``(2, 2)`` pixels.
+
+    Returns
+    -------
+    float
+        Distance in camera units.
+
+    Raises
+    ------
+    AutoCalibrationError
+        If a pixel is above the horizon.
+
+    """
+    x, y = camera.image_to_road(pixels[:, 0], pixels[:, 1])
+    if not np.all(np.isfinite(x)):
+        raise AutoCalibrationError('--reference: a pixel is above the horizon found from '
+                                   'the traffic')
+    return float(math.hypot(x[1] - x[0], y[1] - y[0]))
+
+
+# ------------------------------------------------------------------ the whole
+def _solve_orientation(obs: Observations, lines: MotionLines, segments: np.ndarray,
+                       rng: np.random.Generator) -> dict:
+    """
+    Solve ``vp1``, ``f`` and the rotation from a set of tracks and segments.
+
+    Parameters
+    ----------
+    obs : Observations
+        Image size.
+    lines : MotionLines
+        Straight tracks.
+    segments : numpy.ndarray
+        Edge segments.
+    rng : numpy.random.Generator
+        Random numbers.
+
+    Returns
+    -------
+    dict
+        ``vp1, f, R, d``, residuals and counts.
+
+    """
+    centre = image_centre(obs.width, obs.height)
+    scale = 0.5 * math.hypot(obs.width, obs.height)
+    vp1, inliers, vp1_rms = first_vanishing_point(lines, centre, scale, rng)
+    n_road = 0
+    if obs.background is not None:
+        mid, dirs, length = road_lines(obs.background, vp1)
+        n_road = len(mid)
+        if n_road >= 4:
+            # Lane markings and kerbs are far straighter than the tracks
+            # (their angles scatter by hundredths of a degree, the tracks' by
+            # tenths, and the tracks meet at a shallow angle): the road lines
+            # alone place vp1, if the tracks agree with it.
+            candidate = refine_vanishing_point(vp1, mid, dirs, length, centre, scale)
+            tm, td = lines.midpoints[inliers], lines.directions[inliers]
+            before = float(np.sqrt(np.mean(_sines(vp1[None, :], tm, td)[0] ** 2)))
+            after = float(np.sqrt(np.mean(_sines(candidate[None, :], tm, td)[0] ** 2)))
+            if after < 1.25 * before:
+                vp1 = candidate
+    f, psi, edges_rms, n_edges = second_vanishing_point(vp1, segments, obs.width, obs.height)
+    d1, d2, d3 = _directions(vp1, f, np.array([psi]), centre)
+    K = focal_matrix(f, centre)
+    pts = lines.midpoints[inliers]
+    rays = np.column_stack([pts, np.ones(len(pts))]) @ np.linalg.inv(K).T
+    R = rotation_from_directions(d1, d2[0], d3[0], rays)
+    return {'vp1': vp1, 'f': f, 'R': R, 'K': K, 'vp1_rms': vp1_rms,
+            'edges_rms': edges_rms, 'n_tracks': int(np.count_nonzero(inliers)),
+            'n_road_lines': n_road,
+            'n_edges': n_edges, 'd': (d1, d2[0], d3[0])}
+
+
+def calibrate_from_traffic(obs: Observations, cue: dict,
+                           progress: Callable[[str], None] | None = None) -> AutoCalibration:
+    """
+    Find the camera from a clip's observations and one scale cue.
+
+    Parameters
+    ----------
+    obs : Observations
+        From :func:`observe_traffic`.
+    cue : dict
+        One of ``{'lane_width_m': M}``, ``{'reference': [[u1, v1], [u2, v2]],
+        'meters': M}``, ``{'vehicle_length_m': M}``.
+    progress : callable, optional
+        Progress lines.
+
+    Returns
+    -------
+    AutoCalibration
+        The camera.
+
+    Raises
+    ------
+    AutoCalibrationError
+        With the reason when the footage does not determine the camera.
+
+    """
+    rng = np.random.default_rng(14)
+    lines = motion_lines(obs)
+    rate = len(lines.lines) / max(obs.seconds, 1e-9)
+    need = f'about {MIN_TRACKS / rate:.0f} s of this traffic' if rate > 0 else \
+        'footage with moving vehicles'
+    if lines.n_long >= MIN_TRACKS and len(lines.lines) < MIN_STRAIGHT_SHARE * lines.n_long:
+        raise AutoCalibrationError(
+            f'tracks not straight: only {len(lines.lines)} of {lines.n_long} long vehicle '
+            f'tracks are straight lines (a curved road, or lens distortion); the first '
+            f'vanishing point needs a straight stretch of road')
+    if len(lines.lines) < MIN_TRACKS:
+        raise AutoCalibrationError(
+            f'too few tracks: {len(lines.lines)} straight vehicle tracks in {obs.seconds:.1f} '
+            f's of footage (at least {MIN_TRACKS} are needed: give {need})')
+    if progress is not None:
+        progress(f'{len(lines.lines)} straight tracks of {lines.n_long}, '
+                 f'{len(obs.segments)} edge segments')
+    solved = _solve_orientation(obs, lines, obs.segments, rng)
+    # Split-half uncertainty: solve each half of the footage alone.
+    halves = []
+    t_mid = 0.5 * obs.seconds
+    for first in (True, False):
+        pick = (lines.times < t_mid) if first else (lines.times >= t_mid)
+        seg = obs.segments[(obs.segments[:, 4] < t_mid) == first]
+        part = MotionLines(lines.lines[pick], lines.midpoints[pick], lines.directions[pick],
+                           lines.lengths[pick], lines.times[pick], int(np.count_nonzero(pick)))
+        try:
+            if np.count_nonzero(pick) >= max(4, MIN_TRACKS // 3):
+                halves.append(_solve_orientation(obs, part, seg, rng))
+        except AutoCalibrationError:
+            pass
+    K, R = solved['K'], solved['R']
+    up = np.array([0.0, 0.0, 1.0])
+    unit = CameraModel(K, None, R, -R @ up, obs.width, obs.height)
+    if len(halves) == 2:
+        fs = [h['f'] for h in halves]
+        pitches = [camera_geometry(h['K'], h['R'], -h['R'] @ up).pitch_deg for h in halves]
+        # Two independent halves: the spread of their mean is |a - b| / 2.
+        f_sigma = abs(fs[0] - fs[1]) / 2.0
+        pitch_sigma = abs(pitches[0] - pitches[1]) / 2.0
+    else:
+        f_sigma = pitch_sigma = math.inf
+    # Scale: the camera height that makes the cue's distance right (the
+    # road coordinates of a camera at height H are H times those at 1).
+    cue_out = dict(cue)
+    origin_x = 0.0
+    if 'lane_width_m' in cue:
+        if obs.background is None:
+            raise AutoCalibrationError('lane width: no background image')
+        lanes = lane_spacing(obs.background, unit)
+        height = cue['lane_width_m'] / lanes['spacing']
+        cue_out.update(markings_found=len(lanes['markings']),
+                       lane_gaps_agreeing=lanes['count'])
+        # Put x = 0 on the marking nearest the camera's foot: the grid's
+        # x lines every lane width then lie on the markings.
+        marks = np.asarray(lanes['markings'])
+        origin_x = float(marks[np.argmin(np.abs(marks))]) * height
+    elif 'reference' in cue:
+        height = cue['meters'] / reference_scale(unit, np.asarray(cue['reference'], float))
+    elif 'vehicle_length_m' in cue:
+        height = cue['vehicle_length_m'] / vehicle_length_units(obs, lines, unit)
+    else:
+        raise AutoCalibrationError('a scale cue is needed: --lane-width, --reference or '
+                                   '--vehicle-length')
+    centre = np.array([-origin_x, 0.0, height])
+    camera = CameraModel(K, None, R, -R @ centre, obs.width, obs.height)
+    _, d2, d3 = solved['d']
+    return AutoCalibration(camera=camera, vp1=solved['vp1'], vp2=K @ d2, vp3=K @ d3,
+                           focal_sigma_px=float(f_sigma), pitch_sigma_deg=float(pitch_sigma),
+                           scale_cue=cue_out, n_tracks=solved['n_tracks'],
+                           n_segments=solved['n_edges'], vp1_rms_deg=solved['vp1_rms'],
+                           edges_rms_deg=solved['edges_rms'], seconds=obs.seconds)
+
+
+def vehicle_length_units(obs: Observations, lines: MotionLines, camera: CameraModel) -> float:
+    """
+    Return the mean length of the vehicles along the road, in the camera's units.
+
+    Not measured yet: refused.
+
+    Parameters
+    ----------
+    obs : Observations
+        The clip's observations.
+    lines : MotionLines
+        Straight tracks.
+    camera : CameraModel
+        Camera at unit height.
+
+    Returns
+    -------
+    float
+        Never returns.
+
+    Raises
+    ------
+    AutoCalibrationError
+        Always (the cue is not implemented).
+
+    """
+    raise AutoCalibrationError('--vehicle-length: not implemented yet; give --lane-width '
+                               'or --reference')
