@@ -796,8 +796,8 @@ def rotation_from_directions(d1: np.ndarray, d2: np.ndarray, d3: np.ndarray,
 
 
 # ------------------------------------------------------------------ scale
-def lane_spacing(background: np.ndarray, camera: CameraModel, progress: Callable | None = None
-                 ) -> dict:
+def lane_spacing(background: np.ndarray, camera: CameraModel,
+                 x_range: tuple[float, float] | None = None) -> dict:
     """
     Measure the spacing of the lane markings across the road, in the camera's units.
 
@@ -812,8 +812,9 @@ def lane_spacing(background: np.ndarray, camera: CameraModel, progress: Callable
         BGR median background.
     camera : CameraModel
         The camera at unit height (``H = 1``).
-    progress : callable, optional
-        Unused (kept for symmetry with the other steps).
+    x_range : tuple of float, optional
+        Lateral extent of the traffic (camera units): markings are looked
+        for only there (the verge's texture is not a marking).
 
     Returns
     -------
@@ -839,6 +840,8 @@ def lane_spacing(background: np.ndarray, camera: CameraModel, progress: Callable
         raise AutoCalibrationError('lane width: the lower image does not see the road')
     y_lo, y_hi = np.percentile(y[ok], [5, 60])
     x_lo, x_hi = np.percentile(x[ok], [1, 99])
+    if x_range is not None:
+        x_lo, x_hi = max(x_lo, x_range[0]), min(x_hi, x_range[1])
     # Cell: the lateral footprint of a pixel in the middle of that range.
     um, vm = camera.road_to_image(np.array([0.0, 0.01]) + 0.5 * (x_lo + x_hi),
                                   np.full(2, 0.5 * (y_lo + y_hi)))
@@ -867,9 +870,21 @@ def lane_spacing(background: np.ndarray, camera: CameraModel, progress: Callable
         raise AutoCalibrationError(f'lane width: found {len(xs)} lane markings across the '
                                    f'road in the background (2 or more are needed); give '
                                    f'--reference or --vehicle-length instead')
+    # A double line (two peaks closer than a quarter of the median gap) is
+    # one marking at their middle.
+    close = 0.25 * float(np.median(np.diff(xs)))
+    groups = [[xs[0]]]
+    for x in xs[1:]:
+        if x - groups[-1][-1] < close:
+            groups[-1].append(x)
+        else:
+            groups.append([x])
+    xs = np.array([np.mean(g) for g in groups])
+    if len(xs) < 2:
+        raise AutoCalibrationError('lane width: found one lane marking across the road in '
+                                   'the background (2 or more are needed); give '
+                                   '--reference instead')
     gaps = np.diff(xs)
-    # Merge double lines (a gap under a quarter of the median gap).
-    gaps = gaps[gaps > 0.25 * np.median(gaps)]
     # The most frequent gap (agreeing within 8 %) is the lane width.
     counts = [np.sum(np.abs(gaps / g - 1.0) < 0.08) for g in gaps]
     best = int(np.argmax(np.array(counts) + 1e-6 * gaps))
@@ -1035,7 +1050,15 @@ def calibrate_from_traffic(obs: Observations, cue: dict,
     if 'lane_width_m' in cue:
         if obs.background is None:
             raise AutoCalibrationError('lane width: no background image')
-        lanes = lane_spacing(obs.background, unit)
+        # The traffic's lateral extent: the tracks' midpoints on the road,
+        # widened by a third on each side (edge lines, hard shoulders).
+        x_track, _ = unit.image_to_road(lines.midpoints[:, 0], lines.midpoints[:, 1])
+        x_track = x_track[np.isfinite(x_track)]
+        x_range = None
+        if len(x_track) >= MIN_TRACKS:
+            lo, hi = np.percentile(x_track, [2, 98])
+            x_range = (lo - 0.35 * (hi - lo), hi + 0.35 * (hi - lo))
+        lanes = lane_spacing(obs.background, unit, x_range)
         height = cue['lane_width_m'] / lanes['spacing']
         cue_out.update(markings_found=len(lanes['markings']),
                        lane_gaps_agreeing=lanes['count'])
