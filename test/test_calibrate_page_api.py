@@ -128,7 +128,7 @@ def test_solve_recovers_the_scene_camera(server):
     assert r['horizon'] and len(r['grid']) > 20
 
 
-def test_solve_homography_without_intrinsics(workdir):
+def test_solve_without_intrinsics_solves_the_focal_length(workdir):
     srv, thread = _serve(_page(workdir, with_intrinsics=False))
     try:
         pixels, world = truth_points()
@@ -136,9 +136,10 @@ def test_solve_homography_without_intrinsics(workdir):
     finally:
         srv.shutdown()
         srv.server_close()
-    assert status == 200 and r['ok'] and r['mode'] == 'homography' and r['camera'] is None
-    # The scene has lens distortion a homography cannot model: points disagree
-    # by pixels, which the page shows.
+    # As calibrate road: the focal length and pose from the points' homography.
+    assert status == 200 and r['ok'] and r['mode'] != 'homography' and r['camera'] is not None
+    # The scene has lens distortion the self-calibration does not model:
+    # points disagree by pixels, which the page shows.
     assert r['rms_px'] > 0.5
 
 

@@ -24,7 +24,8 @@ def _homography_scene():
     pixels = np.array([p['pixel'] for p in points])
     world = np.array([p['world'] for p in points])
     return scene, camera, solve_ground_calibration(pixels, world,
-                                                   size=(scene.width, scene.height))
+                                                   size=(scene.width, scene.height),
+                                                   self_calibrate=False)
 
 
 def test_camera_height_and_pitch_are_the_scenes():
@@ -108,7 +109,8 @@ def test_a_point_clicked_8_px_off_disagrees_alone(case, index):
     pixels = pixels.copy()
     pixels[index] += [4.8, -6.4]  # 8 px off
     if case == 'homography':
-        cal = solve_ground_calibration(pixels, world, size=(scene.width, scene.height))
+        cal = solve_ground_calibration(pixels, world, size=(scene.width, scene.height),
+                                       self_calibrate=False)
     else:
         cal = _pose_calibration(pixels, world)
     check = check_points(cal, tolerance_px=2.0)

@@ -5,7 +5,8 @@ Command-line calibration: intrinsics from a chessboard, the road plane, a visual
 
     calibrate intrinsics --images 'DIR/*.jpg' --board 9x6 --square 0.025 -o camera.yaml
     calibrate road --intrinsics camera.yaml --points points.csv -o road.yaml
-    calibrate road --points points.csv --size 640x480 -o road.yaml     # homography
+    calibrate road --points points.csv --size 640x480 -o road.yaml     # f and pose too
+    calibrate auto clip.mp4 --lane-width 3.5 -o road.yaml              # from the traffic
     calibrate check road.yaml --image frame.png -o check.png
     calibrate page clip.mp4 --intrinsics camera.yaml    # click points on a local web page
 """
@@ -13,17 +14,22 @@ Command-line calibration: intrinsics from a chessboard, the road plane, a visual
 import argparse
 import csv
 import glob
+import math
 from pathlib import Path
 import sys
 
 import cv2
 import numpy as np
 from vspeed_ros.cli.common import run_reporting_errors
-from vspeed_ros.core.calibration import (check_image_size, Intrinsics, load_calibration,
-                                         load_intrinsics, save_calibration,
-                                         save_intrinsics, solve_ground_calibration)
+from vspeed_ros.core.auto_calibration import (AutoCalibrationError, calibrate_from_traffic,
+                                              MIN_TRACKS, observe_traffic)
+from vspeed_ros.core.calibration import (Calibration, calibration_from_dict,
+                                         check_image_size, ground_calibration_dict,
+                                         Intrinsics, intrinsics_to_dict, load_calibration,
+                                         load_intrinsics, save_calibration, save_intrinsics)
 from vspeed_ros.core.chessboard import calibrate_chessboard, parse_board
 from vspeed_ros.core.road_grid import draw_road_grid
+from vspeed_ros.core.self_calibration import camera_geometry, DEFAULT_NOISE_PX
 from vspeed_ros.core.sources import SourceError, VideoFileSource
 
 PROG = 'calibrate'
@@ -223,9 +229,43 @@ def cmd_intrinsics(args: argparse.Namespace) -> int:
     return 0
 
 
+def _print_camera(cal: Calibration) -> None:
+    """
+    Print where the camera of a calibration stands: position, height, pitch, horizon.
+
+    Parameters
+    ----------
+    cal : Calibration
+        A calibration with a camera model.
+
+    """
+    camera = cal.camera
+    g = camera_geometry(camera.K, camera.R, camera.t)
+    c = camera.camera_center
+    block = cal.self_calibration or {}
+    if 'focal_px' in block:
+        print(f'focal length {camera.K[0, 0]:.2f} +- {block["focal_sigma_px"]:.2f} px '
+              f'(principal point at the image centre ({camera.K[0, 2]:.1f}, '
+              f'{camera.K[1, 2]:.1f}), square pixels, no distortion; +- is one standard '
+              f'deviation for {block["noise_px"]:.2g} px of point noise)')
+    height = f'{g.height_m:.3f}'
+    pitch = f'{g.pitch_deg:.2f}'
+    if 'height_sigma_m' in block:
+        height += f' +- {block["height_sigma_m"]:.3f}'
+        pitch += f' +- {block["pitch_sigma_deg"]:.2f}'
+    print(f'camera at ({c[0]:.3f}, {c[1]:.3f}, {c[2]:.3f}) m: height {height} m, pitch '
+          f'{pitch} deg below the horizon, roll {g.roll_deg:.2f} deg, horizon at row '
+          f'{g.horizon_v:.1f} (column {camera.K[0, 2]:.1f})')
+
+
 def cmd_road(args: argparse.Namespace) -> int:
     """
     Run ``calibrate road``.
+
+    Without ``--intrinsics`` the focal length and pose are solved from the
+    points (:func:`vspeed_ros.core.self_calibration.self_calibrate`); the
+    plane-only homography is kept only when the view leaves the focal length
+    unobservable (or with ``--plane-only``).
 
     Parameters
     ----------
@@ -250,26 +290,196 @@ def cmd_road(args: argparse.Namespace) -> int:
     else:
         raise ValueError('--size: the image size is needed without --intrinsics '
                          '(give --size WxH or --image frame.png)')
+    if not (math.isfinite(args.noise) and args.noise > 0.0):
+        raise ValueError(f'--noise: must be a positive number of pixels, got {args.noise}')
     reference = _parse_reference(args.reference) if args.reference else None
     try:
-        cal = solve_ground_calibration(pixels, world, intrinsics=intrinsics, size=size,
-                                       reference=reference, camera_name=args.name)
+        d, unobservable = ground_calibration_dict(
+            pixels, world, intrinsics=intrinsics, size=size, reference=reference,
+            camera_name=args.name, self_calibrate=not args.plane_only, noise_px=args.noise)
     except ValueError as err:
         raise ValueError(f'{args.points}: {err}') from err
-    print(f'mode: {cal.mode}, RMS reprojection error {cal.reprojection_error_px:.4f} px')
+    try:
+        cal = calibration_from_dict(d)
+    except ValueError as err:
+        raise ValueError(f'{args.points}: {err}') from err
+    origin = ' (focal length and pose solved from the ground points)' \
+        if cal.self_calibration is not None else ''
+    print(f'mode: {cal.mode}{origin}, RMS reprojection error '
+          f'{cal.reprojection_error_px:.4f} px')
     for i, (p, w, e) in enumerate(zip(pixels, world, cal.point_errors_px)):
         print(f'  point {i}: pixel ({p[0]:.2f}, {p[1]:.2f}) road ({w[0]:.3f}, {w[1]:.3f}) '
               f'error {e:.4f} px')
+    if unobservable is not None:
+        print(f'focal length unobservable: {unobservable}; kept the plane-only homography '
+              f'(road plane only: estimate measures vehicles on the road plane, with a '
+              f'warning)')
     if cal.camera is not None:
-        c = cal.camera.camera_center
-        # Pitch: angle of the optical axis (third row of R) below the horizon.
-        pitch = np.degrees(np.arcsin(np.clip(-cal.camera.R[2, 2], -1.0, 1.0)))
-        print(f'camera at ({c[0]:.3f}, {c[1]:.3f}, {c[2]:.3f}) m, {pitch:.2f} deg below '
-              f'the horizon')
+        _print_camera(cal)
     if cal.reference is not None:
         print(f'reference distance: ctod = {cal.scale:.6f}')
     save_calibration(cal, args.output)
     print(f'wrote {args.output}')
+    return 0
+
+
+def _video_frames(path: str, capture: cv2.VideoCapture):
+    """
+    Yield the frames of an open video.
+
+    Parameters
+    ----------
+    path : str
+        The video (for messages).
+    capture : cv2.VideoCapture
+        The open capture.
+
+    Yields
+    ------
+    numpy.ndarray
+        BGR frames.
+
+    """
+    while True:
+        ok, image = capture.read()
+        if not ok:
+            return
+        yield image
+
+
+def _auto_cue(args: argparse.Namespace) -> dict:
+    """
+    Return the scale cue of ``calibrate auto``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed arguments.
+
+    Returns
+    -------
+    dict
+        ``{'lane_width_m': M}``, ``{'reference': pixels, 'meters': M}`` or
+        ``{'vehicle_length_m': M}``.
+
+    Raises
+    ------
+    ValueError
+        Unless exactly one cue is given, with a positive length.
+
+    """
+    given = [name for name in ('lane_width', 'reference', 'vehicle_length')
+             if getattr(args, name) is not None]
+    if len(given) != 1:
+        raise ValueError('calibrate auto: give exactly one scale cue: --lane-width M, '
+                         '--reference u1,v1,u2,v2,METERS or --vehicle-length M (got '
+                         f'{len(given)})')
+    if args.reference is not None:
+        block = _parse_reference(args.reference)
+        if not (math.isfinite(block['meters']) and block['meters'] > 0):
+            raise ValueError(f'--reference: the distance must be positive, got '
+                             f'{block["meters"]}')
+        return {'reference': block['pixels'], 'meters': block['meters']}
+    name = given[0]
+    value = getattr(args, name)
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(f'--{name.replace("_", "-")}: must be a positive length in metres, '
+                         f'got {value}')
+    return {f'{name}_m': float(value)}
+
+
+def cmd_auto(args: argparse.Namespace) -> int:
+    """
+    Run ``calibrate auto``: the camera from the traffic of a video and one scale cue.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed arguments.
+
+    Returns
+    -------
+    int
+        Exit status.
+
+    """
+    cue = _auto_cue(args)
+    if not (math.isfinite(args.seconds) and args.seconds > 0):
+        raise ValueError(f'--seconds: must be positive, got {args.seconds}')
+    if not Path(args.video).is_file():
+        raise ValueError(f'{args.video}: no such file')
+    capture = cv2.VideoCapture(args.video)
+    if not capture.isOpened():
+        raise ValueError(f'{args.video}: not a readable video')
+    fps = args.fps or capture.get(cv2.CAP_PROP_FPS)
+    if not fps or not math.isfinite(fps) or fps <= 0:
+        capture.release()
+        raise ValueError(f'{args.video}: the video has no frame rate (give --fps)')
+    _progress(f'{args.video}: tracking the traffic (up to {args.seconds:g} s at {fps:g} fps)')
+    try:
+        obs = observe_traffic(_video_frames(args.video, capture), fps,
+                              max_seconds=args.seconds, progress=_progress)
+        found = calibrate_from_traffic(obs, cue, progress=_progress)
+    except AutoCalibrationError as err:
+        raise ValueError(f'{args.video}: {err}') from err
+    finally:
+        capture.release()
+    camera = found.camera
+    g = camera_geometry(camera.K, camera.R, camera.t)
+    height_sigma = g.height_m * found.focal_sigma_px / camera.K[0, 0]
+    block = {'method': 'auto', 'principal_point': 'image_centre',
+             'cue': {k: (v if not isinstance(v, float) else round(v, 6))
+                     for k, v in found.scale_cue.items()},
+             'focal_px': round(float(camera.K[0, 0]), 6),
+             'focal_sigma_px': round(found.focal_sigma_px, 6),
+             'height_m': round(g.height_m, 6),
+             'pitch_deg': round(g.pitch_deg, 6),
+             'pitch_sigma_deg': round(found.pitch_sigma_deg, 6),
+             'vanishing_points': {name: [round(float(c), 9) for c in vp / np.linalg.norm(vp)]
+                                  for name, vp in (('motion', found.vp1),
+                                                   ('across', found.vp2),
+                                                   ('vertical', found.vp3))},
+             'residuals': {'motion_tracks_rms_deg': round(found.vp1_rms_deg, 6),
+                           'edges_rms_deg': round(found.edges_rms_deg, 6)},
+             'tracks': found.n_tracks, 'edge_segments': found.n_segments,
+             'seconds': round(found.seconds, 3)}
+    d = intrinsics_to_dict(Intrinsics(camera.K, np.zeros(5), 'plumb_bob', camera.width,
+                                      camera.height, args.name or ''))
+    if not args.name:
+        d.pop('camera_name')
+    d['extrinsics'] = {'rotation': {'rows': 3, 'cols': 3,
+                                    'data': [float(v) for v in camera.R.ravel()]},
+                       'translation': [float(v) for v in camera.t]}
+    if 'reference' in cue:
+        d['reference_distance'] = {'pixels': cue['reference'], 'meters': cue['meters']}
+    d['self_calibration'] = block
+    cal = calibration_from_dict(d)
+    vp1 = found.vp1
+    where = f'({vp1[0] / vp1[2]:.1f}, {vp1[1] / vp1[2]:.1f})' if abs(vp1[2]) > 1e-12 \
+        else 'at infinity'
+    print(f'mode: {cal.mode}; {found.seconds:.1f} s of footage: motion vanishing point '
+          f'{where} from {found.n_tracks} straight tracks (RMS {found.vp1_rms_deg:.2f} deg), '
+          f'second and vertical vanishing points from {found.n_segments} vehicle edges (RMS '
+          f'{found.edges_rms_deg:.2f} deg)')
+    print(f'focal length {camera.K[0, 0]:.1f} +- {found.focal_sigma_px:.1f} px (principal '
+          f'point at the image centre, square pixels, no distortion; +- from the two halves '
+          f'of the footage solved apart)')
+    c = camera.camera_center
+    print(f'camera at ({c[0]:.3f}, {c[1]:.3f}, {c[2]:.3f}) m: height {g.height_m:.2f} +- '
+          f'{height_sigma:.2f} m, pitch {g.pitch_deg:.2f} +- {found.pitch_sigma_deg:.2f} deg '
+          f'below the horizon, roll {g.roll_deg:.2f} deg, horizon at row {g.horizon_v:.1f}')
+    print(f'scale: {", ".join(f"{k} {v}" for k, v in found.scale_cue.items() if k != "reference")}'
+          f'; road frame: y along the traffic, x across the road, z up')
+    save_calibration(cal, args.output)
+    print(f'wrote {args.output}')
+    check = args.check or str(Path(args.output).with_suffix('.png'))
+    spacing = args.spacing or cue.get('lane_width_m', 2.0)
+    picture = draw_road_grid(obs.background, cal.mapping, spacing=spacing,
+                             label_every=1 if 'lane_width_m' in cue else 5,
+                             reference=cal.reference)
+    if not cv2.imwrite(check, picture):
+        raise ValueError(f'{check}: cannot write the image')
+    print(f'wrote {check} (the road grid over the background: it must follow the lane lines)')
     return 0
 
 
@@ -312,12 +522,14 @@ def build_parser() -> argparse.ArgumentParser:
     Returns
     -------
     argparse.ArgumentParser
-        Parser with the ``intrinsics``, ``road``, ``check`` and ``page`` sub-commands.
+        Parser with the ``intrinsics``, ``road``, ``auto``, ``check`` and ``page``
+        sub-commands.
 
     """
     parser = argparse.ArgumentParser(
         prog=PROG, description='Calibrate a traffic camera: intrinsics from chessboard '
-        'photos, the road plane from measured ground points, and a visual check.')
+        'photos, the road plane from ground points or from the traffic, and a visual check.')
+
     sub = parser.add_subparsers(dest='command', required=True)
 
     p = sub.add_parser('intrinsics', help='intrinsics from chessboard photographs',
@@ -335,20 +547,56 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_intrinsics)
 
     p = sub.add_parser('road', help='locate the road plane from ground points',
-                       description='Solve the camera pose (with --intrinsics) or a plane '
-                       'homography (without) from measured ground points, write road.yaml.')
+                       description='Solve the camera pose (with --intrinsics), or the focal '
+                       'length and the pose (without: principal point at the image centre, '
+                       'square pixels, no distortion) from measured ground points, write '
+                       'road.yaml. A view that leaves the focal length unobservable (near '
+                       'top-down) keeps a plane homography (road plane only).')
     p.add_argument('--points', required=True,
                    help='CSV of u,v,x,y rows: pixel and road position in metres (>= 4, '
                    'spread over the road, not on one line)')
     p.add_argument('--intrinsics', help='camera.yaml from "calibrate intrinsics" '
-                   '(omit for a distortion-free homography)')
+                   '(omit to solve the focal length from the points)')
     p.add_argument('--size', help='image size WxH (needed without --intrinsics)')
     p.add_argument('--image', help='a frame of the camera, to take the image size from')
     p.add_argument('--reference', help='u1,v1,u2,v2,meters: two road pixels and their '
                    'measured distance; rescales road coordinates by ctod')
+    p.add_argument('--plane-only', action='store_true',
+                   help='without --intrinsics, keep the plane homography (no focal length, '
+                   'no heights) instead of solving the camera')
+    p.add_argument('--noise', type=float, default=DEFAULT_NOISE_PX,
+                   help='pixel noise of the clicked points, for the printed uncertainties '
+                   f'(default {DEFAULT_NOISE_PX}; the residuals are used when larger)')
     p.add_argument('--name', help='camera_name written to the file')
     p.add_argument('-o', '--output', required=True, help='output YAML (road.yaml)')
     p.set_defaults(func=cmd_road)
+
+    p = sub.add_parser('auto', help='the camera from the traffic of a video and one scale cue',
+                       description='Find the camera from the traffic: the vanishing point of '
+                       "the vehicles' motion (tracked features), the second and vertical "
+                       'ones from the edges of the moving vehicles, the principal point at '
+                       'the image centre (Dubska et al. 2014, Sochor et al. 2017); the scale '
+                       'from one cue. Writes road.yaml (mode auto) and the check picture. '
+                       f'Needs at least {MIN_TRACKS} straight vehicle tracks on a straight '
+                       'road (typically 10-30 s of traffic).')
+    p.add_argument('video', help='video file of the camera (a straight stretch of road)')
+    cue = p.add_argument_group('scale cue (exactly one)')
+    cue.add_argument('--lane-width', type=float, metavar='M',
+                     help='lane width in metres (measured between the lane markings)')
+    cue.add_argument('--reference', metavar='u1,v1,u2,v2,METERS',
+                     help='two road pixels and their measured distance')
+    cue.add_argument('--vehicle-length', type=float, metavar='M',
+                     help='mean length of the vehicles seen, metres')
+    p.add_argument('--seconds', type=float, default=60.0,
+                   help='longest stretch of footage used, from the start (default 60)')
+    p.add_argument('--fps', type=float, help='frame rate, when the video has none')
+    p.add_argument('--check', help='check picture (default: the output with .png)')
+    p.add_argument('--spacing', type=float,
+                   help='grid spacing of the check picture, metres (default: the lane width, '
+                   'else 2)')
+    p.add_argument('--name', help='camera_name written to the file')
+    p.add_argument('-o', '--output', required=True, help='output YAML (road.yaml)')
+    p.set_defaults(func=cmd_auto)
 
     p = sub.add_parser('check', help='draw the road grid over a frame',
                        description='Draw the road grid (every metre, labelled every 5 m), '

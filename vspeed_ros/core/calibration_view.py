@@ -234,8 +234,9 @@ def _fit(cal: Calibration, pixels: np.ndarray, world: np.ndarray) -> Calibration
 
     """
     try:
+        # A homography stays one; a camera keeps its (given or solved) intrinsics.
         return solve_ground_calibration(pixels, world, intrinsics=cal.intrinsics,
-                                        size=(cal.width, cal.height))
+                                        size=(cal.width, cal.height), self_calibrate=False)
     except ValueError:
         return None  # too few, collinear, or no pose in front of the camera
 
