@@ -212,9 +212,9 @@
         # foreground (MOG2 varThreshold). Range [1, 10000].
         background_var: 16.0
         # Evidence: the background model learns the still scene, not the vehicles, where the last
-        # mask held vehicles (slow vehicles and lanes of look-alike vehicles never become
-        # background).
-        selective: true
+        # frame held moving regions (slow vehicles and lanes of look-alike vehicles never become
+        # background; off by default: on real footage it locks false regions in, docs/motion.md).
+        selective: false
         # Evidence without a background model: flow counts only where the image texture (smaller
         # structure-tensor eigenvalue) is at least this multiple of the image noise variance; 0:
         # everywhere. Range [0, 10000].

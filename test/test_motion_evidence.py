@@ -199,10 +199,10 @@ def test_a_slow_uniform_vehicle_gives_one_blob_on_it():
         u0, v0, w, h = boxes(k)[0]
         assert blob['x0'] + blob['w'] == pytest.approx(u0 + w, abs=3)
         assert blob['h'] == pytest.approx(h, abs=3)
-        # The background model learns the road, not the vehicle, under it
-        # (selective update): the whole body, never beyond it.
-        assert blob['x0'] == pytest.approx(u0, abs=3)
-        assert blob['u'] == pytest.approx(u0 + w / 2, abs=2)
+        # The background model absorbs some of the rear (the pixels it has
+        # seen longest unchanged): most of the body, never beyond it.
+        assert 0.7 * w <= blob['w'] <= w + 3
+        assert u0 <= blob['u'] <= u0 + w
 
 
 def test_a_lane_of_look_alike_slow_vehicles_stays_whole():
@@ -220,7 +220,8 @@ def test_a_lane_of_look_alike_slow_vehicles_stays_whole():
         return [b for b in out if b[0] < W]
 
     frames = 20 + 5 * gap + 60
-    blobs, _ = run(vehicle_scene(boxes, frames, textured=False))
+    selective = {'segmentation.evidence.selective': True}
+    blobs, _ = run(vehicle_scene(boxes, frames, textured=False), selective)
     last_start = 20 + 5 * gap
     for k in range(last_start + 50, frames):
         u0, _, _, _ = boxes(k)[-1]
@@ -228,8 +229,7 @@ def test_a_lane_of_look_alike_slow_vehicles_stays_whole():
         assert len(mine) == 1, (k, blobs[k])
         assert mine[0]['w'] >= w - 4, (k, mine[0])
     # The switch is the difference: learning the vehicles loses the rear.
-    plain, _ = run(vehicle_scene(boxes, frames, textured=False),
-                   {'segmentation.evidence.selective': False})
+    plain, _ = run(vehicle_scene(boxes, frames, textured=False))
     widths = [max((b['w'] for b in plain[k]), default=0)
               for k in range(last_start + 50, frames)]
     assert min(widths) < w - 8, widths

@@ -95,6 +95,8 @@ _STILL_MEAN_RATE = 0.02
 # Exposure tone curve: grey-level bin width, and fewest pixels of a bin used.
 _TONE_BIN = 8
 _TONE_MIN_COUNT = 20
+# ...and the median grey-level change below which the frame is left as it is.
+_TONE_MIN_CHANGE = 2.5
 # Immerkaer's noise kernel: a difference of two Laplacians, zero on planes; its
 # L2 norm is 6.
 _NOISE_KERNEL = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], np.float32)
@@ -373,7 +375,7 @@ class MotionEvidence:
     def __init__(self, *, compensate: bool = True, confidence: float = 3.0,
                  noise_k: float = 6.0, noise_frames: float = 50.0, floor: float = 0.04,
                  background: bool = True, background_history: int = 500,
-                 background_var: float = 16.0, selective: bool = True, reset_px: float = 4.0,
+                 background_var: float = 16.0, selective: bool = False, reset_px: float = 4.0,
                  refine_fraction: float = 0.5, median_size: int = 5, close_size: int = 5,
                  open_size: int = 3) -> None:
         for name, value in (('confidence', confidence), ('noise_k', noise_k),
@@ -507,8 +509,9 @@ class MotionEvidence:
         same place. The curve is the quadratic ``M = c0 + c1 g + c2 g^2``
         fitted to the median ``M`` of each grey-level bin (weights: the
         bins' pixel counts): a vehicle entering unmasked is a minority of
-        its bins, and the median passes it by. None unless the curve brings
-        the median pixel a grey level closer to ``M`` than the frame is.
+        its bins, and the median passes it by. None unless the median pixel
+        is :data:`_TONE_MIN_CHANGE` grey levels from ``M`` or more and the
+        curve halves that.
         """
         gray = self._gray(image)
         small = cv2.resize(gray, (max(1, gray.shape[1] // 4), max(1, gray.shape[0] // 4)),
@@ -539,11 +542,13 @@ class MotionEvidence:
         coeffs = np.polyfit(g, m, 2, w=np.sqrt(counts[full]))
         grey = np.arange(256, dtype=np.float64)
         curve = np.polyval(coeffs, grey)
-        # Only a curve that moves most pixels closer to the still scene by a
-        # grey level is an exposure change (not a vehicle, not noise).
+        # Only a curve that halves the median pixel's distance to the still
+        # scene, from over the noise of compressed video, is an exposure
+        # change (not a vehicle, not noise, not a flicker of a grey level: a
+        # curve then costs more in quantisation than it saves).
         before = np.median(np.abs(target - level))
         after = np.median(np.abs(target - np.polyval(coeffs, level)))
-        if before - after < 1.0:
+        if before < _TONE_MIN_CHANGE or after > 0.5 * before:
             curve = None
         else:
             curve = np.clip(np.maximum.accumulate(curve), 0, 255).round().astype(np.uint8)

@@ -202,10 +202,11 @@ PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('segmentation.evidence.background_var', 16.0,
               'Evidence: squared Mahalanobis distance from the background model above '
               'which a pixel is foreground (MOG2 varThreshold).', min=1.0, max=1e4),
-    ParamSpec('segmentation.evidence.selective', True,
+    ParamSpec('segmentation.evidence.selective', False,
               'Evidence: the background model learns the still scene, not the vehicles, '
-              'where the last mask held vehicles (slow vehicles and lanes of look-alike '
-              'vehicles never become background).'),
+              'where the last frame held moving regions (slow vehicles and lanes of '
+              'look-alike vehicles never become background; off by default: on real '
+              'footage it locks false regions in, docs/motion.md).'),
     ParamSpec('segmentation.evidence.confidence', 3.0,
               'Evidence without a background model: flow counts only where the image '
               'texture (smaller structure-tensor eigenvalue) is at least this multiple of '
