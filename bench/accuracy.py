@@ -284,9 +284,11 @@ def write_scale_params(scene: object, path: Path) -> Path | None:
     """
     Write the segmentation parameters of a toy-scale scene (the replicas).
 
-    The tracker needs none: its gate, noises and centroid height follow each
-    track's measured footprint (``tracking.*_footprints``), so the toys run on
-    its defaults. The segmentation's threshold floor is in (px/frame)^2: the
+    The tracker's gate and noises follow each track's measured footprint
+    (``tracking.*_footprints``); its centroid height is 0.7 m by default
+    (the footprint-relative height reads cars about 1 m high, their blobs'
+    spill inflating the footprint), so the toys set ``tracking.point_height_m:
+    0`` (the height relative to the footprint). The segmentation's threshold floor is in (px/frame)^2: the
     toy cars move 0.4-3 px per frame, so it is lowered to
     ``segmentation.floor: 0.1`` ((0.32 px/frame)^2; the default 0.25 loses
     the 5.6 cm/s car) and each blob is tightened at 0.3 of its peak flow
@@ -310,7 +312,8 @@ def write_scale_params(scene: object, path: Path) -> Path | None:
     if max(heights) > 0.5:
         return None
     path.write_text(f'/**:\n  ros__parameters:\n    segmentation:\n      floor: {TOY_FLOOR}\n'
-                    f'      refine_fraction: {TOY_REFINE}\n')
+                    f'      refine_fraction: {TOY_REFINE}\n'
+                    f'    tracking:\n      point_height_m: 0.0\n')
     return path
 
 

@@ -316,8 +316,10 @@
       # seed, on z = 0). One of: bottom_centre, centroid, centroid_at_height.
       measure_point: centroid_at_height
       # Height above the road of a vehicle centroid, for centroid_at_height, in metres (a car: about
-      # 0.7); 0: point_height_footprints times each track's footprint. Range [0, 10].
-      point_height_m: 0.0
+      # 0.7, the default); 0: point_height_footprints times each track's footprint (scale-free,
+      # but the blob's spill on the road inflates the footprint: cars then read about 1 m). Range
+      # [0, 10].
+      point_height_m: 0.7
       # Height of the centroid for centroid_at_height, in footprints (a track's running footprint
       # size on the road, from its blobs: the side of a square of its road area), when
       # point_height_m is 0. Range [0, 10].

@@ -18,11 +18,14 @@ def estimated(tmp_path_factory: pytest.TempPathFactory) -> dict:
     out = tmp_path_factory.mktemp('replica_estimate')
     assert simulate_main([RUN, '-o', str(out)]) == 0
     report = out / 'report.json'
-    # The defaults: the tracker's gate, noises and centroid height follow the
-    # toy's own footprint, with no parameter file.
+    # The tracker's gate and noises follow the toy's own footprint; its
+    # centroid height too with point_height_m 0 (the default, 0.7 m, is a
+    # car's: a finding of the scale-free defaults, see the README).
+    params = out / 'toy.yaml'
+    params.write_text('/**:\n  ros__parameters:\n    tracking: {point_height_m: 0.0}\n')
     assert estimate_main([str(out / 'video.avi'), '--calibration',
                           str(out / 'calibration_extrinsics.yaml'), '--report', str(report),
-                          '--quiet']) == 0
+                          '--params', str(params), '--quiet']) == 0
     return json.loads(Path(report).read_text())
 
 

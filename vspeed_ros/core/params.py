@@ -236,10 +236,11 @@ PARAMS: tuple[ParamSpec, ...] = (
               'centroid on the plane z = point_height_m, the default), bottom_centre '
               '(ground contact of the box) or centroid (the seed, on z = 0).',
               choices=('bottom_centre', 'centroid', 'centroid_at_height')),
-    ParamSpec('tracking.point_height_m', 0.0,
+    ParamSpec('tracking.point_height_m', 0.7,
               'Height above the road of a vehicle centroid, for centroid_at_height, in '
-              'metres (a car: about 0.7); 0: point_height_footprints times each '
-              "track's footprint.",
+              'metres (a car: about 0.7, the default); 0: point_height_footprints times '
+              "each track's footprint (scale-free, but the blob's spill on the road "
+              'inflates the footprint: cars then read about 1 m).',
               min=0.0, max=10.0),
     ParamSpec('tracking.point_height_footprints', DEFAULT_POINT_HEIGHT_FOOTPRINTS,
               "Height of the centroid for centroid_at_height, in footprints (a track's "
