@@ -288,8 +288,8 @@ def write_scale_params(scene: object, path: Path) -> Path | None:
     (``tracking.*_footprints``); its centroid height is 0.7 m by default
     (the footprint-relative height reads cars about 1 m high, their blobs'
     spill inflating the footprint), so the toys set ``tracking.point_height_m:
-    0`` (the height relative to the footprint). The segmentation's threshold floor is in (px/frame)^2: the
-    toy cars move 0.4-3 px per frame, so it is lowered to
+    0`` (the height relative to the footprint). The segmentation's
+    threshold floor is in (px/frame)^2: the toy cars move 0.4-3 px per frame, so it is lowered to
     ``segmentation.floor: 0.1`` ((0.32 px/frame)^2; the default 0.25 loses
     the 5.6 cm/s car) and each blob is tightened at 0.3 of its peak flow
     (``segmentation.refine_fraction``), which removes the spill that a lower

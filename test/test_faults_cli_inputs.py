@@ -11,6 +11,7 @@ from outside.
 """
 
 from pathlib import Path
+import re
 import subprocess
 
 import cv2
@@ -287,6 +288,7 @@ def test_bad_video_never_ends_a_tool_with_a_signal(tool, case, bad_videos, tmp_p
         stamps = [frame.stamp for frame in iter_image_frames(tmp_path / 'bag')]
         np.testing.assert_allclose(stamps, fault_videos.VFR_TIMES, atol=1e-3)
     if case == 'fault_clip_opencv' and tool != 'calibrate check':
-        # The decoder child died of the heap corruption; the tool said so.
-        assert 'opencv decoder killed by signal' in result.stderr and 'at frame 0' in \
-            result.stderr, result.stderr
+        # The decoder child died of the heap corruption; the tool said so, with
+        # the frame (where glibc notices the corruption varies from run to run).
+        assert re.search(r'opencv decoder killed by signal \d+ \(SIG[A-Z]+\) at frame \d+',
+                         result.stderr), result.stderr

@@ -476,8 +476,9 @@ class MotionEvidence:
 
         A selective update: where the last frame's moving foreground regions
         (dilated) held vehicles the model learns the running mean of the
-        still scene there instead of the vehicle, so a slow vehicle, or a lane whose vehicles all look alike,
-        never becomes background. Elsewhere it learns the frame. The learning
+        still scene there instead of the vehicle, so a slow vehicle, or a
+        lane whose vehicles all look alike, never becomes background.
+        Elsewhere it learns the frame. The learning
         rate follows MOG2's own schedule, ``1 / min(2 n, history)``.
         """
         rate = 1.0 / min(2 * self._bg_frames, self.background_history)
