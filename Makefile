@@ -7,7 +7,8 @@ STAMP := $(VENV)/.installed
 BUILD_STAMP := install/.built
 # Test extras: the ROS 2 Jazzy launch system (no PyPI wheels), from wheels vendored
 # beside the repository; installed apart from the venv (never needed at run time).
-LAUNCH_VENDOR := ../shared/vendor/ros2-launch-jazzy
+# Beside the repository, or (a clone elsewhere on this machine) the workplace's.
+LAUNCH_VENDOR := $(firstword $(wildcard ../shared/vendor/ros2-launch-jazzy /work/shared/vendor/ros2-launch-jazzy) ../shared/vendor/ros2-launch-jazzy)
 LAUNCH_EXTRAS := build/launch-extras
 LAUNCH_STAMP := $(LAUNCH_EXTRAS)/.installed
 ENV := source launch_scripts/env.sh &&

@@ -33,8 +33,10 @@ import pytest
 REPO_ROOT = Path(__file__).resolve().parents[1]
 #: Where ``make setup`` installs the vendored launch wheels.
 LAUNCH_EXTRAS = REPO_ROOT / 'build' / 'launch-extras'
-#: The vendored wheels (beside the repository).
-LAUNCH_VENDOR = REPO_ROOT.parent / 'shared' / 'vendor' / 'ros2-launch-jazzy'
+#: The vendored wheels (beside the repository, else the workplace's, as the Makefile).
+_BESIDE = REPO_ROOT.parent / 'shared' / 'vendor' / 'ros2-launch-jazzy'
+LAUNCH_VENDOR = next((path for path in (_BESIDE, Path('/work/shared/vendor/ros2-launch-jazzy'))
+                      if path.is_dir()), _BESIDE)
 #: The launch test files.
 LAUNCH_TESTS = Path(__file__).resolve().parent / 'launch_tests'
 
