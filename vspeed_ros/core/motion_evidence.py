@@ -493,8 +493,8 @@ class MotionEvidence:
             return
         cv2.accumulateWeighted(image, self._still_mean, max(rate, _STILL_MEAN_RATE), mask=still)
         scene = image.copy()
-        np.copyto(scene, self._still_mean.astype(np.uint8),
-                  where=(moving > 0)[..., None] if image.ndim == 3 else moving > 0)
+        under = moving > 0
+        scene[under] = self._still_mean[under].astype(np.uint8)
         self._subtractor.apply(scene, learningRate=rate)
 
     def _tone_curve(self, image: np.ndarray) -> np.ndarray | None:
