@@ -20,7 +20,7 @@ import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import Image, PointCloud2, PointField
 from std_msgs.msg import Header
@@ -103,13 +103,17 @@ def _lying_clouds() -> list[PointCloud2]:
 
 
 def test_tampered_cdr_on_every_input_topic(context):
+    # transient_local on both sides: a link whose reader matches after the writer did
+    # (a loaded machine) still delivers every message from the writer's history.
     reliable = [Parameter('qos.reliability', value='reliable'),
-                Parameter('qos.depth', value=200)]
+                Parameter('qos.depth', value=200),
+                Parameter('qos.durability', value='transient_local')]
     flow = FlowNode(context=context, parameter_overrides=reliable)
     blobs = BlobNode(context=context, parameter_overrides=reliable)
     speed = SpeedNode(context=context, parameter_overrides=reliable)
     peer = rclpy.create_node('tamper_peer', context=context)
-    qos = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
+    qos = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
     publishers = {'image_raw': peer.create_publisher(Image, 'image_raw', qos),
                   'flow': peer.create_publisher(Image, 'flow', qos),
                   'blobs': peer.create_publisher(PointCloud2, 'blobs', qos)}

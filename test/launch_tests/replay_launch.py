@@ -48,12 +48,15 @@ class TestReplay(unittest.TestCase):
         observer = Observer()
         try:
             check_environment(self, proc_info, len(NODES))
+            # Each node's diagnostics come on its own period: wait for every count,
+            # not only the last node's (blob_node's status may still be a period old).
+            expected = {('/cam1/intake_node', 'frames_published'): str(FRAMES),
+                        ('/cam1/blob_node', 'frames'): str(FRAMES - 1),
+                        ('/cam1/speed_node', 'frames'): str(FRAMES - 1)}
             done = observer.wait_for(
-                lambda: observer.value('/cam1/speed_node', 'frames') == str(FRAMES - 1), 400.0)
-            self.assertTrue(done, f'not every frame reached speed_node: {observer.status}')
-            self.assertEqual(observer.value('/cam1/intake_node', 'frames_published'),
-                             str(FRAMES))
-            self.assertEqual(observer.value('/cam1/blob_node', 'frames'), str(FRAMES - 1))
+                lambda: all(observer.value(*key) == value for key, value in expected.items()),
+                400.0)
+            self.assertTrue(done, f'not every frame reached every node: {observer.status}')
             for node in NODES[1:]:
                 self.assertEqual(observer.value(node, 'dropped'), '0', node)
             topics = observer.topics()
