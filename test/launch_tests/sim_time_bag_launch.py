@@ -66,7 +66,8 @@ class TestSimTimeBag(unittest.TestCase):
             last_ns = int(round(stamps[-1] * 1e9))
             through = observer.wait_for(lambda: last_ns in observer.stamps('/vehicles'), 400.0)
             self.assertTrue(through, f'the last bag frame never reached /vehicles: '
-                                     f'{len(observer.stamps("/vehicles"))} tables')
+                                     f'{len(observer.stamps("/vehicles"))} tables; nodes: '
+                                     f'{observer.messages} {observer.status}')
             proc_info.assertWaitForShutdown(process=play, timeout=120)
             self.assertEqual(proc_info[play].returncode, 0)
             self.assertIn('rosgraph_msgs/msg/Clock', observer.topics().get('/clock', []))
