@@ -308,6 +308,14 @@ PARAMS: tuple[ParamSpec, ...] = (
               'where it would be by then, moving the same way, to continue it (same id, '
               'one report entry); it is reported after that. 0: off.',
               min=0.0, max=60.0),
+    ParamSpec('tracking.confirm_whole', False,
+              'A track gets its id (is reported) only once one of its blobs was whole, '
+              'not cut by the image border or the region of interest: a vehicle only '
+              'ever seen partly is not measured.'),
+    ParamSpec('tracking.confirm_travel', 0.0,
+              'A track gets its id only once it is this many footprints (its running '
+              'footprint size) from where it started: ghosts, flicker and the edge of a '
+              'parked car do not travel. 0: off.', min=0.0, max=100.0),
     ParamSpec('tracking.backward_reset_s', 1.0,
               'A stamp this many seconds before the last one is a jump back (a bag '
               'restarted): every track is ended and tracking restarts. Smaller '

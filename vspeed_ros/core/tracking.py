@@ -20,7 +20,10 @@ Each frame:
    ``max_coast_s`` without a blob (a track hidden in a merged blob that holds
    its predicted point is still seen, so it outlives a long passing);
    unassigned blobs start tentative tracks, which get an id (are born) after
-   ``min_hits`` consecutive frames;
+   ``min_hits`` consecutive frames, once one of their blobs was whole (not
+   cut by the border: ``confirm_whole``) and they moved ``confirm_travel``
+   footprints from where they started (a compression ghost, a flickering
+   sign, a parked car's edge do not travel; a vehicle does);
 5. a clipped blob after :data:`_LEAVING_AFTER` measured frames means the
    vehicle is leaving the view: no later frame is measured (the part left
    inside the image no longer moves with the vehicle). A track born clipped
@@ -211,6 +214,7 @@ class _Track:
         self.last_stamp = stamp             # stamp of the last update
         self.seen_stamp = stamp             # last update or merged blob holding it
         self.birth_stamp = stamp
+        self.birth_z = np.asarray(z, np.float64).copy()   # first measured road position
         self.stamp = stamp                  # stamp of the current state
         self.last_z = np.asarray(z, np.float64)
         self.distance = 0.0
@@ -532,6 +536,11 @@ class Tracker:
     stitch_s : float
         Seconds a dead confirmed track waits for a new track to continue it
         (step 6 above) before it is reported; 0 turns stitching off.
+    confirm_whole : bool
+        A track gets its id only once one of its blobs was whole (step 4).
+    confirm_travel : float
+        ...and once its measured position is this many footprints from its
+        first one; 0 turns it off.
 
     """
 
@@ -545,15 +554,17 @@ class Tracker:
                  meas_noise_footprints: float = DEFAULT_MEAS_NOISE_FOOTPRINTS,
                  accel_noise_footprints: float = DEFAULT_ACCEL_NOISE_FOOTPRINTS,
                  point_height_footprints: float = DEFAULT_POINT_HEIGHT_FOOTPRINTS,
-                 stable_sigma: float = DEFAULT_STABLE_SIGMA, live_method: str = 'window') -> None:
+                 stable_sigma: float = DEFAULT_STABLE_SIGMA, live_method: str = 'window',
+                 confirm_whole: bool = False, confirm_travel: float = 0.0) -> None:
         lateral = accel_noise if lateral_accel_noise is None else lateral_accel_noise
         if (min_hits < 1 or max_coast_s < 0 or gate < 0 or meas_noise < 0 or accel_noise < 0
                 or lateral < 0 or gate_sigma < 0 or meas_noise_px < 0 or stitch_s < 0
-                or point_height_m < 0 or point_height_footprints < 0
+                or point_height_m < 0 or point_height_footprints < 0 or confirm_travel < 0
                 or min(gate_footprints, meas_noise_footprints, accel_noise_footprints) <= 0):
             raise ValueError('Tracker: min_hits >= 1; max_coast_s, gate, meas_noise, '
                              'accel_noise, lateral_accel_noise, gate_sigma, meas_noise_px, '
-                             'stitch_s, point_height_m, point_height_footprints >= 0 and '
+                             'stitch_s, point_height_m, point_height_footprints, '
+                             'confirm_travel >= 0 and '
                              'gate_footprints, meas_noise_footprints, '
                              'accel_noise_footprints > 0 are required')
         measure_points(np.zeros(0, BLOB_DTYPE), measure_point)   # checks the name
@@ -574,6 +585,8 @@ class Tracker:
         self.gate_sigma = float(gate_sigma)
         self.meas_noise_px = float(meas_noise_px)
         self.stitch_s = float(stitch_s)
+        self.confirm_whole = bool(confirm_whole)
+        self.confirm_travel = float(confirm_travel)
         self.meas_noise = float(meas_noise)
         self.iou_weight = float(iou_weight)
         self.gate_footprints = float(gate_footprints)
@@ -690,7 +703,9 @@ class Tracker:
             cov = self._meas_cov(blobs[one], u[one], v[one], on_road[one], size,
                                  track_height)[0]
             trk.update(z, np.array([u[bi], v[bi]]), box, stamp, cov)
-            if not trk.confirmed and trk.hits >= self.min_hits and not self._stitch(trk):
+            # A continuation of a lost vehicle needs no travel of its own (step 6).
+            if (not trk.confirmed and self._ready(trk, z, travel=False)
+                    and not self._stitch(trk) and self._ready(trk, z)):
                 trk.history.track_id = self._next_id
                 self._next_id += 1
             area = float(box[2] * box[3])
@@ -708,7 +723,10 @@ class Tracker:
             if ti in assigned_tracks:
                 trk.seen_stamp = stamp
                 survivors.append(trk)
-            elif trk.confirmed and stamp - trk.seen_stamp <= self.max_coast_s:
+            elif ((trk.confirmed or trk.hits >= self.min_hits)
+                  and stamp - trk.seen_stamp <= self.max_coast_s):
+                # A track waiting only for its whole blob or its travel coasts too:
+                # a far, slow vehicle whose blob flickers keeps where it started.
                 self._record(trk, frame_index, stamp, trk.s[:2], False)
                 survivors.append(trk)
             else:
@@ -725,7 +743,7 @@ class Tracker:
                          meas_cov[bi], (10.0 * self.gate_of(foot[bi])) ** 2)
             trk.add_footprint(foot[bi], bool(blobs['clipped'][bi]))
             trk.born_clipped = bool(blobs['clipped'][bi])
-            if self.min_hits <= 1:
+            if self._ready(trk, trk.birth_z):
                 trk.history.track_id = self._next_id
                 self._next_id += 1
             self._record(trk, frame_index, stamp, np.array([x[bi], y[bi]]),
@@ -743,6 +761,34 @@ class Tracker:
         accel = self.accel_of(footprint)[0] if math.isfinite(footprint) else 0.0
         trk.record(frame, stamp, z, measured, method=self.live_method,
                    meas_var=sigma ** 2, accel=accel, stable_sigma=self.stable_sigma)
+
+    def _ready(self, trk: _Track, z: np.ndarray, travel: bool = True) -> bool:
+        """
+        Tell whether a tentative track may get its id (step 4).
+
+        Parameters
+        ----------
+        trk : _Track
+            The tentative track, updated with this frame's blob.
+        z : numpy.ndarray
+            This frame's measured road position.
+        travel : bool
+            Whether the travel counts (not for a continuation, step 6).
+
+        Returns
+        -------
+        bool
+            True after ``min_hits`` frames, a whole blob (``confirm_whole``)
+            and a travel ``|z - z_0| >= confirm_travel * footprint``.
+
+        """
+        if trk.hits < self.min_hits or (self.confirm_whole and not trk.whole_footprints):
+            return False
+        if not travel or self.confirm_travel <= 0.0:
+            return True
+        footprint = trk.footprint if trk.footprints else float('nan')
+        travel = math.hypot(z[0] - trk.birth_z[0], z[1] - trk.birth_z[1])
+        return math.isfinite(footprint) and travel >= self.confirm_travel * footprint
 
     def _end(self, trk: _Track) -> None:
         if not trk.confirmed:
