@@ -1,9 +1,9 @@
 """
-The live velocity of the vehicles table: a line fit of the last second of measured positions.
+The live velocity of the vehicles table: a line fit of the recent measured positions.
 
 Image space (pixels, 10 frames/s): a vehicle at exactly 50 px/s whose first two
 blobs are 20 px off (a blob growing as the vehicle enters). Once the bad
-frames are more than a second old the table's speed is the exact one, while
+frames are left out of the fit as outliers the table's speed is the exact one, while
 the Kalman filter still carries the start; before five measured frames it is
 the filter's.
 """

@@ -49,8 +49,8 @@ from typing import Any
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from vspeed_ros.core.live_speed import LIVE_METHODS, live_speed, rts_velocity, \
-    SYSTEMATIC_SHARE, WANDER_S, WINDOW_S, window_velocity
+from vspeed_ros.core.live_speed import adaptive_velocity, LIVE_METHODS, live_speed, \
+    rts_velocity, SYSTEMATIC_SHARE, WANDER_S, WINDOW_S, WINDOW_SPANS_S
 from vspeed_ros.core.measure_point import DEFAULT_MEASURE_POINT, map_points, measure_points
 from vspeed_ros.core.tables import BLOB_DTYPE, VEHICLE_DTYPE
 
@@ -110,7 +110,8 @@ class TrackHistory:
         Filtered road position and velocity (Kalman).
     live_vx, live_vy : list
         The live velocity of the frame (:meth:`_Track.live_velocity`: a line
-        fit of the last second of measured positions, else the filter's).
+        fit of the last 1-3 s of measured positions, else the filter's; the
+        last measured frame's while unmeasured).
     speed, heading : list
         Its norm and direction (radians, counter-clockwise from +x): what
         the vehicles table carried on that frame.
@@ -222,6 +223,9 @@ class _Track:
         self.stable = False
         # (stamp, speed) of the smoother's recent speeds, for their spread.
         self.fit_speeds: list = []
+        # (velocity, covariance, wander) of the last measured frame's fit: what
+        # an unmeasured frame publishes (the window has no new position).
+        self.last_fit: tuple | None = None
         # Footprint sizes of its blobs (road units), whole blobs only once one is seen.
         self.footprints: list[float] = []
         self.whole_footprints = False
@@ -323,10 +327,11 @@ class _Track:
         """
         Return the velocity a vehicles table carries now, and its covariance.
 
-        ``window``: the line fit of the measured positions of the last
-        :data:`~vspeed_ros.core.live_speed.WINDOW_S` seconds
-        (:func:`~vspeed_ros.core.live_speed.window_velocity`); ``rts``: the
-        fixed-lag smoother on the Kalman states of that window. Before the
+        ``window``: the line fit of the measured positions of the recent
+        span with the smallest expected error, 1 to 3 s
+        (:func:`~vspeed_ros.core.live_speed.adaptive_velocity`); ``rts``: the
+        fixed-lag smoother on the Kalman states of the last
+        :data:`~vspeed_ros.core.live_speed.WINDOW_S` seconds. Before the
         window holds enough measured frames, the filter's velocity and ``P``.
         """
         hist = self.history
@@ -342,15 +347,16 @@ class _Track:
             return self.s[2:4].copy(), self.P[2:4, 2:4].copy(), False
         picked = []
         for k in range(len(hist) - 1, -1, -1):
-            if t_now - hist.t[k] > WINDOW_S:
+            if t_now - hist.t[k] > max(WINDOW_SPANS_S):
                 break
             if hist.measured[k]:
                 picked.append(k)
+        picked.reverse()
         fit = None
         if picked:
             t = np.array([hist.t[k] for k in picked])
             xy = np.array([(hist.x[k], hist.y[k]) for k in picked])
-            fit = window_velocity(t, xy, meas_var)
+            fit = adaptive_velocity(t, xy, meas_var, t_now)
         if fit is None:
             return self.s[2:4].copy(), self.P[2:4, 2:4].copy(), False
         return fit[0], fit[1], True
@@ -377,24 +383,31 @@ class _Track:
         self._pred = (self.s.copy(), self.P.copy(), np.eye(4))
         while self.kalman and stamp - self.kalman[0][0] > WINDOW_S:
             self.kalman.pop(0)
-        velocity, cov, fitted = self.live_velocity(method, meas_var)
-        # Coasting: the velocity is a random walk of density q since the last
-        # measured position, C += q tau I.
+        # Coasting or not measured: the last measured frame's fit, frozen (a
+        # window that only loses its oldest positions would drift), its
+        # velocity a random walk of density q since then, C += q tau I.
         last = next((k for k in range(len(hist) - 1, -1, -1) if hist.measured[k]), None)
-        tau = 0.0 if last is None else stamp - hist.t[last]
-        if last is None:
-            tau = stamp - hist.t[0]
+        tau = stamp - hist.t[0 if last is None else last]
+        if measured or self.last_fit is None:
+            velocity, cov, fitted = self.live_velocity(method, meas_var)
+            wander = None
+        else:
+            velocity, cov, wander = self.last_fit
+            fitted = False
         live = live_speed(velocity, cov + accel * tau * np.eye(2))
         # The fit's sigma knows the position noise of the window only; the speed
         # also wanders from window to window (a blob growing as the vehicle nears)
         # and has a systematic part (calibration, measured point): their variances
         # add, the wander as the spread of the smoother's speeds of the last
         # WANDER_S seconds, the systematic part SYSTEMATIC_SHARE of the speed.
-        if fitted and measured:
-            self.fit_speeds.append((float(stamp), live.speed))
-        self.fit_speeds = [(t, v) for t, v in self.fit_speeds if stamp - t <= WANDER_S]
-        recent = [v for _, v in self.fit_speeds]
-        wander = float(np.std(recent)) if len(recent) >= 3 else 0.0
+        if wander is None:
+            if fitted:
+                self.fit_speeds.append((float(stamp), live.speed))
+            self.fit_speeds = [(t, v) for t, v in self.fit_speeds if stamp - t <= WANDER_S]
+            recent = [v for _, v in self.fit_speeds]
+            wander = float(np.std(recent)) if len(recent) >= 3 else 0.0
+            if fitted:
+                self.last_fit = (velocity, cov, wander)
         speed_sigma = math.sqrt(live.speed_sigma ** 2 + wander ** 2
                                 + (SYSTEMATIC_SHARE * live.speed) ** 2)
         # Stable once sigma < stable_sigma max(speed, one footprint per second);
