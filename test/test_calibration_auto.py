@@ -3,12 +3,14 @@
 import math
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 from vspeed_ros.cli.calibrate import main as calibrate_main
 from vspeed_ros.cli.simulate import simulate
 from vspeed_ros.core.auto_calibration import (AutoCalibrationError, calibrate_from_traffic,
-                                              lane_spacing, MIN_TRACKS, Observations)
+                                              fit_vehicle_box, lane_spacing, MIN_TRACKS,
+                                              MIN_VEHICLES, Observations)
 from vspeed_ros.core.calibration import load_calibration
 from vspeed_ros.core.camera import CameraModel
 from vspeed_ros.core.render.presets import preset_dict
@@ -32,14 +34,26 @@ def true_camera(focal=600.0, position=(-8.0, -14.0, 11.0), target=(28.0, 0.0, 0.
                                   roll=math.radians(roll_deg))
 
 
+def box_hull(camera: CameraModel, x: float, y: float, size=(4.4, 1.8, 1.45)) -> np.ndarray:
+    """Return the image outline (convex hull) of a box on the road along +x, centre x, y."""
+    length, width, height = size
+    corners = np.array([(x + sx * length, y + sy * width, sz * height)
+                        for sx in (-0.5, 0.5) for sy in (-0.5, 0.5) for sz in (0.0, 1.0)])
+    u, v = camera.road_to_image(corners[:, 0], corners[:, 1], corners[:, 2])
+    return cv2.convexHull(np.column_stack([u, v]).astype(np.float32)).reshape(-1, 2)
+
+
 def synthetic_observations(camera: CameraModel, rng: np.random.Generator, n_vehicles=30,
-                           noise_px=0.2, curved=False, edges=True) -> Observations:
+                           noise_px=0.2, curved=False, edges=True,
+                           blobs_of=0) -> Observations:
     """
     Project the features and edges of box vehicles driving along +x.
 
     Each vehicle gives 6 feature tracks (points on its body at random
     heights, 20 frames) and edges across the road (y) and vertical (z), with
-    Gaussian pixel noise; ``curved`` bends the tracks (a circular road).
+    Gaussian pixel noise; ``curved`` bends the tracks (a circular road). The
+    first ``blobs_of`` vehicles (4.4 x 1.8 x 1.45 m cars) give their image
+    outline every 2nd of 20 frames.
     """
     obs = Observations(width=camera.width, height=camera.height, seconds=20.0, frames=600)
     segments = []
@@ -58,6 +72,11 @@ def synthetic_observations(camera: CameraModel, rng: np.random.Generator, n_vehi
             if np.count_nonzero(inside) >= 10:
                 obs.tracks.append(p[inside])
                 obs.track_times.append(t)
+        for step in range(10 if k < blobs_of else 0):
+            hull = box_hull(camera, x0 + 1.2 * step, lane_y)
+            if np.all((hull > 1) & (hull < np.array([WIDTH - 2, HEIGHT - 2]))):
+                hull = hull + rng.normal(0.0, noise_px, hull.shape)
+                obs.blobs.append((int(30 * t) + 2 * step, hull))
         if not edges:
             continue
         for _ in range(12):
@@ -126,6 +145,40 @@ def test_no_edges_across_the_motion_is_refused():
     obs = synthetic_observations(camera, np.random.default_rng(4), edges=False)
     with pytest.raises(AutoCalibrationError, match='no second vanishing point'):
         calibrate_from_traffic(obs, reference_cue(camera)[0])
+
+
+@pytest.mark.parametrize('size', [(4.4, 1.8, 1.45), (11.0, 2.5, 3.5)])
+def test_a_vehicle_box_from_its_outline(size):
+    # The found camera's frame: y along the motion; the road frame of
+    # true_camera() has the motion along x: the same camera with the axes
+    # turned (x_auto = -y, y_auto = x) sees the same box.
+    camera = true_camera()
+    turn = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    auto = CameraModel(camera.K, None, camera.R @ turn, camera.t, WIDTH, HEIGHT)
+    box = fit_vehicle_box(auto, box_hull(camera, 30.0, -1.75, size).astype(float))
+    assert box['length'] == pytest.approx(size[0], rel=1e-4)
+    assert box['width'] == pytest.approx(size[1], rel=1e-4)
+    assert box['height'] == pytest.approx(size[2], rel=1e-4)
+    assert (box['x'], box['y']) == pytest.approx((1.75, 30.0), abs=1e-3)
+
+
+def test_vehicle_length_cue_gives_the_height():
+    camera = true_camera()
+    obs = synthetic_observations(camera, np.random.default_rng(6), blobs_of=30)
+    found = calibrate_from_traffic(obs, {'vehicle_length_m': 4.4})
+    assert found.camera.camera_center[2] == pytest.approx(11.0, rel=0.01)
+    assert found.scale_cue['vehicles_measured'] >= 20
+    # Told the cars are 10 % longer, the camera is 10 % higher.
+    longer = calibrate_from_traffic(obs, {'vehicle_length_m': 4.84})
+    assert longer.camera.camera_center[2] == pytest.approx(12.1, rel=0.01)
+
+
+def test_too_few_vehicles_for_the_length_is_refused():
+    camera = true_camera()
+    obs = synthetic_observations(camera, np.random.default_rng(7), blobs_of=MIN_VEHICLES - 1)
+    with pytest.raises(AutoCalibrationError, match=rf'vehicle length: {MIN_VEHICLES - 1} '
+                       rf'vehicles measured in 20.0 s .* at least {MIN_VEHICLES} vehicles'):
+        calibrate_from_traffic(obs, {'vehicle_length_m': 4.4})
 
 
 def test_no_lane_markings_is_refused():
@@ -210,6 +263,22 @@ def test_calibrate_auto_reference_cue(rendered, capsys):
     cal = load_calibration(rendered / 'ref.yaml')
     assert cal.scale == pytest.approx(1.0, abs=1e-6)
     assert cal.camera.camera_center[2] == pytest.approx(11.0, rel=0.05)
+
+
+def test_calibrate_auto_vehicle_length_cue(rendered, capsys):
+    # The scene's cars are 4.4 m long (5 of its 22 vehicles are 5.2 m vans:
+    # the median vehicle is a car).
+    out = rendered / 'length.yaml'
+    rc = calibrate_main(['auto', str(rendered / 'video.avi'), '--vehicle-length', '4.4',
+                         '-o', str(out)])
+    stdout, err = capsys.readouterr()
+    assert rc == 0, err
+    cal = load_calibration(out)
+    cue = cal.self_calibration['cue']
+    assert cal.mode == 'auto' and cue['vehicle_length_m'] == 4.4
+    assert cue['vehicles_measured'] >= 15 and 'vehicles_measured' in stdout
+    assert cal.camera.K[0, 0] == pytest.approx(560.0, rel=FOCAL_REL)
+    assert cal.camera.camera_center[2] == pytest.approx(11.0, rel=0.03)
 
 
 def test_calibrate_auto_refuses_a_clip_without_traffic(tmp_path, capsys):

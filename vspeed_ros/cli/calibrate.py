@@ -22,7 +22,7 @@ import cv2
 import numpy as np
 from vspeed_ros.cli.common import run_reporting_errors
 from vspeed_ros.core.auto_calibration import (AutoCalibrationError, calibrate_from_traffic,
-                                              MIN_TRACKS, observe_traffic)
+                                              MIN_TRACKS, MIN_VEHICLES, observe_traffic)
 from vspeed_ros.core.calibration import (Calibration, calibration_from_dict,
                                          check_image_size, ground_calibration_dict,
                                          Intrinsics, intrinsics_to_dict, load_calibration,
@@ -586,7 +586,10 @@ def build_parser() -> argparse.ArgumentParser:
     cue.add_argument('--reference', metavar='u1,v1,u2,v2,METERS',
                      help='two road pixels and their measured distance')
     cue.add_argument('--vehicle-length', type=float, metavar='M',
-                     help='mean length of the vehicles seen, metres')
+                     help='mean length of the cars seen, metres (each vehicle seen whole '
+                     'is fitted with a box on the road; the median vehicle is taken for it, '
+                     f'so vans and trucks in a minority do not pull it; needs {MIN_VEHICLES} '
+                     'or more vehicles)')
     p.add_argument('--seconds', type=float, default=60.0,
                    help='longest stretch of footage used, from the start (default 60)')
     p.add_argument('--fps', type=float, help='frame rate, when the video has none')

@@ -65,6 +65,12 @@ _SEGMENT_EVERY = 2
 _SEGMENT_MIN_SHARE = 0.015
 # Segments within this angle of the direction to vp1 are along the motion.
 _ALONG_VP1_DEG = 6.0
+# Vehicle regions (for the vehicle-length cue): collected every this many
+# frames, at least this share of the image height tall.
+_BLOB_EVERY = 2
+_BLOB_MIN_SHARE = 0.03
+#: Vehicles (tracks of measured regions) needed for the vehicle-length cue.
+MIN_VEHICLES = 6
 
 
 class AutoCalibrationError(ValueError):
@@ -92,6 +98,10 @@ class Observations:
         ``(S, 5)`` line segments on moving vehicles: ``u1, v1, u2, v2, t``.
     background : numpy.ndarray or None
         Median of sampled frames (BGR): the road without the vehicles.
+    blobs : list of tuple
+        ``(frame, hull)``: the convex hull (``(k, 2)``, full-size pixels) of
+        each moving region (its shadow left out) clear of the image border,
+        every ``_BLOB_EVERY`` frames.
 
     """
 
@@ -103,6 +113,7 @@ class Observations:
     track_times: list = field(default_factory=list)
     segments: np.ndarray = field(default_factory=lambda: np.zeros((0, 5)))
     background: np.ndarray | None = None
+    blobs: list = field(default_factory=list)
 
 
 @dataclass(frozen=True)
@@ -199,6 +210,10 @@ def observe_traffic(frames: Iterable[np.ndarray], fps: float, *, max_seconds: fl
     """
     subtractor = cv2.createBackgroundSubtractorMOG2(history=300, varThreshold=25,
                                                     detectShadows=False)
+    # The vehicles' regions (vehicle-length cue): a colour model (a car's
+    # roof can match the road's grey), shadows labelled apart (127).
+    colour_model = cv2.createBackgroundSubtractorMOG2(history=300, varThreshold=25,
+                                                      detectShadows=True)
     lsd = cv2.createLineSegmentDetector()
     obs: Observations | None = None
     prev_small = None
@@ -260,6 +275,12 @@ def observe_traffic(frames: Iterable[np.ndarray], fps: float, *, max_seconds: fl
                 starts += [index] * len(corners)
         if warm and index % _SEGMENT_EVERY == 0 and np.count_nonzero(fg) > 50 // (scale * scale):
             _vehicle_segments(gray, fg, scale, lsd, min_segment_px, index / fps, segments)
+        if image.ndim == 3:
+            colour = cv2.resize(image, (small.shape[1], small.shape[0]),
+                                interpolation=cv2.INTER_AREA) if scale > 1 else image
+            labels = colour_model.apply(colour)
+            if warm and index % _BLOB_EVERY == 0:
+                _vehicle_blobs(labels, scale, index, obs.blobs)
         if index % max(1, int(fps)) == 0:
             samples.append(image.copy())
             if len(samples) > 60:
@@ -321,6 +342,46 @@ def _vehicle_segments(gray: np.ndarray, fg: np.ndarray, scale: int, lsd: Any,
     s = s[inside & (length >= min_length)]
     if len(s):
         out.append(np.column_stack([s, np.full(len(s), t)]))
+
+
+def _vehicle_blobs(labels: np.ndarray, scale: int, index: int, out: list) -> None:
+    """
+    Collect the convex hulls of the moving regions of a frame, shadows left out.
+
+    Parameters
+    ----------
+    labels : numpy.ndarray
+        MOG2 output of the working frame (255 foreground, 127 shadow).
+    scale : int
+        Downscale factor of ``labels``.
+    index : int
+        Frame index.
+    out : list
+        Receives ``(index, hull)`` per region; ``hull`` is ``(k, 2)``,
+        full-size pixels. Regions touching the image border are left out
+        (the vehicle is not all in view).
+
+    """
+    mask = np.where(labels == 255, np.uint8(255), np.uint8(0))
+    mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+    mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8))
+    h, w = mask.shape
+    min_rows = max(4.0, _BLOB_MIN_SHARE * h)
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    for k in range(1, n):
+        x, y, bw, bh, area = stats[k]
+        if bh < min_rows or area < 0.3 * bw * bh or x <= 1 or y <= 1 or \
+                x + bw >= w - 1 or y + bh >= h - 1:
+            continue
+        ys, xs = np.nonzero(lab[y:y + bh, x:x + bw] == k)
+        pts = np.column_stack([xs + x, ys + y]).astype(np.float32)
+        hull = cv2.convexHull(pts).reshape(-1, 2).astype(np.float64)
+        # Pixel squares: the hull of the region's pixel centres, grown by half
+        # a working pixel, in full-size pixels.
+        centre = hull.mean(axis=0)
+        away = hull - centre
+        away /= np.maximum(np.linalg.norm(away, axis=1, keepdims=True), 1e-9)
+        out.append((index, (hull + 0.5 * away + 0.5) * scale - 0.5))
 
 
 def _finish_track(obs: Observations, path: list, start: int, fps: float,
@@ -1069,7 +1130,12 @@ def calibrate_from_traffic(obs: Observations, cue: dict,
     elif 'reference' in cue:
         height = cue['meters'] / reference_scale(unit, np.asarray(cue['reference'], float))
     elif 'vehicle_length_m' in cue:
-        height = cue['vehicle_length_m'] / vehicle_length_units(obs, lines, unit)
+        # The median vehicle is taken for the mean car (see vehicle_length_units).
+        vehicles = vehicle_length_units(obs, lines, unit)
+        height = cue['vehicle_length_m'] / vehicles['length']
+        cue_out.update(vehicles_measured=vehicles['vehicles'],
+                       boxes_fitted=vehicles['boxes'],
+                       length_spread=round(vehicles['spread'], 4))
     else:
         raise AutoCalibrationError('a scale cue is needed: --lane-width, --reference or '
                                    '--vehicle-length')
@@ -1083,31 +1149,198 @@ def calibrate_from_traffic(obs: Observations, cue: dict,
                            edges_rms_deg=solved['edges_rms'], seconds=obs.seconds)
 
 
-def vehicle_length_units(obs: Observations, lines: MotionLines, camera: CameraModel) -> float:
+def _tangent_offsets(vps: np.ndarray, points: np.ndarray, centre: np.ndarray) -> np.ndarray:
     """
-    Return the mean length of the vehicles along the road, in the camera's units.
+    Signed distances from a centre to the lines through each vanishing point and each point.
 
-    Not measured yet: refused.
+    The lines through a vanishing point are ordered by this distance (for
+    lines within 90 deg of the one through the centre), for a finite
+    vanishing point and for one at infinity alike: the extremes over a
+    region's outline are its two tangents from that point.
+
+    Parameters
+    ----------
+    vps : numpy.ndarray
+        ``(3, 3)`` homogeneous vanishing points, one per row.
+    points : numpy.ndarray
+        ``(..., N, 2)`` image points.
+    centre : numpy.ndarray
+        ``(2,)`` the reference point.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(..., 3, N)`` signed distances, pixels.
+
+    """
+    p = points[..., None, :, :]
+    d = vps[:, None, :2] - vps[:, None, 2:3] * p            # from each point towards the vp
+    # A consistent sense for every point: that of the centre's direction.
+    ref = vps[:, :2] - vps[:, 2:3] * centre
+    d = d * np.sign(np.sum(d * ref[:, None, :], axis=-1, keepdims=True) + 1e-300)
+    d = d / (np.linalg.norm(d, axis=-1, keepdims=True) + 1e-300)
+    rel = centre - p
+    return d[..., 0] * rel[..., 1] - d[..., 1] * rel[..., 0]
+
+
+def fit_vehicle_box(camera: CameraModel, hull: np.ndarray) -> dict | None:
+    """
+    Fit a box on the road, aligned with the motion, to a vehicle region's outline.
+
+    The box (centre ``x, y`` of its footprint, length along ``y``, width,
+    height) is the one whose image has the same two tangents from each of
+    the three vanishing points as the region (Dubska et al. 2014 construct
+    the box from those tangents): six tangents, five unknowns, solved by
+    least squares.
+
+    Parameters
+    ----------
+    camera : CameraModel
+        The camera found (any scale: the box comes in its units), no
+        distortion.
+    hull : numpy.ndarray
+        ``(k, 2)`` convex hull of the region, pixels.
+
+    Returns
+    -------
+    dict or None
+        ``x, y, length, width, height`` (camera units) and ``rms_px`` (the
+        tangents' residual); None when the region does not fit a box on
+        the road in front of the camera.
+
+    """
+    K, R, t = camera.K, camera.R, camera.t
+    vps = (K @ R).T                                         # road x, y, z directions
+    c = hull.mean(axis=0)
+    measured = _tangent_offsets(vps, hull, c)
+    m_lo, m_hi = measured.min(axis=1), measured.max(axis=1)
+    # Start: the centre's ground point, a car's proportions from the
+    # region's extent along the road.
+    x0, y0 = camera.image_to_road(np.array([c[0]]), np.array([c[1]]))
+    if not np.isfinite(x0[0]):
+        return None
+    gx, gy = camera.image_to_road(hull[:, 0], hull[:, 1])
+    if not np.all(np.isfinite(gy)):
+        return None
+    length0 = max(0.5 * float(np.ptp(gy)), 1e-3 * camera.camera_center[2])
+    corners = np.array([[sx, sy, sz] for sx in (-0.5, 0.5) for sy in (-0.5, 0.5)
+                        for sz in (0.0, 1.0)])
+
+    def image_corners(q: np.ndarray) -> np.ndarray | None:
+        size = np.exp(q[2:5])
+        world = np.array([q[0], q[1], 0.0]) + corners * np.array([size[1], size[0], size[2]])
+        cam = world @ R.T + t
+        if np.any(cam[:, 2] <= 1e-9):
+            return None
+        img = cam @ K.T
+        return img[:, :2] / img[:, 2:3]
+
+    def residuals(q: np.ndarray) -> np.ndarray:
+        img = image_corners(q)
+        if img is None:
+            return np.full(6, 1e3)
+        off = _tangent_offsets(vps, img, c)
+        return np.concatenate([off.min(axis=1) - m_lo, off.max(axis=1) - m_hi])
+
+    q0 = np.array([x0[0], y0[0] + 0.5 * length0, math.log(length0),
+                   math.log(0.42 * length0), math.log(0.33 * length0)])
+    try:
+        fit = least_squares(residuals, q0, method='lm', x_scale='jac', max_nfev=400)
+    except (ValueError, np.linalg.LinAlgError):
+        return None
+    if not fit.success or image_corners(fit.x) is None:
+        return None
+    size = np.exp(fit.x[2:5])
+    return {'x': float(fit.x[0]), 'y': float(fit.x[1]), 'length': float(size[0]),
+            'width': float(size[1]), 'height': float(size[2]),
+            'rms_px': float(np.sqrt(np.mean(fit.fun ** 2)))}
+
+
+def vehicle_length_units(obs: Observations, lines: MotionLines, camera: CameraModel) -> dict:
+    """
+    Measure the typical length of the vehicles along the road, in the camera's units.
+
+    Each moving region (its shadow left out) is fitted with a box on the
+    road aligned with the motion (:func:`fit_vehicle_box`); boxes of
+    consecutive sampled frames at nearly the same lateral position and a
+    short step along the road are one vehicle; a vehicle's length is the
+    median of its boxes', the result the median over the vehicles (vans
+    and trucks in a minority do not pull it; two vehicles merged into one
+    region for a few frames neither).
 
     Parameters
     ----------
     obs : Observations
-        The clip's observations.
+        The clip's observations (its ``blobs``).
     lines : MotionLines
-        Straight tracks.
+        Straight tracks (unused but for the message).
     camera : CameraModel
-        Camera at unit height.
+        Camera at unit height, no distortion.
 
     Returns
     -------
-    float
-        Never returns.
+    dict
+        ``length`` (camera units), ``vehicles`` (measured), ``boxes``
+        (fitted), ``spread`` (the vehicles' lengths' interquartile range
+        over their median).
 
     Raises
     ------
     AutoCalibrationError
-        Always (the cue is not implemented).
+        If fewer than ``MIN_VEHICLES`` vehicles are measured.
 
     """
-    raise AutoCalibrationError('--vehicle-length: not implemented yet; give --lane-width '
-                               'or --reference')
+    rows = []
+    # The regions come from the working frame (about 320 px wide): a box
+    # fits when its tangents are within half a working pixel (RMS), with a
+    # vehicle's proportions.
+    max_rms = 0.5 * max(1, int(round(obs.width / 320)))
+    for frame, hull in obs.blobs:
+        box = fit_vehicle_box(camera, hull)
+        if box is None or box['rms_px'] > max_rms:
+            continue
+        if not (0.15 < box['width'] / box['length'] < 1.2 and
+                0.1 < box['height'] / box['length'] < 1.5):
+            continue
+        rows.append((frame, box['x'], box['y'], box['length'], box['width']))
+    boxes = np.array(rows).reshape(-1, 5)
+    # Link boxes into vehicles: the nearest box of the previous sampled
+    # frame within half a width across and one length along the road.
+    tracks: list[list] = []
+    open_tracks: list[int] = []
+    for frame in np.unique(boxes[:, 0]):
+        now = boxes[boxes[:, 0] == frame]
+        taken: set[int] = set()
+        still_open = []
+        for k in np.argsort(now[:, 2]):
+            b = now[k]
+            best, best_d = None, math.inf
+            for j in open_tracks:
+                if j in taken:
+                    continue
+                last = tracks[j][-1]
+                if frame - last[0] > 2 * _BLOB_EVERY:
+                    continue
+                dx, dy = abs(b[1] - last[1]), abs(b[2] - last[2])
+                if dx < 0.5 * max(b[4], last[4]) and dy < max(b[3], last[3]) and dy < best_d:
+                    best, best_d = j, dy
+            if best is None:
+                tracks.append([b])
+                still_open.append(len(tracks) - 1)
+            else:
+                tracks[best].append(b)
+                taken.add(best)
+                still_open.append(best)
+        open_tracks = still_open + [j for j in open_tracks if j not in taken and
+                                    frame - tracks[j][-1][0] <= 2 * _BLOB_EVERY]
+    lengths = np.array([np.median([b[3] for b in tr]) for tr in tracks if len(tr) >= 3])
+    if len(lengths) < MIN_VEHICLES:
+        raise AutoCalibrationError(
+            f'vehicle length: {len(lengths)} vehicles measured in {obs.seconds:.1f} s of '
+            f'footage ({len(boxes)} vehicle boxes fitted; at least {MIN_VEHICLES} vehicles '
+            f'seen whole for 3 or more sampled frames are needed); give --lane-width or '
+            f'--reference instead')
+    median = float(np.median(lengths))
+    q1, q3 = np.percentile(lengths, [25, 75])
+    return {'length': median, 'vehicles': int(len(lengths)), 'boxes': int(len(boxes)),
+            'spread': float((q3 - q1) / median)}
