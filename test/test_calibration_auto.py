@@ -9,7 +9,8 @@ import pytest
 from vspeed_ros.cli.calibrate import main as calibrate_main
 from vspeed_ros.cli.simulate import simulate
 from vspeed_ros.core.auto_calibration import (AutoCalibrationError, calibrate_from_traffic,
-                                              fit_vehicle_box, lane_spacing, MIN_TRACKS,
+                                              estimate_distortion, fit_vehicle_box,
+                                              lane_spacing, MIN_TRACKS,
                                               MIN_VEHICLES, Observations)
 from vspeed_ros.core.calibration import load_calibration
 from vspeed_ros.core.camera import CameraModel
@@ -45,7 +46,7 @@ def box_hull(camera: CameraModel, x: float, y: float, size=(4.4, 1.8, 1.45)) -> 
 
 def synthetic_observations(camera: CameraModel, rng: np.random.Generator, n_vehicles=30,
                            noise_px=0.2, curved=False, edges=True,
-                           blobs_of=0) -> Observations:
+                           blobs_of=0, travel=12.0) -> Observations:
     """
     Project the features and edges of box vehicles driving along +x.
 
@@ -53,7 +54,7 @@ def synthetic_observations(camera: CameraModel, rng: np.random.Generator, n_vehi
     heights, 20 frames) and edges across the road (y) and vertical (z), with
     Gaussian pixel noise; ``curved`` bends the tracks (a circular road). The
     first ``blobs_of`` vehicles (4.4 x 1.8 x 1.45 m cars) give their image
-    outline every 2nd of 20 frames.
+    outline every 2nd of 20 frames. Each track covers ``travel`` metres.
     """
     obs = Observations(width=camera.width, height=camera.height, seconds=20.0, frames=600)
     segments = []
@@ -63,7 +64,7 @@ def synthetic_observations(camera: CameraModel, rng: np.random.Generator, n_vehi
         t = 20.0 * k / n_vehicles
         for _ in range(6):
             dy, dz = rng.uniform(-0.9, 0.9), rng.uniform(0.2, 1.5)
-            s = np.linspace(0.0, 12.0, 20)
+            s = np.linspace(0.0, travel, 20)
             x = x0 + s
             y = np.full_like(x, lane_y + dy) + (0.02 * s * s if curved else 0.0)
             u, v = camera.road_to_image(x, y, np.full_like(x, dz))
@@ -179,6 +180,26 @@ def test_too_few_vehicles_for_the_length_is_refused():
     with pytest.raises(AutoCalibrationError, match=rf'vehicle length: {MIN_VEHICLES - 1} '
                        rf'vehicles measured in 20.0 s .* at least {MIN_VEHICLES} vehicles'):
         calibrate_from_traffic(obs, {'vehicle_length_m': 4.4})
+
+
+def test_lens_distortion_from_the_tracks_curvature():
+    # plumb_bob k1 = -0.5 at f = 600 px is k1 (s / f)^2 = -0.222 at s = 400 px
+    # (half the diagonal of 640x480): the tracks bend, and are straightened.
+    pinhole = true_camera(600.0)
+    camera = CameraModel(pinhole.K, [-0.5, 0.0, 0.0, 0.0, 0.0], pinhole.R, pinhole.t,
+                         WIDTH, HEIGHT)
+    obs = synthetic_observations(camera, np.random.default_rng(8), travel=40.0)
+    found = estimate_distortion(obs)
+    assert found['applied'] and found['k1_half_diagonal'] == pytest.approx(-0.5 / 2.25,
+                                                                           abs=0.02)
+    cal = calibrate_from_traffic(obs, reference_cue(camera)[0])
+    assert cal.camera.K[0, 0] == pytest.approx(600.0, rel=0.02)
+    assert cal.distortion['k1'] == pytest.approx(-0.5, abs=0.04)
+    assert cal.camera.camera_center[2] == pytest.approx(11.0, rel=0.02)
+    # Without distortion none is applied.
+    plain = estimate_distortion(synthetic_observations(pinhole, np.random.default_rng(8),
+                                                       travel=40.0))
+    assert not plain['applied'] and plain['k1_half_diagonal'] == 0.0
 
 
 def test_no_lane_markings_is_refused():

@@ -441,9 +441,15 @@ def cmd_auto(args: argparse.Namespace) -> int:
                                                    ('vertical', found.vp3))},
              'residuals': {'motion_tracks_rms_deg': round(found.vp1_rms_deg, 6),
                            'edges_rms_deg': round(found.edges_rms_deg, 6)},
+             'distortion': {'k1': round(found.distortion.get('k1', 0.0), 6),
+                            'residual_ratio': round(found.distortion.get('residual_ratio',
+                                                                         1.0), 4),
+                            'applied': bool(found.distortion.get('applied', False))},
              'tracks': found.n_tracks, 'edge_segments': found.n_segments,
              'seconds': round(found.seconds, 3)}
-    d = intrinsics_to_dict(Intrinsics(camera.K, np.zeros(5), 'plumb_bob', camera.width,
+    dist = np.zeros(5)
+    dist[:len(camera.dist)] = camera.dist[:5]
+    d = intrinsics_to_dict(Intrinsics(camera.K, dist, 'plumb_bob', camera.width,
                                       camera.height, args.name or ''))
     if not args.name:
         d.pop('camera_name')
@@ -462,8 +468,15 @@ def cmd_auto(args: argparse.Namespace) -> int:
           f'second and vertical vanishing points from {found.n_segments} vehicle edges (RMS '
           f'{found.edges_rms_deg:.2f} deg)')
     print(f'focal length {camera.K[0, 0]:.1f} +- {found.focal_sigma_px:.1f} px (principal '
-          f'point at the image centre, square pixels, no distortion; +- from the two halves '
-          f'of the footage solved apart)')
+          f'point at the image centre, square pixels; +- from the two halves of the footage '
+          f'solved apart)')
+    dist_found = found.distortion
+    if dist_found.get('applied'):
+        print(f'radial distortion k1 {dist_found["k1"]:.4f} (plumb_bob, from the tracks\' '
+              f'curvature: their residual to straight lines {dist_found["residual_ratio"]:.2f}'
+              f' of that without)')
+    else:
+        print('no lens distortion found (the tracks are as straight without it)')
     c = camera.camera_center
     print(f'camera at ({c[0]:.3f}, {c[1]:.3f}, {c[2]:.3f}) m: height {g.height_m:.2f} +- '
           f'{height_sigma:.2f} m, pitch {g.pitch_deg:.2f} +- {found.pitch_sigma_deg:.2f} deg '

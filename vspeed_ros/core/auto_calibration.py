@@ -71,6 +71,11 @@ _BLOB_EVERY = 2
 _BLOB_MIN_SHARE = 0.03
 #: Vehicles (tracks of measured regions) needed for the vehicle-length cue.
 MIN_VEHICLES = 6
+# Radial distortion from the tracks' curvature: k1 searched on this grid (at
+# a focal length of half the image diagonal); applied when it lowers the
+# tracks' mean square pixel residual to their lines by this share or more.
+_DISTORTION_GRID = np.arange(-0.45, 0.1501, 0.025)
+_DISTORTION_MIN_GAIN = 0.05
 
 
 class AutoCalibrationError(ValueError):
@@ -168,6 +173,12 @@ class AutoCalibration:
         ``vp2`` / ``vp3``.
     seconds : float
         Footage used.
+    distortion : dict
+        The radial distortion found from the tracks' curvature: ``k1`` (of
+        the camera's plumb_bob model, at its focal length), ``k1_half_diagonal``
+        (the same at a focal length of half the image diagonal),
+        ``residual_ratio`` (the tracks' RMS pixel residual to their lines
+        with it over that without) and ``applied``.
 
     """
 
@@ -183,6 +194,7 @@ class AutoCalibration:
     vp1_rms_deg: float
     edges_rms_deg: float
     seconds: float
+    distortion: dict = field(default_factory=dict)
 
 
 # ------------------------------------------------------------------ observation
@@ -983,6 +995,179 @@ def reference_scale(camera: CameraModel, pixels: np.ndarray) -> float:
     return float(math.hypot(x[1] - x[0], y[1] - y[0]))
 
 
+# ------------------------------------------------------------------ lens distortion
+def _half_diagonal_camera(width: int, height: int, k1: float) -> CameraModel:
+    """
+    Return a camera of focal length half the image diagonal with radial distortion ``k1``.
+
+    Parameters
+    ----------
+    width, height : int
+        Image size.
+    k1 : float
+        plumb_bob ``k1`` at that focal length.
+
+    Returns
+    -------
+    CameraModel
+        Principal point at the image centre, identity pose.
+
+    """
+    s = 0.5 * math.hypot(width, height)
+    K = focal_matrix(s, image_centre(width, height))
+    return CameraModel(K, [k1, 0.0, 0.0, 0.0, 0.0], np.eye(3), [0.0, 0.0, 1.0], width, height)
+
+
+def _undistorter(width: int, height: int, k1: float) -> Callable[[np.ndarray], np.ndarray]:
+    """
+    Return the map from observed pixels to those of the same camera without distortion.
+
+    Parameters
+    ----------
+    width, height : int
+        Image size.
+    k1 : float
+        plumb_bob ``k1`` at a focal length of half the image diagonal.
+
+    Returns
+    -------
+    callable
+        ``(N, 2)`` pixels -> ``(N, 2)`` pixels of the pinhole camera with
+        that focal length.
+
+    """
+    cam = _half_diagonal_camera(width, height, k1)
+    s, c = cam.K[0, 0], np.asarray(image_centre(width, height))
+
+    def undistort(p: np.ndarray) -> np.ndarray:
+        p = np.asarray(p, dtype=np.float64).reshape(-1, 2)
+        if k1 == 0.0 or len(p) == 0:
+            return p.copy()
+        x, y = cam.undistort_normalized(p[:, 0], p[:, 1])
+        return np.column_stack([x, y]) * s + c
+
+    return undistort
+
+
+def track_curvature_cost(tracks: list, width: int, height: int, k1: float) -> float:
+    """
+    Return the tracks' mean square residual to straight lines once ``k1`` is undone.
+
+    Each track is undistorted, fitted with a line (SVD), and its residuals
+    are taken back to observed pixels through the undistortion's Jacobian
+    (``e / |J^T n|``), where the tracking noise is: a residual in the
+    undistorted image would favour the stretch of a barrel correction.
+
+    Parameters
+    ----------
+    tracks : list of numpy.ndarray
+        ``(n, 2)`` observed track positions.
+    width, height : int
+        Image size.
+    k1 : float
+        plumb_bob ``k1`` at a focal length of half the image diagonal.
+
+    Returns
+    -------
+    float
+        Mean over the tracks of their mean square residual, observed pixels^2.
+
+    """
+    undistort = _undistorter(width, height, k1)
+    allp = np.concatenate(tracks)
+    u = undistort(allp)
+    ju = undistort(allp + [0.5, 0.0]) - undistort(allp - [0.5, 0.0])
+    jv = undistort(allp + [0.0, 0.5]) - undistort(allp - [0.0, 0.5])
+    bounds = np.cumsum([0] + [len(t) for t in tracks])
+    costs = []
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        q = u[a:b] - u[a:b].mean(axis=0)
+        normal = np.linalg.svd(q, full_matrices=False)[2][1]
+        scale = np.hypot(ju[a:b] @ normal, jv[a:b] @ normal)
+        costs.append(float(np.mean(((q @ normal) / np.maximum(scale, 1e-12)) ** 2)))
+    return float(np.mean(costs))
+
+
+def estimate_distortion(obs: Observations) -> dict:
+    """
+    Find the radial distortion that makes the vehicles' tracks straightest.
+
+    Vehicles on a straight road move on straight 3-D lines, whose images
+    are straight without lens distortion. One coefficient (plumb_bob ``k1``
+    at a focal length of half the image diagonal; ``k1 (f / s)^2`` at the
+    camera's ``f``) is searched on a grid, the minimum refined by a
+    parabola.
+
+    Parameters
+    ----------
+    obs : Observations
+        The clip's tracks.
+
+    Returns
+    -------
+    dict
+        ``k1_half_diagonal``, ``residual_ratio`` (cost at it over the cost
+        without distortion), ``applied`` (the ratio is below ``1 -
+        _DISTORTION_MIN_GAIN``; else ``k1_half_diagonal`` is 0).
+
+    """
+    tracks = [p for p in obs.tracks if len(p) >= 8]
+    if len(tracks) < MIN_TRACKS:
+        return {'k1_half_diagonal': 0.0, 'residual_ratio': 1.0, 'applied': False}
+    grid = _DISTORTION_GRID
+    costs = np.array([track_curvature_cost(tracks, obs.width, obs.height, float(k))
+                      for k in grid])
+    best = int(np.argmin(costs))
+    k = float(grid[best])
+    if 0 < best < len(grid) - 1:
+        c0, c1, c2 = costs[best - 1:best + 2]
+        denom = c0 - 2.0 * c1 + c2
+        if denom > 0:
+            k += 0.5 * (c0 - c2) / denom * float(grid[1] - grid[0])
+    cost0 = track_curvature_cost(tracks, obs.width, obs.height, 0.0)
+    ratio = track_curvature_cost(tracks, obs.width, obs.height, k) / max(cost0, 1e-300)
+    applied = ratio < 1.0 - _DISTORTION_MIN_GAIN
+    return {'k1_half_diagonal': k if applied else 0.0, 'residual_ratio': float(ratio),
+            'applied': bool(applied)}
+
+
+def undistort_observations(obs: Observations, k1: float) -> Observations:
+    """
+    Return the observations as the same camera without radial distortion would see them.
+
+    Parameters
+    ----------
+    obs : Observations
+        Observed tracks, segments, regions and background.
+    k1 : float
+        plumb_bob ``k1`` at a focal length of half the image diagonal.
+
+    Returns
+    -------
+    Observations
+        The pinhole camera's (focal length half the diagonal, same size).
+
+    """
+    if k1 == 0.0:
+        return obs
+    undistort = _undistorter(obs.width, obs.height, k1)
+    seg = obs.segments.copy()
+    if len(seg):
+        seg[:, 0:2] = undistort(seg[:, 0:2])
+        seg[:, 2:4] = undistort(seg[:, 2:4])
+    background = None
+    if obs.background is not None:
+        cam = _half_diagonal_camera(obs.width, obs.height, k1)
+        mx, my = cv2.initUndistortRectifyMap(cam.K, cam.dist, None, cam.K,
+                                             (obs.width, obs.height), cv2.CV_32FC1)
+        background = cv2.remap(obs.background, mx, my, cv2.INTER_LINEAR)
+    return Observations(width=obs.width, height=obs.height, seconds=obs.seconds,
+                        frames=obs.frames, tracks=[undistort(p) for p in obs.tracks],
+                        track_times=list(obs.track_times), segments=seg,
+                        background=background,
+                        blobs=[(f, undistort(h)) for f, h in obs.blobs])
+
+
 # ------------------------------------------------------------------ the whole
 def _solve_orientation(obs: Observations, lines: MotionLines, segments: np.ndarray,
                        rng: np.random.Generator) -> dict:
@@ -1037,7 +1222,8 @@ def _solve_orientation(obs: Observations, lines: MotionLines, segments: np.ndarr
 
 
 def calibrate_from_traffic(obs: Observations, cue: dict,
-                           progress: Callable[[str], None] | None = None) -> AutoCalibration:
+                           progress: Callable[[str], None] | None = None, *,
+                           correct_distortion: bool = True) -> AutoCalibration:
     """
     Find the camera from a clip's observations and one scale cue.
 
@@ -1050,6 +1236,10 @@ def calibrate_from_traffic(obs: Observations, cue: dict,
         'meters': M}``, ``{'vehicle_length_m': M}``.
     progress : callable, optional
         Progress lines.
+    correct_distortion : bool
+        Estimate one radial distortion coefficient from the tracks'
+        curvature (:func:`estimate_distortion`) and solve the undistorted
+        observations.
 
     Returns
     -------
@@ -1063,6 +1253,13 @@ def calibrate_from_traffic(obs: Observations, cue: dict,
 
     """
     rng = np.random.default_rng(14)
+    distortion = estimate_distortion(obs) if correct_distortion else \
+        {'k1_half_diagonal': 0.0, 'residual_ratio': 1.0, 'applied': False}
+    k1_half = distortion['k1_half_diagonal']
+    obs = undistort_observations(obs, k1_half)
+    if progress is not None and distortion['applied']:
+        progress(f'radial distortion k1 {k1_half:.3f} at f = half the diagonal (tracks '
+                 f'{1.0 - distortion["residual_ratio"]:.0%} closer to straight lines)')
     lines = motion_lines(obs)
     rate = len(lines.lines) / max(obs.seconds, 1e-9)
     need = f'about {MIN_TRACKS / rate:.0f} s of this traffic' if rate > 0 else \
@@ -1128,7 +1325,9 @@ def calibrate_from_traffic(obs: Observations, cue: dict,
         marks = np.asarray(lanes['markings'])
         origin_x = float(marks[np.argmin(np.abs(marks))]) * height
     elif 'reference' in cue:
-        height = cue['meters'] / reference_scale(unit, np.asarray(cue['reference'], float))
+        pixels = _undistorter(obs.width, obs.height, k1_half)(
+            np.asarray(cue['reference'], float))
+        height = cue['meters'] / reference_scale(unit, pixels)
     elif 'vehicle_length_m' in cue:
         # The median vehicle is taken for the mean car (see vehicle_length_units).
         vehicles = vehicle_length_units(obs, lines, unit)
@@ -1140,13 +1339,20 @@ def calibrate_from_traffic(obs: Observations, cue: dict,
         raise AutoCalibrationError('a scale cue is needed: --lane-width, --reference or '
                                    '--vehicle-length')
     centre = np.array([-origin_x, 0.0, height])
-    camera = CameraModel(K, None, R, -R @ centre, obs.width, obs.height)
+    # The distortion at the found focal length: p = c + s D'((f / s) x) with
+    # D'(y) = y (1 + k' |y|^2) is c + f x (1 + k' (f / s)^2 |x|^2).
+    half = 0.5 * math.hypot(obs.width, obs.height)
+    k1 = k1_half * (K[0, 0] / half) ** 2
+    camera = CameraModel(K, [k1, 0.0, 0.0, 0.0, 0.0] if k1 else None, R, -R @ centre,
+                         obs.width, obs.height)
+    distortion = dict(distortion, k1=float(k1))
     _, d2, d3 = solved['d']
     return AutoCalibration(camera=camera, vp1=solved['vp1'], vp2=K @ d2, vp3=K @ d3,
                            focal_sigma_px=float(f_sigma), pitch_sigma_deg=float(pitch_sigma),
                            scale_cue=cue_out, n_tracks=solved['n_tracks'],
                            n_segments=solved['n_edges'], vp1_rms_deg=solved['vp1_rms'],
-                           edges_rms_deg=solved['edges_rms'], seconds=obs.seconds)
+                           edges_rms_deg=solved['edges_rms'], seconds=obs.seconds,
+                           distortion=distortion)
 
 
 def _tangent_offsets(vps: np.ndarray, points: np.ndarray, centre: np.ndarray) -> np.ndarray:
