@@ -73,9 +73,10 @@ _BLOB_MIN_SHARE = 0.03
 MIN_VEHICLES = 6
 # Radial distortion from the tracks' curvature: k1 searched on this grid (at
 # a focal length of half the image diagonal); applied when it lowers the
-# tracks' mean square pixel residual to their lines by this share or more.
+# tracks' mean square pixel residual to their lines by this share or more
+# (urban, k1 -0.28: 13 %; the undistorted highway, 30 s of MJPG: 5.5 %).
 _DISTORTION_GRID = np.arange(-0.45, 0.1501, 0.025)
-_DISTORTION_MIN_GAIN = 0.05
+_DISTORTION_MIN_GAIN = 0.10
 
 
 class AutoCalibrationError(ValueError):
