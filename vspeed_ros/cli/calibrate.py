@@ -22,7 +22,7 @@ import cv2
 import numpy as np
 from vspeed_ros.cli.common import run_reporting_errors
 from vspeed_ros.core.auto_calibration import (AutoCalibrationError, calibrate_from_traffic,
-                                              MIN_TRACKS, observe_traffic)
+                                              MIN_TRACKS, MIN_VEHICLES, observe_traffic)
 from vspeed_ros.core.calibration import (Calibration, calibration_from_dict,
                                          check_image_size, ground_calibration_dict,
                                          Intrinsics, intrinsics_to_dict, load_calibration,
@@ -441,9 +441,15 @@ def cmd_auto(args: argparse.Namespace) -> int:
                                                    ('vertical', found.vp3))},
              'residuals': {'motion_tracks_rms_deg': round(found.vp1_rms_deg, 6),
                            'edges_rms_deg': round(found.edges_rms_deg, 6)},
+             'distortion': {'k1': round(found.distortion.get('k1', 0.0), 6),
+                            'residual_ratio': round(found.distortion.get('residual_ratio',
+                                                                         1.0), 4),
+                            'applied': bool(found.distortion.get('applied', False))},
              'tracks': found.n_tracks, 'edge_segments': found.n_segments,
              'seconds': round(found.seconds, 3)}
-    d = intrinsics_to_dict(Intrinsics(camera.K, np.zeros(5), 'plumb_bob', camera.width,
+    dist = np.zeros(5)
+    dist[:len(camera.dist)] = camera.dist[:5]
+    d = intrinsics_to_dict(Intrinsics(camera.K, dist, 'plumb_bob', camera.width,
                                       camera.height, args.name or ''))
     if not args.name:
         d.pop('camera_name')
@@ -462,8 +468,15 @@ def cmd_auto(args: argparse.Namespace) -> int:
           f'second and vertical vanishing points from {found.n_segments} vehicle edges (RMS '
           f'{found.edges_rms_deg:.2f} deg)')
     print(f'focal length {camera.K[0, 0]:.1f} +- {found.focal_sigma_px:.1f} px (principal '
-          f'point at the image centre, square pixels, no distortion; +- from the two halves '
-          f'of the footage solved apart)')
+          f'point at the image centre, square pixels; +- from the two halves of the footage '
+          f'solved apart)')
+    dist_found = found.distortion
+    if dist_found.get('applied'):
+        print(f'radial distortion k1 {dist_found["k1"]:.4f} (plumb_bob, from the tracks\' '
+              f'curvature: their residual to straight lines {dist_found["residual_ratio"]:.2f}'
+              f' of that without)')
+    else:
+        print('no lens distortion found (the tracks are as straight without it)')
     c = camera.camera_center
     print(f'camera at ({c[0]:.3f}, {c[1]:.3f}, {c[2]:.3f}) m: height {g.height_m:.2f} +- '
           f'{height_sigma:.2f} m, pitch {g.pitch_deg:.2f} +- {found.pitch_sigma_deg:.2f} deg '
@@ -586,7 +599,10 @@ def build_parser() -> argparse.ArgumentParser:
     cue.add_argument('--reference', metavar='u1,v1,u2,v2,METERS',
                      help='two road pixels and their measured distance')
     cue.add_argument('--vehicle-length', type=float, metavar='M',
-                     help='mean length of the vehicles seen, metres')
+                     help='mean length of the cars seen, metres (each vehicle seen whole '
+                     'is fitted with a box on the road; the median vehicle is taken for it, '
+                     f'so vans and trucks in a minority do not pull it; needs {MIN_VEHICLES} '
+                     'or more vehicles)')
     p.add_argument('--seconds', type=float, default=60.0,
                    help='longest stretch of footage used, from the start (default 60)')
     p.add_argument('--fps', type=float, help='frame rate, when the video has none')
