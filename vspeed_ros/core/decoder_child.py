@@ -1,0 +1,443 @@
+"""
+The decoder child of :class:`vspeed_ros.core.decoder.DecoderProcess`.
+
+Run as ``python -m vspeed_ros.core.decoder_child FD`` by
+:class:`~vspeed_ros.core.decoder.DecoderProcess` only. The child is a fresh
+interpreter, so what this module imports is paid at every start: it imports
+the standard library and PyAV (or OpenCV and numpy for the ``'opencv'``
+backend, on demand), never numpy for PyAV and never rclpy. Frames go into
+the parent's shared-memory ring as bytes (a PyAV plane is a buffer).
+
+The protocol (see :mod:`vspeed_ros.core.decoder`): every child -> parent
+message is a list of items, so that a file's frames are announced
+``batch`` at a time (one wake-up of the parent per batch, not per frame);
+the parent gives slots back in batches too. Either side sends what it holds
+back before it blocks, so neither waits for the other's unsent message.
+The first 8 bytes of the ring hold the index of the frame being decoded, so
+the parent names the right frame when this process dies between batches.
+"""
+
+from multiprocessing import resource_tracker
+from multiprocessing.connection import Connection
+from multiprocessing.shared_memory import SharedMemory
+import os
+import signal
+import struct
+import sys
+from typing import Any, Iterator
+
+#: Container formats that store no presentation times (frames in
+#: presentation order at the header's rate): their decode times are used.
+_DTS_FORMATS = frozenset({'avi'})
+#: Bytes at the start of the ring before the first slot (the decoding index).
+HEADER_BYTES = 64
+#: PyAV ``thread_type`` values by the ``threads`` setting (0: FFmpeg's choice).
+_THREAD_TYPES = {0: 'AUTO', 1: 'NONE'}
+
+
+class ChildRefusal(Exception):
+    """The input cannot be opened or read; the message names the source."""
+
+
+class _Stop(Exception):
+    """The parent asked the child to stop (or went away)."""
+
+
+def _reason(err: BaseException) -> str:
+    """Return a one-line reason from a decoder exception."""
+    # FFmpeg errors carry FFmpeg's text without the errno and file name.
+    text = (getattr(err, 'strerror', None) or str(err)).strip().splitlines()
+    return text[0] if text else type(err).__name__
+
+
+def bgr_plane(frame: Any) -> tuple[tuple[int, int, int], memoryview, int]:
+    """
+    Return a PyAV frame converted to BGR as a buffer, without a copy.
+
+    The conversion is FFmpeg's swscale (what ``cv2.VideoCapture`` uses too,
+    so the pixels are the same with either backend); the plane is handed to
+    the ring as it is (``VideoFrame.to_ndarray`` would copy it once more).
+
+    Parameters
+    ----------
+    frame : av.VideoFrame
+        A decoded frame.
+
+    Returns
+    -------
+    tuple
+        ``(shape, plane, line_size)``: ``(height, width, 3)``, the plane's
+        bytes (rows ``line_size`` bytes apart) and ``line_size`` (negative
+        for a bottom-up picture: the buffer holds the last row first).
+
+    """
+    bgr = frame if frame.format.name == 'bgr24' else frame.reformat(format='bgr24')
+    plane = bgr.planes[0]
+    # The view keeps the converted frame (its owner) alive until it is copied.
+    return (bgr.height, bgr.width, 3), memoryview(plane).cast('B'), plane.line_size
+
+
+def pyav_frames(config: dict[str, Any], info: dict[str, Any],
+                decoding: 'ChildRing') -> Iterator[tuple]:
+    """
+    Open the input with PyAV; fill ``info``; yield its frames.
+
+    Parameters
+    ----------
+    config : dict
+        The parent's configuration.
+    info : dict
+        Filled with the header's fps, frame count, size, codec and format
+        before the first item is yielded.
+    decoding : ChildRing
+        Told the index of each frame before it is decoded.
+
+    Returns
+    -------
+    Iterator[tuple]
+        ``('frame', index, time, (shape, buffer, line_size))``, ``('drop',
+        index, message)`` or ``('end', message)``; the first item is
+        ``('open',)``.
+
+    """
+    import av
+
+    spec = config['spec']
+    options = {}
+    if config['live'] and spec.lower().startswith('rtsp') and config['rtsp_transport'] != 'auto':
+        options['rtsp_transport'] = config['rtsp_transport']
+    timeout = (config['open_timeout_s'], config['read_timeout_s']) if config['live'] else None
+    try:
+        container = av.open(spec, options=options, timeout=timeout)
+    except (av.FFmpegError, OSError, ValueError) as err:
+        raise ChildRefusal(f'source {spec}: cannot open it ({_reason(err)})') from None
+    try:
+        if not container.streams.video:
+            raise ChildRefusal(f'source {spec}: has no video stream')
+        stream = container.streams.video[0]
+        threads = int(config.get('threads', 0))
+        stream.thread_type = _THREAD_TYPES.get(threads, 'AUTO')
+        if threads > 1:
+            stream.codec_context.thread_count = threads
+        codec = stream.codec_context
+        width, height = int(codec.width or 0), int(codec.height or 0)
+        # A header larger than max_pixels explains the decoder's refusals below.
+        hint = (f'; its header claims {width}x{height} pixels, more than max_pixels='
+                f'{config["max_pixels"]}' if width * height > config['max_pixels'] else '')
+        rate = stream.average_rate or stream.guessed_rate
+        info.update(fps=float(rate) if rate else 0.0, frame_count=int(stream.frames or 0),
+                    width=width, height=height, codec=codec.name,
+                    format=container.format.name)
+        # Presentation times from the stream's time base: t = pts * time_base.
+        # AVI stores none (frames in presentation order at the header rate; FFmpeg's
+        # guessed pts of packed B-frames go backwards), so its decode times are used.
+        use_dts = bool(set(container.format.name.split(',')) & _DTS_FORMATS)
+        yield ('open',)
+        index = 0
+        packets = container.demux(stream)
+        while True:
+            decoding.mark(index)
+            try:
+                packet = next(packets)
+            except StopIteration:
+                return
+            except av.FFmpegError as err:
+                if config['live']:
+                    raise ChildRefusal(f'source {spec}: read failed ({_reason(err)})') from None
+                yield ('end', f'source {spec}: read error after frame {index - 1} '
+                              f'({_reason(err)})')
+                return
+            try:
+                decoded = packet.decode()
+            except av.FFmpegError as err:
+                yield ('drop', index, f'source {spec}: frame {index} cannot be decoded '
+                                      f'({_reason(err)}{hint})')
+                index += 1
+                continue
+            for frame in decoded:
+                if index < config['start_frame']:
+                    index += 1
+                    continue
+                if frame.width * frame.height > config['max_pixels']:
+                    yield ('drop', index, f'source {spec}: frame of {frame.width}x'
+                                          f'{frame.height} pixels exceeds max_pixels='
+                                          f'{config["max_pixels"]}')
+                    index += 1
+                    continue
+                ticks = frame.dts if use_dts else frame.pts
+                if ticks is None:
+                    ticks = frame.pts if use_dts else frame.dts
+                time_s = None if ticks is None else float(ticks * frame.time_base)
+                yield ('frame', index, time_s, bgr_plane(frame))
+                index += 1
+    finally:
+        container.close()
+
+
+def opencv_frames(config: dict[str, Any], info: dict[str, Any],
+                  decoding: 'ChildRing') -> Iterator[tuple]:
+    """
+    Open the input with ``cv2.VideoCapture``; fill ``info``; yield its frames.
+
+    Parameters
+    ----------
+    config, info, decoding
+        As for :func:`pyav_frames`.
+
+    Returns
+    -------
+    Iterator[tuple]
+        As :func:`pyav_frames`; times from ``CAP_PROP_POS_MSEC``.
+
+    """
+    import cv2
+    import numpy as np
+
+    spec = config['spec']
+    if config['live']:
+        params = [cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, int(config['open_timeout_s'] * 1000),
+                  cv2.CAP_PROP_READ_TIMEOUT_MSEC, int(config['read_timeout_s'] * 1000)]
+        capture = cv2.VideoCapture(spec, cv2.CAP_FFMPEG, params)
+    else:
+        capture = cv2.VideoCapture(spec)
+    try:
+        if not capture.isOpened():
+            raise ChildRefusal(f'source {spec}: OpenCV cannot open it (not a video?)')
+        width = int(capture.get(cv2.CAP_PROP_FRAME_WIDTH))
+        height = int(capture.get(cv2.CAP_PROP_FRAME_HEIGHT))
+        fps = capture.get(cv2.CAP_PROP_FPS)
+        count = capture.get(cv2.CAP_PROP_FRAME_COUNT)
+        info.update(fps=float(fps) if np.isfinite(fps) and fps > 0 else 0.0,
+                    frame_count=int(count) if np.isfinite(count) and count > 0 else 0,
+                    width=width, height=height, codec='', format='')
+        yield ('open',)
+        index = 0
+        while True:
+            decoding.mark(index)
+            if not capture.grab():
+                return
+            if index < config['start_frame']:
+                index += 1
+                continue
+            ok, image = capture.retrieve()
+            msec = capture.get(cv2.CAP_PROP_POS_MSEC)
+            if not ok or image is None or image.size == 0:
+                yield ('drop', index, f'source {spec}: frame {index} cannot be decoded')
+            elif image.shape[0] * image.shape[1] > config['max_pixels']:
+                yield ('drop', index, f'source {spec}: frame of {image.shape[1]}x'
+                                      f'{image.shape[0]} pixels exceeds max_pixels='
+                                      f'{config["max_pixels"]}')
+            else:
+                if image.ndim == 2:
+                    image = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
+                image = np.ascontiguousarray(image)
+                time_s = msec / 1000.0 if np.isfinite(msec) and msec >= 0 else None
+                yield ('frame', index, time_s,
+                       (image.shape, memoryview(image).cast('B'), image.shape[1] * 3))
+            index += 1
+    finally:
+        capture.release()
+
+
+class ChildRing:
+    """
+    The child's side of the parent's ring: free slots, batched announcements.
+
+    Parameters
+    ----------
+    conn : multiprocessing.connection.Connection
+        The child's end of the socket pair.
+    batch : int
+        Frames announced per message (1: each at once, for live sources).
+
+    """
+
+    def __init__(self, conn: Connection, batch: int) -> None:
+        self.conn = conn
+        self.batch = max(1, int(batch))
+        self.generation = 0
+        self.slot_bytes = 0
+        self.memory: SharedMemory | None = None
+        self.free: list[int] = []
+        self.pending: list[tuple] = []
+        self.announced = 0
+
+    def handle(self, message: tuple) -> None:
+        """Apply a parent message (``free``, ``ring``, ``stop``)."""
+        if message[0] == 'stop':
+            raise _Stop
+        if message[0] == 'free':
+            if message[1] == self.generation:
+                self.free.extend(message[2])
+        elif message[0] == 'ring':
+            if self.memory is not None:
+                self.memory.close()
+            _, self.generation, name, self.slot_bytes, slots = message
+            self.memory = SharedMemory(name=name)
+            # The parent owns the block: this process's resource tracker must not
+            # unlink it when the child exits.
+            resource_tracker.unregister(self.memory._name, 'shared_memory')
+            self.free = list(range(slots))
+
+    def receive(self) -> None:
+        """Send what is pending, then block for one parent message and apply it."""
+        self.flush()
+        try:
+            self.handle(self.conn.recv())
+        except (EOFError, OSError):
+            raise _Stop from None
+
+    def send(self, item: tuple) -> None:
+        """Queue an item; send the queue when it holds a batch of them."""
+        self.pending.append(item)
+        # The first frame goes at once (the parent's probe waits for it).
+        if len(self.pending) >= self.batch or self.announced == 0:
+            self.flush()
+            # Once a batch: slots given back, or a stop.
+            self.poll()
+
+    def flush(self) -> None:
+        """Send the queued items as one message."""
+        if self.pending:
+            self.conn.send(self.pending)
+            self.announced += len(self.pending)
+            self.pending = []
+
+    def mark(self, index: int) -> None:
+        """Record the index of the frame about to be decoded (for a crash message)."""
+        if self.memory is not None:
+            struct.pack_into('<q', self.memory.buf, 0, index)
+
+    def put(self, shape: tuple[int, int, int], data: memoryview, line_size: int) -> int:
+        """
+        Copy a frame into a free slot (a bigger ring first if needed).
+
+        Parameters
+        ----------
+        shape : tuple of int
+            ``(height, width, channels)``.
+        data : memoryview
+            The frame's bytes, rows ``line_size`` bytes apart.
+        line_size : int
+            Bytes from one row to the next in ``data`` (negative: ``data``
+            holds the rows bottom-up).
+
+        Returns
+        -------
+        int
+            The slot.
+
+        """
+        row = shape[1] * shape[2]
+        nbytes = shape[0] * row
+        if self.memory is None or nbytes > self.slot_bytes:
+            wanted = self.generation + 1
+            self.pending.append(('ring', nbytes))
+            while self.generation != wanted:
+                self.receive()
+        if not self.free:
+            # Take the slots the parent gave back meanwhile, blocking only when none.
+            self.poll()
+            while not self.free:
+                self.receive()
+        slot = self.free.pop()
+        start = HEADER_BYTES + slot * self.slot_bytes
+        target = self.memory.buf
+        if line_size == row:
+            target[start:start + nbytes] = data[:nbytes]
+            return slot
+        # Padded rows, or a bottom-up picture (an uncompressed AVI: negative line
+        # size, the buffer holding the last row first): row by row, top row first.
+        height, step = shape[0], abs(line_size)
+        for r in range(height):
+            source = (height - 1 - r) * step if line_size < 0 else r * step
+            target[start + r * row:start + (r + 1) * row] = data[source:source + row]
+        return slot
+
+    def poll(self) -> None:
+        """Apply the parent messages already waiting."""
+        try:
+            while self.conn.poll(0):
+                self.handle(self.conn.recv())
+        except (EOFError, OSError):
+            raise _Stop from None
+
+    def close(self) -> None:
+        """Detach from the ring."""
+        if self.memory is not None:
+            self.memory.close()
+            self.memory = None
+
+
+def child_main(fd: int) -> int:
+    """
+    Run the child: read the configuration, decode, hand the frames over.
+
+    Parameters
+    ----------
+    fd : int
+        The child's end of the socket pair.
+
+    Returns
+    -------
+    int
+        0 (also when the input cannot be opened: that is a message).
+
+    """
+    # Ctrl-C in a terminal reaches the whole process group: the parent stops
+    # this child itself.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # Every frame's converted copy is the same size: keep freed blocks for reuse
+    # instead of faulting their pages in again (see vspeed_ros.core.allocator).
+    from vspeed_ros.core.allocator import keep_freed_memory
+    keep_freed_memory()
+    conn = Connection(fd)
+    try:
+        _, config = conn.recv()
+    except (EOFError, OSError):
+        return 0
+    ring = ChildRing(conn, config.get('batch', 1))
+    info: dict[str, Any] = {}
+    reader = pyav_frames if config['backend'] == 'pyav' else opencv_frames
+    try:
+        for item in reader(config, info, ring):
+            if item[0] == 'open':
+                conn.send([('open', info)])
+            elif item[0] == 'frame':
+                _, index, time_s, (shape, data, line_size) = item
+                slot = ring.put(shape, data, line_size)
+                ring.send(('frame', ring.generation, slot, shape, index, time_s))
+            elif item[0] == 'drop':
+                ring.send(item)
+            elif item[0] == 'end':
+                ring.pending.append(item)
+                ring.flush()
+                return 0
+        ring.pending.append(('end', ''))
+        ring.flush()
+    except ChildRefusal as err:
+        _send_quietly(ring, ('error', str(err)))
+    except _Stop:
+        pass
+    except (BrokenPipeError, ConnectionResetError):
+        pass
+    finally:
+        ring.close()
+    return 0
+
+
+def _send_quietly(ring: ChildRing, item: tuple) -> None:
+    """Send what is pending and ``item``, ignoring a parent that is gone."""
+    try:
+        ring.pending.append(item)
+        ring.flush()
+    except OSError:
+        pass
+
+
+if __name__ == '__main__':
+    status = child_main(int(sys.argv[1]))
+    # Everything is sent and the ring detached: skip the interpreter's teardown
+    # (tens of ms with PyAV loaded, which the parent would wait for at close).
+    sys.stderr.flush()
+    os._exit(status)
