@@ -84,7 +84,8 @@
     grayscale: false
     # header.frame_id of image_raw and camera_info.
     frame_id: camera
-    # Exit (status 0) after the last frame of a file. Read-only.
+    # Exit (status 0) after the last frame of a file (a file that fails, its decoder
+    # crashed, ends the node with status 1 either way). Read-only.
     exit_when_done: false
     # Stream open timeout in seconds. Range [0.1, 600]. Read-only.
     open_timeout_s: 5.0

@@ -1,6 +1,7 @@
 """Tests of intake_node: in-process with a private Context, and its command line."""
 
 import os
+import re
 import subprocess
 
 import cv2
@@ -245,3 +246,31 @@ def test_wait_times_out_and_starts_anyway(context, video):
         executor.shutdown()
         node.destroy_node()
         listener.destroy_node()
+
+
+FAULT_CLIP = ('faults', 'bgslibrary_demo_48x48.avi')
+
+
+@pytest.mark.parametrize('exit_when_done', ['true', 'false'])
+def test_decoder_crash_on_a_file_ends_the_node_with_status_1(shared_data, exit_when_done):
+    # OpenCV's bundled FFmpeg corrupts the heap on this clip: its decoder child dies
+    # (where glibc notices varies, so the frame is any of the clip's 51).
+    clip = shared_data.joinpath(*FAULT_CLIP)
+    proc = _run('--ros-args', '-p', f'source:={clip}', '-p', 'decoder:=opencv', '-p',
+                'rate:=100.0', '-p', 'wait_for_subscribers.mode:=never', '-p',
+                f'exit_when_done:={exit_when_done}')
+    assert proc.returncode == 1 and 'Traceback' not in proc.stderr, proc.stderr
+    last = proc.stderr.strip().splitlines()[-1]
+    found = re.fullmatch(
+        rf'intake_node: source {clip}: opencv decoder killed by signal \d+ \(SIG[A-Z]+\) '
+        r'at frame (\d+)(: .*)?', last)
+    assert found and 0 <= int(found.group(1)) <= 51, proc.stderr
+
+
+def test_same_file_decoded_by_pyav_ends_with_status_0(shared_data):
+    # The control: PyAV decodes the clip's 51 frames and the node ends normally.
+    clip = shared_data.joinpath(*FAULT_CLIP)
+    proc = _run('--ros-args', '-p', f'source:={clip}', '-p', 'rate:=100.0', '-p',
+                'wait_for_subscribers.mode:=never', '-p', 'exit_when_done:=true')
+    assert proc.returncode == 0, proc.stderr
+    assert f'finished {clip}: 51 frames' in proc.stderr, proc.stderr

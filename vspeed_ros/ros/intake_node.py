@@ -13,7 +13,10 @@ Frames are paced at ``rate`` times the file's rate (``rate: 0`` publishes
 each frame once every reliable subscriber has acknowledged the previous one:
 as fast as the subscribers take them). At the end of a file the node stops
 publishing (never repeating the last frame), loops when ``loop`` is set, and
-exits when ``exit_when_done`` is set.
+exits when ``exit_when_done`` is set. A file or folder that fails instead (its
+decoder crashed, a read error) ends the node with the error on stderr, naming
+the source and the frame, and exit status 1, with ``exit_when_done`` or not:
+no frame will come after it. A live source reconnects instead.
 """
 
 import math
@@ -81,8 +84,9 @@ INTAKE_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec('calibration_path', '',
               'Calibration YAML (DESIGN.md format) for camera_info; empty = no '
               'camera_info is published.', read_only=True),
-    ParamSpec('exit_when_done', False, 'Exit (status 0) after the last frame of a file.',
-              read_only=True),
+    ParamSpec('exit_when_done', False, 'Exit (status 0) after the last frame of a file '
+              '(a file that fails, its decoder crashed, ends the node with status 1 '
+              'either way).', read_only=True),
     ParamSpec('open_timeout_s', 5.0, 'Stream open timeout in seconds.', min=0.1,
               max=600.0, read_only=True),
     ParamSpec('read_timeout_s', 5.0,
@@ -235,6 +239,8 @@ class IntakeNode(Node):
         self.add_on_set_parameters_callback(self._on_set)
         self.done = Future()
         self.finished = threading.Event()
+        #: Why a file or folder source ended early ('' when it did not).
+        self.failure = ''
         self.published = 0
         self.dropped = 0
         self.status_message = 'starting'
@@ -490,6 +496,7 @@ class IntakeNode(Node):
             self.get_logger().info(self.status_message)
         except SourceError as err:
             self.status_message = str(err)
+            self.failure = str(err)
             self.get_logger().error(str(err))
         except _rclpy.RCLError:
             # Ctrl-C / SIGTERM shut the context down under this thread mid-publish: stop
@@ -536,8 +543,14 @@ class IntakeNode(Node):
             source.wait(delay)
 
     def _check_done(self) -> None:
-        """Complete :attr:`done` once the source ended and the node should exit."""
-        if self.finished.is_set() and self.values['exit_when_done'] and not self.done.done():
+        """Complete :attr:`done` once the source ended and the node should exit (or failed)."""
+        if not self.finished.is_set() or self.done.done():
+            return
+        if self.failure:
+            # The last word on /diagnostics is the error, then the node ends.
+            self.publish_diagnostics()
+            self.done.set_result(False)
+        elif self.values['exit_when_done']:
             self.done.set_result(True)
 
     def publish_diagnostics(self) -> None:
@@ -551,6 +564,8 @@ class IntakeNode(Node):
         level, message = DiagnosticStatus.OK, self.status_message
         if source is not None and source.live and not source.connected:
             level, message = DiagnosticStatus.ERROR, f'stream down: {source.last_error}'
+        elif self.failure:
+            level, message = DiagnosticStatus.ERROR, self.failure
         elif dropped > self._dropped_reported:
             level, message = DiagnosticStatus.WARN, f'{dropped} frame(s) dropped'
         elif not self.finished.is_set() and self.published and \
@@ -605,7 +620,9 @@ def main(args: list[str] | None = None) -> int:
     Returns
     -------
     int
-        0 on a normal end or Ctrl-C, 1 on a bad parameter, source or file.
+        0 on a normal end or Ctrl-C, 1 on a bad parameter, source or file, or
+        when a file or folder source failed while being read (its decoder
+        crashed: the message names the source and the frame).
 
     """
     argv = list(sys.argv if args is None else args)
@@ -623,9 +640,11 @@ def main(args: list[str] | None = None) -> int:
     setup_frame_process()
     rclpy.init(args=argv)
     node = None
+    failure = ''
     try:
         node = IntakeNode()
         rclpy.spin_until_future_complete(node, node.done)
+        failure = node.failure
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ValueError as err:
@@ -635,6 +654,9 @@ def main(args: list[str] | None = None) -> int:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+    if failure:
+        print(f'intake_node: {failure}', file=sys.stderr)
+        return 1
     return 0
 
 
