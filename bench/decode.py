@@ -9,8 +9,8 @@ interleaved (``--repeats`` rounds, medians reported):
 
 - ``cv2.VideoCapture`` in this process (the baseline);
 - :class:`vspeed_ros.core.sources.VideoFileSource` with ``decoder='pyav'``
-  (PyAV in a child process, frames over shared memory: what estimate and
-  intake_node use);
+  (PyAV in a child process, frames over shared memory and lent to the
+  reader as views of their ring slot: what estimate and intake_node use);
 - the same with ``decoder='opencv'``;
 - PyAV in this process (what the child does, without the hand-over).
 
@@ -48,6 +48,8 @@ import numpy as np
 from vspeed_ros.core.sources import VideoFileSource
 
 WIDTH, HEIGHT, FPS = 640, 480, 25
+#: The issue's cost target: the contained decoder at most this times cv2.VideoCapture.
+TARGET_RATIO = 1.2
 
 
 def write_clip(path: Path, frames: int) -> str:
@@ -261,6 +263,13 @@ def main(argv: list[str] | None = None) -> int:
               f'{r["ratio_cpu_per_frame"]:5.2f}')
     checks = {r['checksum_frame10'] for r in results.values()}
     print(f'frame 10 identical in every way: {len(checks) == 1}')
+    contained = results['VideoFileSource pyav (child)']
+    for what, key in (('wall per frame', 'ratio_ms_per_frame'),
+                      ('CPU per frame', 'ratio_cpu_per_frame'),
+                      ('whole pass with start-up', 'ratio_total')):
+        verdict = 'met' if contained[key] <= TARGET_RATIO else 'not met'
+        print(f'target <= {TARGET_RATIO}x cv2.VideoCapture, {what}: {contained[key]:.2f}x, '
+              f'{verdict}')
     with_work = {}
     if work is not None:
         print(f'\nwith {args.work_ms:g} ms of work per frame (wall, after the first frame)')
