@@ -284,7 +284,11 @@ def write_scale_params(scene: object, path: Path) -> Path | None:
     """
     Write the segmentation parameters of a toy-scale scene (the replicas).
 
-    The tracker's gate and noises follow each track's measured footprint
+    The replicas are the dissertation's experiments: they run its method
+    (``segmentation.mode: seed``, every track confirmed after ``min_hits``
+    frames, as ``config/vspeed_seed.yaml``); the motion evidence, the default,
+    reads their slow toys 3 % slow (MOG2's fast first-seconds learning takes
+    a toy's rear into the background). The tracker's gate and noises follow each track's measured footprint
     (``tracking.*_footprints``); its centroid height is 0.7 m by default
     (the footprint-relative height reads cars about 1 m high, their blobs'
     spill inflating the footprint), so the toys set ``tracking.point_height_m:
@@ -311,9 +315,10 @@ def write_scale_params(scene: object, path: Path) -> Path | None:
     heights = [v.size[2] for v in scene.vehicles]
     if max(heights) > 0.5:
         return None
-    path.write_text(f'/**:\n  ros__parameters:\n    segmentation:\n      floor: {TOY_FLOOR}\n'
-                    f'      refine_fraction: {TOY_REFINE}\n'
-                    f'    tracking:\n      point_height_m: 0.0\n')
+    path.write_text(f'/**:\n  ros__parameters:\n    segmentation:\n      mode: seed\n'
+                    f'      floor: {TOY_FLOOR}\n      refine_fraction: {TOY_REFINE}\n'
+                    f'    tracking:\n      point_height_m: 0.0\n      confirm_whole: false\n'
+                    f'      confirm_travel: 0.0\n')
     return path
 
 

@@ -217,11 +217,11 @@
     # 1000]. Read-only.
     image_buffer: 30
     segmentation:
-      # Motion mask from flow: seed (the dissertation: |V|^2 against its running mean, then the
-      # filters) or evidence (camera-motion compensation, per-pixel noise, background-model shapes
-      # confirmed by flow; finds far more vehicles on real footage, see docs/motion.md). One of:
+      # Motion mask from flow: evidence (the default: camera-motion compensation, per-pixel noise,
+      # background-model shapes confirmed by flow; it holds on real footage, see docs/motion.md)
+      # or seed (the dissertation: |V|^2 against its running mean, then the filters). One of:
       # evidence, seed.
-      mode: seed
+      mode: evidence
       evidence:
         # Evidence: subtract the dominant camera motion (a similarity fitted by RANSAC to tracked
         # corners) from the flow before thresholding.
@@ -374,6 +374,13 @@
       # be by then, moving the same way, to continue it (same id, one report entry); it is
       # reported after that. 0: off. Range [0, 60].
       stitch_s: 2.0
+      # A track gets its id (is reported) only once one of its blobs was whole, not cut by the
+      # image border or the region of interest: a vehicle only ever seen partly is not measured.
+      confirm_whole: true
+      # A track gets its id only once it is this many footprints (its running footprint size)
+      # from where it started: ghosts, flicker and the edge of a parked car do not travel. 0:
+      # off. Range [0, 100].
+      confirm_travel: 0.5
       # A stamp this many seconds before the last one is a jump back (a bag restarted): every track
       # is ended and tracking restarts. Smaller backward steps and duplicates are dropped and
       # counted. Range [0, 1e+06].

@@ -13,6 +13,14 @@ import cv2
 import numpy as np
 
 WIDTH, HEIGHT, FPS, FRAMES = 160, 120, 25.0, 40
+#: The dissertation's method (config/vspeed_seed.yaml): the boxes are in view,
+#: textured like the road, from the first of only 40 frames, which the default
+#: motion evidence's background model takes for the road (a finding, README
+#: "Real footage"); these tests are of the nodes' plumbing and exact speeds.
+SEED = {'segmentation.mode': 'seed', 'tracking.confirm_whole': False,
+        'tracking.confirm_travel': 0.0}
+#: ``SEED`` as ``--ros-args -p`` arguments.
+SEED_ARGS = [arg for name, value in SEED.items() for arg in ('-p', f'{name}:={value}')]
 #: (first x, px per frame, top row, height, width) of each box.
 BOXES = ((5, 3, 15, 25, 30), (125, -2, 70, 30, 30))
 #: Exact speeds in px/s, fastest first.

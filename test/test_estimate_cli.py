@@ -19,8 +19,13 @@ import yaml
 RUN = 'replica_single_1'
 TRUE_MPS = 0.189
 FPS = 15.0
-# The toy is 0.065 m high: its centroid is mapped at half that height.
-PARAMS = '/**:\n  ros__parameters:\n    tracking: {point_height_m: 0.0325}\n'
+# The toy is 0.065 m high: its centroid is mapped at half that height. The
+# dissertation's scene runs its method (config/vspeed_seed.yaml): the default
+# motion evidence reads this slow toy of a 127-frame clip 9 % slow (the
+# background model's fast first-seconds learning takes its rear in; a finding,
+# README "Real footage").
+PARAMS = ('/**:\n  ros__parameters:\n    segmentation: {mode: seed}\n'
+          '    tracking: {point_height_m: 0.0325, confirm_whole: false, confirm_travel: 0.0}\n')
 
 
 @pytest.fixture(scope='module')
@@ -96,7 +101,7 @@ def test_video_with_calibration_report_csv_plots_overlay_truth(scene, tmp_path, 
 
 def test_without_calibration_image_space(scene, tmp_path, capsys):
     rc, stdout, stderr = estimate([scene / 'video.avi', '--report', tmp_path / 'r.json',
-                                   '--quiet'], capsys)
+                                   '--params', scene / 'params.yaml', '--quiet'], capsys)
     assert rc == 0
     report = json.loads((tmp_path / 'r.json').read_text())
     assert report['units'] == 'px' and report['calibration'] is None

@@ -87,18 +87,19 @@ def _header(seconds: float) -> Header:
 
 def _lying_clouds() -> list[PointCloud2]:
     """PointCloud2 messages that deserialise but whose sizes or fields lie."""
-    good = table_to_cloud(np.zeros(2, BLOB_DTYPE), _header(1.0))
+    # Stamps one second apart: none is dropped for its stamp before it is decoded.
     clouds = []
-    for change in ({'width': 2 ** 31}, {'height': 2 ** 31}, {'point_step': 0},
-                   {'point_step': 2 ** 31}, {'row_step': 2 ** 32 - 1}, {'row_step': 0},
-                   {'data': b''}, {'fields': []},
-                   {'fields': [PointField(name='u', offset=0, datatype=99, count=1)]},
-                   {'is_bigendian': True, 'data': b'\x01'}):
-        cloud = table_to_cloud(np.zeros(2, BLOB_DTYPE), _header(1.0))
+    lies = ({'width': 2 ** 31}, {'height': 2 ** 31}, {'point_step': 0},
+            {'point_step': 2 ** 31}, {'row_step': 2 ** 32 - 1}, {'row_step': 0},
+            {'data': b''}, {'fields': []},
+            {'fields': [PointField(name='u', offset=0, datatype=99, count=1)]},
+            {'is_bigendian': True, 'data': b'\x01'})
+    for k, change in enumerate(lies):
+        cloud = table_to_cloud(np.zeros(2, BLOB_DTYPE), _header(10.0 + k))
         for key, value in change.items():
             setattr(cloud, key, value)
         clouds.append(cloud)
-    clouds.append(good)
+    clouds.append(table_to_cloud(np.zeros(2, BLOB_DTYPE), _header(10.0 + len(clouds))))
     return clouds
 
 
@@ -128,7 +129,7 @@ def test_tampered_cdr_on_every_input_topic(context):
     good = {
         'image_raw': [numpy_to_image(images[k], 'mono8', _header(1.0 + k / 25)) for k in (0, 1)],
         'flow': [numpy_to_image(np.zeros((120, 160, 2), np.float32), '32FC2', _header(2.0))],
-        'blobs': [table_to_cloud(np.zeros(0, BLOB_DTYPE), _header(3.0 + k)) for k in (0, 1)],
+        'blobs': [table_to_cloud(np.zeros(0, BLOB_DTYPE), _header(30.0 + k)) for k in (0, 1)],
     }
     rss0 = _rss_mb()
     try:
@@ -136,13 +137,16 @@ def test_tampered_cdr_on_every_input_topic(context):
         assert wait_for(lambda: publishers['image_raw'].get_subscription_count() >= 2 and
                         publishers['flow'].get_subscription_count() >= 1 and
                         publishers['blobs'].get_subscription_count() >= 1, 10, spin=spin)
+        # The lying clouds first: a tampered stamp that still decodes (up to
+        # 2^31 - 1 s) would make any later one a backward stamp, dropped before
+        # it is decoded.
+        for cloud in _lying_clouds():
+            publishers['blobs'].publish(cloud)
+            spin(0.0)
         for topic, publisher in publishers.items():
             for raw in tampered(serialize_message(good[topic][0])):
                 publisher.publish(raw)
                 spin(0.0)
-        for cloud in _lying_clouds():
-            publishers['blobs'].publish(cloud)
-            spin(0.0)
         for topic, messages in good.items():
             for msg in messages:
                 publishers[topic].publish(msg)
@@ -150,7 +154,8 @@ def test_tampered_cdr_on_every_input_topic(context):
         assert wait_for(lambda: flow.diagnostics.frames >= 1 and blobs.diagnostics.frames >= 1
                         and speed.diagnostics.frames >= 2, 20, spin=spin)
         # The lying clouds that decoded were counted (the valid one was processed).
-        assert speed.diagnostics.drops.counts.get('blobs', 0) >= len(_lying_clouds()) - 1
+        assert speed.diagnostics.drops.counts.get('blobs', 0) >= len(_lying_clouds()) - 1, \
+            speed.diagnostics.drops.counts
     finally:
         executor.shutdown()
         for node in (flow, blobs, speed, peer):

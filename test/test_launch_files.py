@@ -180,8 +180,9 @@ def test_hd_profile_overrides_known_parameters_with_valid_values():
     assert core == {spec.name: spec.default for spec in PARAMS}
 
 
-def test_evidence_profile_sets_only_the_segmentation_mode():
-    values = load_params_yaml(REPO / 'config' / 'vspeed_evidence.yaml')
+def test_seed_profile_sets_only_the_seed_mode_and_its_confirmation():
+    values = load_params_yaml(REPO / 'config' / 'vspeed_seed.yaml')
     defaults = {spec.name: spec.default for spec in PARAMS}
     assert {name: value for name, value in values.items() if value != defaults[name]} == \
-        {'segmentation.mode': 'evidence'}
+        {'segmentation.mode': 'seed', 'tracking.confirm_whole': False,
+         'tracking.confirm_travel': 0.0}

@@ -5,7 +5,7 @@ from pathlib import Path
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
-from nodes_synthetic import FPS, FRAMES, frames, SPEEDS_PX_S, write_frames
+from nodes_synthetic import FPS, FRAMES, frames, SEED, SPEEDS_PX_S, write_frames
 import numpy as np
 import pytest
 import rclpy
@@ -32,11 +32,12 @@ from vspeed_ros.ros.speed_node import SpeedNode
 
 T0 = 1000.0
 RELIABLE = [Parameter('qos.reliability', value='reliable'), Parameter('qos.depth', value=100)]
+RELIABLE += [Parameter(name, value=value) for name, value in SEED.items()]
 
 
 def reference_speeds(count: int = FRAMES) -> list[float]:
     """Return the core pipeline's vehicle speeds on the synthetic frames, fastest first."""
-    core = MotionPipeline()
+    core = MotionPipeline(SEED)
     finished = []
     for k, image in enumerate(frames(count)):
         finished += core.process(Frame(image, T0 + k / FPS, k)).finished

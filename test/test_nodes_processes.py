@@ -14,7 +14,7 @@ import signal
 import subprocess
 
 from diagnostic_msgs.msg import DiagnosticArray
-from nodes_synthetic import FPS, FRAMES, frames, SPEEDS_PX_S, write_frames
+from nodes_synthetic import FPS, FRAMES, frames, SEED_ARGS, SPEEDS_PX_S, write_frames
 import numpy as np
 from proc_utils import executable, running, stop, wait_for
 import pytest
@@ -32,7 +32,7 @@ from vspeed_ros.ros.node_common import reliable_qos
 # Lossless replay: reliable, and transient_local so that a link matched late on a loaded
 # machine (flow_node to blob_node, say) still delivers every table from its history.
 REPLAY = ['-p', 'qos.reliability:=reliable', '-p', 'qos.depth:=100',
-          '-p', 'qos.durability:=transient_local', '-p', 'diagnostics.period_s:=0.2']
+          '-p', 'qos.durability:=transient_local', '-p', 'diagnostics.period_s:=0.2'] + SEED_ARGS
 
 
 @pytest.fixture(scope='module')
@@ -45,8 +45,9 @@ def folder(tmp_path_factory) -> Path:
 def estimate_speeds(folder, tmp_path_factory) -> list[float]:
     """Return the estimate tool's speeds on the same frames, fastest first."""
     report = tmp_path_factory.mktemp('estimate') / 'estimate.json'
+    seed = Path(__file__).resolve().parents[1] / 'config' / 'vspeed_seed.yaml'
     proc = subprocess.run([executable('estimate'), str(folder), '--fps', str(FPS), '--report',
-                           str(report), '--quiet'], capture_output=True, text=True,
+                           str(report), '--params', str(seed), '--quiet'], capture_output=True, text=True,
                           timeout=180, env=os.environ.copy())
     assert proc.returncode == 0, proc.stderr[-2000:]
     return sorted((v['speed_mps'] for v in json.loads(report.read_text())['vehicles']),

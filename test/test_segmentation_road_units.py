@@ -182,8 +182,9 @@ def test_blob_step_thresholds_in_road_units_with_a_calibration():
     camera = nadir_camera(10.0)                 # 0.05 m/px on the road
     flow = np.zeros((HEIGHT, WIDTH, 2), np.float32)
     flow[40:60, 30:70, 0] = 2.0                 # 2 px/frame * 0.05 m/px * 30 /s = 3 m/s
-    params = {'segmentation.space': 'road', 'segmentation.road_floor': 2.5,
-              'tracking.measure_point': 'centroid'}
+    # Road units are a seed-mode threshold (the motion evidence has its own noise model).
+    params = {'segmentation.mode': 'seed', 'segmentation.space': 'road',
+              'segmentation.road_floor': 2.5, 'tracking.measure_point': 'centroid'}
     step = BlobStep(params, camera)
     mask, blobs = step.process(flow, 1 / 30)
     assert len(blobs) == 1 and step.road_scale(WIDTH, HEIGHT).shape == (HEIGHT, WIDTH)
@@ -192,5 +193,6 @@ def test_blob_step_thresholds_in_road_units_with_a_calibration():
     with pytest.raises(ValueError, match='dt'):
         step.process(flow)
     # Image units (the default) and no calibration give the same mask.
-    image_mask, _ = BlobStep({}, camera).process(flow, 1 / 30)
-    np.testing.assert_array_equal(image_mask, BlobStep({}).process(flow)[0])
+    image_mask, _ = BlobStep({'segmentation.mode': 'seed'}, camera).process(flow, 1 / 30)
+    np.testing.assert_array_equal(image_mask,
+                                  BlobStep({'segmentation.mode': 'seed'}).process(flow)[0])

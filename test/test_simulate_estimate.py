@@ -22,7 +22,11 @@ def estimated(tmp_path_factory: pytest.TempPathFactory) -> dict:
     # centroid height too with point_height_m 0 (the default, 0.7 m, is a
     # car's: a finding of the scale-free defaults, see the README).
     params = out / 'toy.yaml'
-    params.write_text('/**:\n  ros__parameters:\n    tracking: {point_height_m: 0.0}\n')
+    # The dissertation's scene, its method (config/vspeed_seed.yaml; the default
+    # motion evidence reads the slow toys about 3 % slow, see bench/accuracy.py).
+    params.write_text('/**:\n  ros__parameters:\n    segmentation: {mode: seed}\n'
+                      '    tracking: {point_height_m: 0.0, confirm_whole: false, '
+                      'confirm_travel: 0.0}\n')
     assert estimate_main([str(out / 'video.avi'), '--calibration',
                           str(out / 'calibration_extrinsics.yaml'), '--report', str(report),
                           '--params', str(params), '--quiet']) == 0

@@ -177,11 +177,11 @@ PARAMS: tuple[ParamSpec, ...] = (
               'Step per frame of the per-pixel running median of |V|^2, in (px/frame)^2.',
               min=1e-6, max=1e3),
     # Motion evidence (the default mode; docs/motion.md, core/motion_evidence.py).
-    ParamSpec('segmentation.mode', 'seed',
-              'Motion mask from flow: seed (the dissertation: |V|^2 against its running '
-              'mean, then the filters) or evidence (camera-motion compensation, per-pixel '
-              'noise, background-model shapes confirmed by flow; finds far more vehicles '
-              'on real footage, see docs/motion.md).',
+    ParamSpec('segmentation.mode', 'evidence',
+              'Motion mask from flow: evidence (the default: camera-motion compensation, '
+              'per-pixel noise, background-model shapes confirmed by flow; it holds on '
+              'real footage, see docs/motion.md) or seed (the dissertation: |V|^2 against '
+              'its running mean, then the filters).',
               choices=('evidence', 'seed')),
     ParamSpec('segmentation.evidence.compensate', True,
               'Evidence: subtract the dominant camera motion (a similarity fitted by RANSAC '
@@ -308,11 +308,11 @@ PARAMS: tuple[ParamSpec, ...] = (
               'where it would be by then, moving the same way, to continue it (same id, '
               'one report entry); it is reported after that. 0: off.',
               min=0.0, max=60.0),
-    ParamSpec('tracking.confirm_whole', False,
+    ParamSpec('tracking.confirm_whole', True,
               'A track gets its id (is reported) only once one of its blobs was whole, '
               'not cut by the image border or the region of interest: a vehicle only '
               'ever seen partly is not measured.'),
-    ParamSpec('tracking.confirm_travel', 0.0,
+    ParamSpec('tracking.confirm_travel', 0.5,
               'A track gets its id only once it is this many footprints (its running '
               'footprint size) from where it started: ghosts, flicker and the edge of a '
               'parked car do not travel. 0: off.', min=0.0, max=100.0),
