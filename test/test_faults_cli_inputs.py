@@ -249,8 +249,10 @@ def _video_tool_argv(tool: str, video: Path, decoder: str, out: Path, repo_root:
         return [executable('video_to_bag'), str(video), '-o', str(out / 'bag'), '--decoder',
                 decoder, '--quiet']
     if tool == 'intake_node':
+        # Nothing subscribes here: no waiting for subscribers (60 s each by default).
         return [executable('intake_node'), '--ros-args', '-p', f'source:={video}', '-p',
-                'exit_when_done:=true', '-p', 'rate:=100.0', '-p', f'decoder:={decoder}']
+                'exit_when_done:=true', '-p', 'rate:=100.0', '-p', f'decoder:={decoder}',
+                '-p', 'wait_for_subscribers.mode:=never']
     return [executable('calibrate'), 'check', str(repo_root / 'config' / 'example_road.yaml'),
             '--image', str(video), '-o', str(out / 'check.png')]
 
