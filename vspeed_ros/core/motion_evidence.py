@@ -102,6 +102,11 @@ _TONE_MIN_CHANGE = 2.5
 _NOISE_KERNEL = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], np.float32)
 # Scale of the median absolute deviation to a Gaussian sigma.
 _MAD_TO_SIGMA = 1.4826
+# The background model runs on the frame downscaled by the integer factor
+# k = W // _BACKGROUND_WIDTH (k >= 1: a width of 320 to 639 px), pixel-area
+# means down (cv2.INTER_AREA), its foreground nearest-neighbour up: MOG2 costs
+# per pixel, and a vehicle is tens of pixels wide at any size it is measured.
+_BACKGROUND_WIDTH = 320
 # Camera motion: at most this many corners.
 _SAMPLES = 400
 # A camera-motion fit needs this many tracked corners.
@@ -134,6 +139,25 @@ def image_noise_sigma(gray: np.ndarray) -> float:
         raise ValueError(f'gray: expected an (H, W) image of at least 3x3, got {gray.shape}')
     response = cv2.filter2D(gray.astype(np.float32, copy=False), -1, _NOISE_KERNEL)
     return float(_MAD_TO_SIGMA * np.median(np.abs(response[1:-1, 1:-1])) / 6.0)
+
+
+def background_factor(width: int) -> int:
+    """
+    Return the integer factor the background model downscales a frame by.
+
+    Parameters
+    ----------
+    width : int
+        Frame width, pixels.
+
+    Returns
+    -------
+    int
+        ``k = max(1, W // 320)``: 1 up to 639 px (160x120 and 320x240 frames
+        are modelled as they are), 2 at 640 to 959 px, 4 at 1280 px.
+
+    """
+    return max(1, int(width) // _BACKGROUND_WIDTH)
 
 
 def camera_flow(transform: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
@@ -439,8 +463,16 @@ class MotionEvidence:
             return cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
         return image
 
-    def _foreground(self, image: np.ndarray) -> np.ndarray:
-        """Return MOG2's foreground of the frame with its exposure compensated."""
+    def _foreground(self, image: np.ndarray, gray: np.ndarray) -> np.ndarray:
+        """
+        Return MOG2's foreground of the frame with its exposure compensated.
+
+        The model sees the frame downscaled by ``k`` (:func:`background_factor`,
+        ``cv2.INTER_AREA``: each of its pixels the mean of a ``k x k`` block);
+        its foreground is brought back to ``W x H`` by nearest neighbour, so a
+        foreground pixel of the small frame is the whole block. ``gray`` is
+        the full frame's grey image (for the tone curve).
+        """
         if self._subtractor is None:
             # No shadow test: it takes dark vehicles on a light road for shadows.
             self._subtractor = cv2.createBackgroundSubtractorMOG2(
@@ -449,7 +481,12 @@ class MotionEvidence:
             self._reference = None
             self._bg_frames = 0
         self._bg_frames += 1
-        curve = self._tone_curve(image)
+        curve = self._tone_curve(gray)
+        height, width = gray.shape
+        factor = background_factor(width)
+        if factor > 1:
+            image = cv2.resize(image, (width // factor, height // factor),
+                               interpolation=cv2.INTER_AREA)
         if curve is not None:
             image = cv2.LUT(image, curve)
         if not self.selective or self._bg_frames == 1:
@@ -460,14 +497,17 @@ class MotionEvidence:
             self._learn_background(image)
         if self._bg_frames <= _GLOBAL_WARMUP:
             # A new model calls most of the frame foreground: nothing yet.
-            return np.zeros_like(foreground)
+            return np.zeros((height, width), np.uint8)
         if cv2.countNonZero(foreground) > _GLOBAL_CHANGE * foreground.size:
             # Most of the view changed at once (exposure stepped in a way the
             # gain does not describe, a light switched): no vehicle covers half
             # the frame; the model no longer describes the scene, learn anew.
             self.global_resets += 1
             self._subtractor = None
-            return np.zeros_like(foreground)
+            return np.zeros((height, width), np.uint8)
+        if factor > 1:
+            foreground = cv2.resize(foreground, (width, height),
+                                    interpolation=cv2.INTER_NEAREST)
         return foreground
 
     def _learn_background(self, image: np.ndarray) -> None:
@@ -479,13 +519,20 @@ class MotionEvidence:
         still scene there instead of the vehicle, so a slow vehicle, or a
         lane whose vehicles all look alike, never becomes background.
         Elsewhere it learns the frame. The learning
-        rate follows MOG2's own schedule, ``1 / min(2 n, history)``.
+        rate follows MOG2's own schedule, ``1 / min(2 n, history)``. ``image``
+        is the frame the model sees (downscaled by :func:`background_factor`);
+        the last objects are brought to its size by block area, a block with
+        any object pixel counting as moving.
         """
         rate = 1.0 / min(2 * self._bg_frames, self.background_history)
         still = None
-        if self._last_objects is not None and self._last_objects.shape == image.shape[:2]:
-            moving = cv2.dilate(self._last_objects,
-                                structuring_element(max(5, image.shape[1] // 32) | 1))
+        objects = self._last_objects
+        if objects is not None and objects.shape[1] // background_factor(objects.shape[1]) \
+                == image.shape[1]:
+            if objects.shape[1] != image.shape[1]:
+                objects = cv2.compare(cv2.resize(objects, (image.shape[1], image.shape[0]),
+                                                 interpolation=cv2.INTER_AREA), 0, cv2.CMP_GT)
+            moving = cv2.dilate(objects, structuring_element(max(5, image.shape[1] // 32) | 1))
             still = cv2.bitwise_not(moving)
         if still is None or self._still_mean.shape != image.shape:
             self._still_mean = image.astype(np.float32)
@@ -497,7 +544,7 @@ class MotionEvidence:
         scene[under] = self._still_mean[under].astype(np.uint8)
         self._subtractor.apply(scene, learningRate=rate)
 
-    def _tone_curve(self, image: np.ndarray) -> np.ndarray | None:
+    def _tone_curve(self, gray: np.ndarray) -> np.ndarray | None:
         """
         Return the lookup table that maps the frame's grey levels onto the still scene's.
 
@@ -505,16 +552,24 @@ class MotionEvidence:
         not by a gain alone (a camera's tone curve bends as its exposure
         moves); a background model takes that for foreground everywhere. The
         camera is still, so each pixel outside the moving regions (on the
-        frame downscaled 4x) pairs its grey level ``g`` with ``M``, the
-        exponential mean (weight 0.05) of the frames already mapped, at the
-        same place. The curve is the quadratic ``M = c0 + c1 g + c2 g^2``
-        fitted to the median ``M`` of each grey-level bin (weights: the
-        bins' pixel counts): a vehicle entering unmasked is a minority of
-        its bins, and the median passes it by. None unless the median pixel
-        is :data:`_TONE_MIN_CHANGE` grey levels from ``M`` or more and the
-        curve halves that.
+        grey frame ``gray`` downscaled 4x) pairs its grey level ``g`` with
+        ``M``, the exponential mean (weight 0.05) of the frames already
+        mapped, at the same place. The curve is the quadratic
+        ``M = c0 + c1 g + c2 g^2`` fitted to the median ``M`` of each
+        grey-level bin (weights: the bins' pixel counts): a vehicle entering
+        unmasked is a minority of its bins, and the median passes it by. None
+        unless the median pixel is :data:`_TONE_MIN_CHANGE` grey levels from
+        ``M`` or more and the curve halves that.
+
+        The bins' statistics take one sort: the key ``256 j + M`` (``j`` the
+        bin, ``0 <= M <= 255``) orders the pixels by bin, then by ``M``
+        within it (exact in float64, and ``M`` is the key less ``256 j``), so
+        bin ``j``'s run ``[a, b)`` of the sorted ``M`` holds its median at
+        ``(M[a + (n - 1) // 2] + M[a + n // 2]) / 2``, ``n = b - a`` (as
+        ``np.median`` takes it); the mean grey level of a bin is its sum
+        (``np.bincount``, exact: integer levels) over ``n``, rounded to
+        float32 as the float32 mean is.
         """
-        gray = self._gray(image)
         small = cv2.resize(gray, (max(1, gray.shape[1] // 4), max(1, gray.shape[0] // 4)),
                            interpolation=cv2.INTER_AREA).astype(np.float32)
         if self._reference is None or self._reference.shape != small.shape:
@@ -530,16 +585,19 @@ class MotionEvidence:
             still = np.ones(small.shape, bool)
         level, target = small[still], self._reference[still]
         bins = (level // _TONE_BIN).astype(np.intp)
-        order = np.argsort(bins, kind='stable')
-        bins, level, target = bins[order], level[order], target[order]
-        starts = np.flatnonzero(np.r_[True, bins[1:] != bins[:-1]])
-        ends = np.r_[starts[1:], bins.size]
-        counts = ends - starts
+        counts = np.bincount(bins)
         full = counts >= _TONE_MIN_COUNT
         if full.sum() < 3:
             return None
-        g = np.array([level[a:b].mean() for a, b in zip(starts[full], ends[full])])
-        m = np.array([np.median(target[a:b]) for a, b in zip(starts[full], ends[full])])
+        # One sort by (bin, M): the key 256 j + M, then M = key - 256 j.
+        ordered = np.sort(256.0 * bins + target.astype(np.float64))
+        ordered -= np.repeat(256.0 * np.arange(counts.size), counts)
+        starts = np.cumsum(counts) - counts
+        a, n = starts[full], counts[full]
+        lower = ordered[a + (n - 1) // 2].astype(np.float32)
+        upper = ordered[a + n // 2].astype(np.float32)
+        m = ((lower + upper) / np.float32(2.0)).astype(np.float64)
+        g = (np.bincount(bins, level)[full] / n).astype(np.float32).astype(np.float64)
         coeffs = np.polyfit(g, m, 2, w=np.sqrt(counts[full]))
         grey = np.arange(256, dtype=np.float64)
         curve = np.polyval(coeffs, grey)
@@ -615,10 +673,14 @@ class MotionEvidence:
         if self._last_mask is not None and self._last_mask.shape == shape:
             usable = cv2.bitwise_not(cv2.dilate(self._last_mask, structuring_element(9)))
         transform, support = fit_camera_motion(self._prev_gray, gray, usable)
-        cam = camera_flow(transform, shape)
         h, w = shape
-        corners = cam[[0, 0, h - 1, h - 1], [0, w - 1, 0, w - 1]]
-        if np.hypot(corners[:, 0], corners[:, 1]).max() > self.reset_px:
+        # V_cam(p) = A p + b - p is affine: its value at the four corners and
+        # the centre needs no field.
+        a = np.asarray(transform, np.float64)
+        points = np.array([[0, 0], [w - 1, 0], [0, h - 1], [w - 1, h - 1],
+                           [w // 2, h // 2]], np.float64)
+        cam = points @ (a[:, :2] - np.eye(2)).T + a[:, 2]
+        if np.hypot(cam[:4, 0], cam[:4, 1]).max() > self.reset_px:
             if support < _RESET_SUPPORT:
                 # A large motion only part of the view makes: vehicles, not the camera.
                 return flow
@@ -627,9 +689,10 @@ class MotionEvidence:
             self._level = None
             self._subtractor = None
         self.transform = transform
-        centre = cam[h // 2, w // 2]
-        self.shake = (float(centre[0]), float(centre[1]))
-        return flow - cam
+        self.shake = (float(np.float32(cam[4, 0])), float(np.float32(cam[4, 1])))
+        # R = V - V_cam, written over the camera's field (no second (H, W, 2) array).
+        cam = camera_flow(transform, shape)
+        return np.subtract(flow, cam, out=cam)
 
     def process(self, flow: np.ndarray, image: np.ndarray | None = None) -> np.ndarray:
         """
@@ -664,8 +727,10 @@ class MotionEvidence:
         shape = flow.shape[:2]
         if image is not None and image.shape[:2] != shape:
             raise ValueError(f'image: size {image.shape[:2]} differs from the flow {shape}')
-        flow = np.nan_to_num(flow.astype(np.float32, copy=False), nan=0.0, posinf=0.0,
-                             neginf=0.0)
+        flow = flow.astype(np.float32, copy=False)
+        if not np.isfinite(flow).all():
+            # Only a flow with NaN or inf pays for the copy that zeroes them.
+            flow = np.nan_to_num(flow, nan=0.0, posinf=0.0, neginf=0.0)
         if image is not None and image.dtype != np.uint8:
             raise ValueError(f'image: expected uint8 pixels, got {image.dtype}')
         gray = None if image is None else self._gray(image)
@@ -681,7 +746,7 @@ class MotionEvidence:
         if self.background and image is not None:
             # The shape is the foreground's, the motion the flow's: keep each
             # foreground region that holds moving pixels.
-            foreground = self._foreground(image)
+            foreground = self._foreground(image, gray)
             if self.median_size > 1:
                 foreground = cv2.medianBlur(foreground, self.median_size)
             mask = hysteresis_mask(cv2.bitwise_and(moving, foreground), foreground)
