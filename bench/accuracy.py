@@ -288,7 +288,8 @@ def write_scale_params(scene: object, path: Path) -> Path | None:
     (``segmentation.mode: seed``, every track confirmed after ``min_hits``
     frames, as ``config/vspeed_seed.yaml``); the motion evidence, the default,
     reads their slow toys 3 % slow (MOG2's fast first-seconds learning takes
-    a toy's rear into the background). The tracker's gate and noises follow each track's measured footprint
+    a toy's rear into the background). The tracker's gate and noises follow
+    each track's measured footprint
     (``tracking.*_footprints``); its centroid height is 0.7 m by default
     (the footprint-relative height reads cars about 1 m high, their blobs'
     spill inflating the footprint), so the toys set ``tracking.point_height_m:

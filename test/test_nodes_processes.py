@@ -47,8 +47,8 @@ def estimate_speeds(folder, tmp_path_factory) -> list[float]:
     report = tmp_path_factory.mktemp('estimate') / 'estimate.json'
     seed = Path(__file__).resolve().parents[1] / 'config' / 'vspeed_seed.yaml'
     proc = subprocess.run([executable('estimate'), str(folder), '--fps', str(FPS), '--report',
-                           str(report), '--params', str(seed), '--quiet'], capture_output=True, text=True,
-                          timeout=180, env=os.environ.copy())
+                           str(report), '--params', str(seed), '--quiet'],
+                          capture_output=True, text=True, timeout=180, env=os.environ.copy())
     assert proc.returncode == 0, proc.stderr[-2000:]
     return sorted((v['speed_mps'] for v in json.loads(report.read_text())['vehicles']),
                   reverse=True)
