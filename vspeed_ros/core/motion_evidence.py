@@ -103,10 +103,12 @@ _NOISE_KERNEL = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], np.float32)
 # Scale of the median absolute deviation to a Gaussian sigma.
 _MAD_TO_SIGMA = 1.4826
 # The background model runs on the frame downscaled by the integer factor
-# k = W // _BACKGROUND_WIDTH (k >= 1: a width of 320 to 639 px), pixel-area
+# k = W // _BACKGROUND_WIDTH (k >= 1: a width of 640 to 1279 px), pixel-area
 # means down (cv2.INTER_AREA), its foreground nearest-neighbour up: MOG2 costs
-# per pixel, and a vehicle is tens of pixels wide at any size it is measured.
-_BACKGROUND_WIDTH = 320
+# per pixel. Not below 1280 px: at 320 (k = 2 for 640 to 959 px) the real
+# parking clip (768x432) lost precision 44.8 -> 31.1 % (false points 17 ->
+# 31; bench/real.py), the 640x480 highway scene gained false tracks.
+_BACKGROUND_WIDTH = 640
 # Camera motion: at most this many corners.
 _SAMPLES = 400
 # A camera-motion fit needs this many tracked corners.
@@ -153,8 +155,8 @@ def background_factor(width: int) -> int:
     Returns
     -------
     int
-        ``k = max(1, W // 320)``: 1 up to 639 px (160x120 and 320x240 frames
-        are modelled as they are), 2 at 640 to 959 px, 4 at 1280 px.
+        ``k = max(1, W // 640)``: 1 up to 1279 px (160x120 to 768x432 frames
+        are modelled as they are), 2 at 1280 to 1919 px, 3 at 1920 px.
 
     """
     return max(1, int(width) // _BACKGROUND_WIDTH)
