@@ -102,13 +102,14 @@ _TONE_MIN_CHANGE = 2.5
 _NOISE_KERNEL = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], np.float32)
 # Scale of the median absolute deviation to a Gaussian sigma.
 _MAD_TO_SIGMA = 1.4826
-# The background model runs on the frame downscaled by the integer factor
-# k = W // _BACKGROUND_WIDTH (k >= 1: a width of 640 to 1279 px), pixel-area
-# means down (cv2.INTER_AREA), its foreground nearest-neighbour up: MOG2 costs
-# per pixel. Not below 1280 px: at 320 (k = 2 for 640 to 959 px) the real
-# parking clip (768x432) lost precision 44.8 -> 31.1 % (false points 17 ->
-# 31; bench/real.py), the 640x480 highway scene gained false tracks.
-_BACKGROUND_WIDTH = 640
+# The background model may run on the frame downscaled by the integer factor
+# k = W // _BACKGROUND_WIDTH, pixel-area means down (cv2.INTER_AREA), its
+# foreground nearest-neighbour up (MOG2 costs per pixel). Off (None, k = 1):
+# measured, it changes what is found. k = W // 320 (2 at 640 and 768 px, 4 at
+# 1280): real parking clip (768x432) precision 44.8 -> 31.1 %, the simulated
+# highway (640x480) false tracks 2/11 -> 4/13, hd (1280x720) recall 8/8 ->
+# 7/8; k = W // 640: hd recall 8/8 -> 7/8, false tracks 3/11 -> 5/12.
+_BACKGROUND_WIDTH: int | None = None
 # Camera motion: at most this many corners.
 _SAMPLES = 400
 # A camera-motion fit needs this many tracked corners.
@@ -155,10 +156,13 @@ def background_factor(width: int) -> int:
     Returns
     -------
     int
-        ``k = max(1, W // 640)``: 1 up to 1279 px (160x120 to 768x432 frames
-        are modelled as they are), 2 at 1280 to 1919 px, 3 at 1920 px.
+        ``k = max(1, W // _BACKGROUND_WIDTH)``; 1 (every frame modelled as
+        it is) while :data:`_BACKGROUND_WIDTH` is None, the default: the
+        downscaled model finds other vehicles (see its comment).
 
     """
+    if _BACKGROUND_WIDTH is None:
+        return 1
     return max(1, int(width) // _BACKGROUND_WIDTH)
 
 
