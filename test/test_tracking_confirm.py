@@ -72,5 +72,6 @@ def test_a_far_vehicle_whose_blob_flickers_keeps_its_start():
     first = next(k for k, frame_ids in enumerate(ids) if frame_ids)
     assert first == 10
     (vehicle,) = histories
-    assert vehicle.frame[0] == 0 and len(vehicle) == 40
+    # Frame 39 has no blob: the history ends at frame 38, where it was last seen.
+    assert vehicle.frame[0] == 0 and vehicle.frame[-1] == 38 and len(vehicle) == 39
     assert [vehicle.measured[k] for k in (3, 7, 11)] == [False] * 3

@@ -70,7 +70,7 @@ def test_measurement_covariance_follows_the_mapping_jacobian():
     np.testing.assert_allclose(cov, [expected, expected])
 
 
-def run_lane_jump(**kwargs):
+def run_lane_jump(tables=None, **kwargs):
     """
     Track a vehicle at 2 m / frame along x in lane y = 0, then its blob jumps 3 m across.
 
@@ -83,7 +83,9 @@ def run_lane_jump(**kwargs):
     tracker = Tracker(mapping, measure_point='centroid', gate=5.0, meas_noise=0.2, **kwargs)
     for k in range(23):
         y = 0.0 if k < 20 else 3.0
-        tracker.update(blob(10 * 2.0 * k + 20, 10 * y + 100), k / FPS, k)
+        table = tracker.update(blob(10 * 2.0 * k + 20, 10 * y + 100), k / FPS, k)
+        if tables is not None:
+            tables.append(table)
     return tracker.finish()
 
 
@@ -95,13 +97,18 @@ def test_isotropic_gate_lets_a_track_jump_lanes():
 
 
 def test_mahalanobis_gate_refuses_a_sideways_jump_and_coasts_unmeasured():
-    hists = run_lane_jump(gate_sigma=3.0, lateral_accel_noise=0.05)
+    tables = []
+    hists = run_lane_jump(tables, gate_sigma=3.0, lateral_accel_noise=0.05)
     first = [h for h in hists if h.frame[0] == 0][0].arrays()
-    assert first['frame'][-1] == 22
-    # Frames 20-22: coasting in its own lane, straight on at 20 m/s, not measured.
-    assert not first['measured'][20:].any()
-    np.testing.assert_allclose(first['fy'][20:], 10.0, atol=0.05)
+    # Its history ends where it was last seen: the frames it only coasted
+    # through are not reported.
+    assert first['frame'][-1] == 19 and first['measured'][-1]
     np.testing.assert_allclose(first['vx'][19], 20.0, rtol=1e-3)
+    # Frames 20-22, live: coasting in its own lane, straight on, not measured.
+    rows = [table[table['id'] == first_id] for table, first_id in
+            zip(tables[20:], [tables[19]['id'][0]] * 3)]
+    assert all(len(row) == 1 and not row['measured'][0] for row in rows)
+    np.testing.assert_allclose([row['y'][0] for row in rows], 10.0, atol=0.05)
     # Along the heading the same gate still accepts a 1 m (along-track) surprise.
     mapping = LinearMapping(0.1, 0.1)
     tracker = Tracker(mapping, measure_point='centroid', gate=5.0, gate_sigma=3.0,

@@ -99,10 +99,15 @@ def test_vehicles_hidden_in_a_merged_blob_longer_than_the_coast_time_keep_their_
 def test_a_lost_vehicle_still_dies_after_the_coast_time():
     frames = [[blob(4 * i, 10, 20, 10)] for i in range(10)] + [[] for _ in range(10)]
     tracker = Tracker(None, measure_point='centroid', gate=40.0, max_coast_s=0.5)
-    ended = []
+    ended, ended_at = [], None
     for index, blobs in enumerate(frames):
         tracker.update(np.concatenate(blobs) if blobs else np.zeros(0, BLOB_DTYPE),
                        index / FPS, index)
-        ended += tracker.pop_finished()
-    assert len(ended) == 1
-    assert ended[0].frame[-1] == 9 + 5
+        popped = tracker.pop_finished()
+        if popped:
+            ended_at = index
+        ended += popped
+    # Reported once it has coasted max_coast_s (5 frames) unseen; its history
+    # ends at the last frame it was seen.
+    assert len(ended) == 1 and ended_at == 9 + 6
+    assert ended[0].frame[-1] == 9

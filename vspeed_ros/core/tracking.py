@@ -17,7 +17,8 @@ Each frame:
    boxes), a pair allowed when ``d <= gate`` or ``IoU >= min_iou``;
 4. assigned tracks update, ``K = P' H^T (H P' H^T + R)^-1``,
    ``s = s' + K (z - H s')``; unassigned tracks coast and die after
-   ``max_coast_s`` without a blob (a track hidden in a merged blob that holds
+   ``max_coast_s`` without a blob (the frames they only coasted through
+   after they were last seen are dropped from their history) (a track hidden in a merged blob that holds
    its predicted point is still seen, so it outlives a long passing);
    unassigned blobs start tentative tracks, which get an id (are born) after
    ``min_hits`` consecutive frames, once one of their blobs was whole (not
@@ -178,6 +179,20 @@ class TrackHistory:
             if item.name != 'track_id':
                 setattr(self, item.name, getattr(earlier, item.name) + getattr(self, item.name))
         self.track_id = earlier.track_id
+
+    def truncate(self, length: int) -> None:
+        """
+        Keep the first ``length`` frames only.
+
+        Parameters
+        ----------
+        length : int
+            Frames kept.
+
+        """
+        for item in fields(self):
+            if item.name != 'track_id':
+                del getattr(self, item.name)[length:]
 
     def arrays(self) -> dict[str, np.ndarray]:
         """
@@ -657,6 +672,8 @@ class Tracker:
         """
         # Lost tracks waiting for a continuation are ended too: none can come.
         ended = self._lost + [trk for trk in self._tracks if trk.confirmed]
+        for trk in ended:
+            self._trim_coast(trk)
         self._finished.extend(trk.history for trk in ended)
         self._tracks, self._lost = [], []
         return self.pop_finished()
@@ -688,7 +705,10 @@ class Tracker:
         for trk in self._tracks:
             trk.predict(stamp, *self.accel_of(trk.footprint))
         waiting = [trk for trk in self._lost if stamp - trk.history.t[-1] <= self.stitch_s]
-        self._finished.extend(trk.history for trk in self._lost if trk not in waiting)
+        for trk in self._lost:
+            if trk not in waiting:
+                self._trim_coast(trk)
+                self._finished.append(trk.history)
         self._lost = waiting
         blobs, coast_only, consumed = self._split_merge(blobs)
         u, v = measure_points(blobs, self.measure_point)
@@ -803,12 +823,27 @@ class Tracker:
         travel = math.hypot(z[0] - trk.birth_z[0], z[1] - trk.birth_z[1])
         return math.isfinite(footprint) and travel >= self.confirm_travel * footprint
 
+    @staticmethod
+    def _trim_coast(trk: _Track) -> None:
+        """
+        Drop the frames a dead track only coasted through after it was last seen.
+
+        They are the filter's prediction alone: the vehicle had left, or the
+        blob was never one. A track hidden in a merged blob is seen.
+        """
+        hist = trk.history
+        keep = len(hist)
+        while keep > 1 and hist.t[keep - 1] > trk.seen_stamp:
+            keep -= 1
+        hist.truncate(keep)
+
     def _end(self, trk: _Track) -> None:
         if not trk.confirmed:
             return
         if self.stitch_s > 0.0:
             self._lost.append(trk)
         else:
+            self._trim_coast(trk)
             self._finished.append(trk.history)
 
     def _stitch(self, trk: _Track) -> bool:
