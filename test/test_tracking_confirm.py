@@ -2,21 +2,12 @@
 
 import numpy as np
 import pytest
+from tracking_scenes import box_blob as blob
 
 from vspeed_ros.core.tables import BLOB_DTYPE
 from vspeed_ros.core.tracking import Tracker
 
 FPS = 10.0
-
-
-def blob(x0, y0, w, h, clipped=False):
-    """Return one blob row for a box (centroid at its centre)."""
-    row = np.zeros(1, BLOB_DTYPE)
-    row['x0'], row['y0'], row['w'], row['h'] = x0, y0, w, h
-    row['u'], row['v'] = x0 + (w - 1) / 2.0, y0 + (h - 1) / 2.0
-    row['area'] = w * h
-    row['clipped'] = int(clipped)
-    return row
 
 
 def run(frames, **kwargs):

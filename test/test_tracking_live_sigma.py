@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 import pytest
-from tracking_scenes import blob_frames, Car, K, road_camera
+from tracking_scenes import blob_frames, Car, centred_blob as blob, K, road_camera
 
 from vspeed_ros.core.camera import CameraModel
 from vspeed_ros.core.report import build_report, validate_report, vehicle_record
@@ -23,15 +23,6 @@ from vspeed_ros.core.tracking import Tracker
 
 FPS = 10.0
 SPEED = 50.0   # px/s along +u
-
-
-def blob(u: float, v: float = 60.0) -> np.ndarray:
-    """Return one 20x10 blob row centred on ``(u, v)``."""
-    row = np.zeros(1, BLOB_DTYPE)
-    row['x0'], row['y0'], row['w'], row['h'] = u - 9.5, v - 4.5, 20, 10
-    row['u'], row['v'] = u, v
-    row['area'] = 200
-    return row
 
 
 def test_sigma_shrinks_while_measured_and_grows_while_coasting():

@@ -10,23 +10,13 @@ the filter's.
 
 import math
 
-import numpy as np
 import pytest
+from tracking_scenes import centred_blob as blob
 
-from vspeed_ros.core.tables import BLOB_DTYPE
 from vspeed_ros.core.tracking import Tracker
 
 FPS = 10.0
 SPEED = 50.0   # px/s along +u
-
-
-def blob(u: float, v: float = 60.0) -> np.ndarray:
-    """Return one 20x10 blob row centred on ``(u, v)``."""
-    row = np.zeros(1, BLOB_DTYPE)
-    row['x0'], row['y0'], row['w'], row['h'] = u - 9.5, v - 4.5, 20, 10
-    row['u'], row['v'] = u, v
-    row['area'] = 200
-    return row
 
 
 def run(frames: int) -> tuple[Tracker, list]:

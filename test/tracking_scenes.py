@@ -254,3 +254,46 @@ def split_in_two(blob: np.ndarray, gap: int = 2) -> np.ndarray:
     top['area'] = 0.8 * top['w'] * top['h']
     bottom['area'] = 0.8 * bottom['w'] * bottom['h']
     return np.concatenate([top, bottom])
+
+
+def box_blob(x0: float, y0: float, w: float, h: float, clipped: bool = False) -> np.ndarray:
+    """
+    Return one blob row for an image box, its centroid at the box centre.
+
+    Parameters
+    ----------
+    x0, y0, w, h : float
+        The box, pixels.
+    clipped : bool
+        The blob's ``clipped`` flag.
+
+    Returns
+    -------
+    numpy.ndarray
+        A :data:`BLOB_DTYPE` table of one row.
+
+    """
+    row = np.zeros(1, BLOB_DTYPE)
+    row['x0'], row['y0'], row['w'], row['h'] = x0, y0, w, h
+    row['u'], row['v'] = x0 + (w - 1) / 2.0, y0 + (h - 1) / 2.0
+    row['area'] = w * h
+    row['clipped'] = int(clipped)
+    return row
+
+
+def centred_blob(u: float, v: float = 60.0) -> np.ndarray:
+    """
+    Return one 20x10 blob row centred on ``(u, v)``.
+
+    Parameters
+    ----------
+    u, v : float
+        The centroid, pixels.
+
+    Returns
+    -------
+    numpy.ndarray
+        A :data:`BLOB_DTYPE` table of one row.
+
+    """
+    return box_blob(u - 9.5, v - 4.5, 20, 10)

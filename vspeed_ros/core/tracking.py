@@ -17,9 +17,10 @@ Each frame:
    boxes), a pair allowed when ``d <= gate`` or ``IoU >= min_iou``;
 4. assigned tracks update, ``K = P' H^T (H P' H^T + R)^-1``,
    ``s = s' + K (z - H s')``; unassigned tracks coast and die after
-   ``max_coast_s`` without a blob (the frames they only coasted through
-   after they were last seen are dropped from their history) (a track hidden in a merged blob that holds
-   its predicted point is still seen, so it outlives a long passing);
+   ``max_coast_s`` without a blob (a track hidden in a merged blob that
+   holds its predicted point is still seen, so it outlives a long passing),
+   and the frames they only coasted through after they were last seen are
+   dropped from their history;
    unassigned blobs start tentative tracks, which get an id (are born) after
    ``min_hits`` consecutive frames, once one of their blobs was whole (not
    cut by the border: ``confirm_whole``) and they moved ``confirm_travel``
