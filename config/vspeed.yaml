@@ -98,7 +98,8 @@
       # topic: sources such as a bag replay wait; V4L2 devices and streams do not). One of: auto,
       # always, never. Read-only.
       mode: auto
-      # Matched image_raw subscribers to wait for (vspeed.launch.py: 2, flow_node and speed_node).
+      # Matched image_raw subscribers to wait for (vspeed.launch.py: 3, flow_node, blob_node and
+      # speed_node).
       # Range [1, 1000]. Read-only.
       count: 1
       # Start anyway, with a warning, after waiting this many seconds; 0: wait as long as it takes.

@@ -19,8 +19,9 @@ from launch_ros.substitutions import FindPackageShare
 #: The nodes of one camera, in data-flow order: (executable, node name).
 NODES = (('intake_node', 'intake_node'), ('flow_node', 'flow_node'),
          ('blob_node', 'blob_node'), ('speed_node', 'speed_node'))
-#: The nodes that subscribe to image_raw (blob_node too in segmentation.mode evidence).
-IMAGE_SUBSCRIBERS = 2
+#: The nodes that subscribe to image_raw: flow_node, blob_node (the motion evidence's
+#: frames) and speed_node.
+IMAGE_SUBSCRIBERS = 3
 
 
 def generate_launch_description() -> LaunchDescription:
@@ -61,7 +62,7 @@ def generate_launch_description() -> LaunchDescription:
     # No frame lost while the processes start: flow_node subscribes to image_raw only
     # once blob_node subscribes to flow, blob_node to flow once speed_node subscribes to
     # blobs, and intake_node holds a file's (or a replayed topic's) first frame until
-    # both image_raw subscribers, flow_node and speed_node, are matched: then every link
+    # its three image_raw subscribers (flow_node, blob_node, speed_node) are matched: every link
     # is (wait_for_subscribers.mode auto: live cameras do not wait).
     overrides = {
         'intake_node': {'source': LaunchConfiguration('source'),

@@ -65,7 +65,7 @@ class TestOneCamera(unittest.TestCase):
                 'source', 'wait_for_subscribers.mode', 'wait_for_subscribers.count', 'rate',
                 'qos.reliability', 'use_sim_time'])
             self.assertEqual(intake, {'source': clip, 'wait_for_subscribers.mode': 'auto',
-                                      'wait_for_subscribers.count': 2, 'rate': 1.0,
+                                      'wait_for_subscribers.count': 3, 'rate': 1.0,
                                       'qos.reliability': 'best_effort',
                                       'use_sim_time': False})
             speed = observer.parameters('/speed_node', ['report.path', 'calibration_path'])

@@ -3,7 +3,7 @@ vspeed.launch.py with a parameter file and a namespace: the 748-frame clip, no f
 
 The parameter file is config/vspeed.yaml with lossless replay QoS (reliable,
 transient_local, a depth above the clip's length, ``rate: 0``). With
-intake_node waiting for its two image_raw subscribers before the first frame,
+intake_node waiting for its three image_raw subscribers before the first frame,
 every one of the 748 frames of highway_cctv_320x240.avi goes through every
 node in /cam1: flow, blobs and tracking each see 747 flows (the first frame
 has none) and the report counts 748 frames.
@@ -69,7 +69,7 @@ class TestReplay(unittest.TestCase):
             self.assertEqual(intake, {'source': clip, 'rate': 0.0, 'grayscale': True,
                                       'qos.reliability': 'reliable', 'qos.depth': 800,
                                       'qos.durability': 'transient_local',
-                                      'wait_for_subscribers.count': 2})
+                                      'wait_for_subscribers.count': 3})
             speed = observer.parameters('/cam1/speed_node', ['report.path', 'qos.depth'])
             self.assertEqual(speed, {'report.path': str(report), 'qos.depth': 800})
         finally:

@@ -9,11 +9,11 @@ blobs into a table of :data:`vspeed_ros.core.tables.BLOB_DTYPE`, one
 PointCloud2 point per blob (fields u, v, x0, y0, w, h, area, flow_u,
 flow_v, clipped). Both keep the flow's header. The ``segmentation.*`` and
 ``blobs.*`` parameters (threshold, filters, areas, region of interest) can
-be changed at run time. In evidence mode (only then is ``image_raw``
-subscribed) the frame of the flow's stamp (kept for ``image_buffer``
-frames) gives the evidence its camera motion and
-background model; a flow whose frame has not arrived is segmented from the
-flow alone and counted (``flows_without_image``).
+be changed at run time. In evidence mode (``image_raw`` is subscribed in
+either mode, its frames decoded only in this one) the frame of the flow's
+stamp (kept for ``image_buffer`` frames) gives the evidence its camera
+motion and background model; a flow whose frame has not arrived is
+segmented from the flow alone and counted (``flows_without_image``).
 """
 
 from collections import OrderedDict
@@ -124,6 +124,8 @@ class BlobNode(Node):
             The frame.
 
         """
+        if not self.wants_images:
+            return
         image = decode_image(msg, self.diagnostics.drops, cause='image',
                              max_pixels=self.local['max_pixels'], encodings=CAMERA_ENCODINGS)
         if image is not None:
@@ -156,17 +158,15 @@ class BlobNode(Node):
 
         """
         self.step = BlobStep(values)
-        # image_raw only while the evidence mode uses it: in seed mode no frame
-        # is copied into this process.
+        # image_raw is always subscribed, so the graph's image_raw subscribers are
+        # the same three whatever the mode (intake_node waits for them,
+        # vspeed.launch.py); in seed mode its frames are not decoded or kept.
         if not self.wants_images:
             self._images.clear()
-        if self._subscribe and self.wants_images and self._image_sub is None:
+        if self._subscribe and self._image_sub is None:
             self._image_sub = self.create_subscription(
                 Image, 'image_raw', self.on_image, self._qos,
                 event_callbacks=subscription_events(self, 'image_raw', self.diagnostics.drops))
-        elif not self.wants_images and self._image_sub is not None:
-            self.destroy_subscription(self._image_sub)
-            self._image_sub = None
 
     def on_flow(self, msg: Image) -> None:
         """

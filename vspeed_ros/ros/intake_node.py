@@ -110,8 +110,8 @@ INTAKE_SPECS: tuple[ParamSpec, ...] = (
               'devices and streams do not).',
               choices=WAIT_MODES, read_only=True),
     ParamSpec('wait_for_subscribers.count', 1,
-              'Matched image_raw subscribers to wait for (vspeed.launch.py: 2, flow_node '
-              'and speed_node).', min=1, max=1000, read_only=True),
+              'Matched image_raw subscribers to wait for (vspeed.launch.py: 3, flow_node, '
+              'blob_node and speed_node).', min=1, max=1000, read_only=True),
     ParamSpec('wait_for_subscribers.timeout_s', 60.0,
               'Start anyway, with a warning, after waiting this many seconds; 0: wait as '
               'long as it takes.', min=0.0, max=86400.0, read_only=True),
