@@ -102,14 +102,6 @@ _TONE_MIN_CHANGE = 2.5
 _NOISE_KERNEL = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], np.float32)
 # Scale of the median absolute deviation to a Gaussian sigma.
 _MAD_TO_SIGMA = 1.4826
-# The background model may run on the frame downscaled by the integer factor
-# k = W // _BACKGROUND_WIDTH, pixel-area means down (cv2.INTER_AREA), its
-# foreground nearest-neighbour up (MOG2 costs per pixel). Off (None, k = 1):
-# measured, it changes what is found. k = W // 320 (2 at 640 and 768 px, 4 at
-# 1280): real parking clip (768x432) precision 44.8 -> 31.1 %, the simulated
-# highway (640x480) false tracks 2/11 -> 4/13, hd (1280x720) recall 8/8 ->
-# 7/8; k = W // 640: hd recall 8/8 -> 7/8, false tracks 3/11 -> 5/12.
-_BACKGROUND_WIDTH: int | None = None
 # Camera motion: at most this many corners.
 _SAMPLES = 400
 # A camera-motion fit needs this many tracked corners.
@@ -142,28 +134,6 @@ def image_noise_sigma(gray: np.ndarray) -> float:
         raise ValueError(f'gray: expected an (H, W) image of at least 3x3, got {gray.shape}')
     response = cv2.filter2D(gray.astype(np.float32, copy=False), -1, _NOISE_KERNEL)
     return float(_MAD_TO_SIGMA * np.median(np.abs(response[1:-1, 1:-1])) / 6.0)
-
-
-def background_factor(width: int) -> int:
-    """
-    Return the integer factor the background model downscales a frame by.
-
-    Parameters
-    ----------
-    width : int
-        Frame width, pixels.
-
-    Returns
-    -------
-    int
-        ``k = max(1, W // _BACKGROUND_WIDTH)``; 1 (every frame modelled as
-        it is) while :data:`_BACKGROUND_WIDTH` is None, the default: the
-        downscaled model finds other vehicles (see its comment).
-
-    """
-    if _BACKGROUND_WIDTH is None:
-        return 1
-    return max(1, int(width) // _BACKGROUND_WIDTH)
 
 
 def camera_flow(transform: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
@@ -473,11 +443,7 @@ class MotionEvidence:
         """
         Return MOG2's foreground of the frame with its exposure compensated.
 
-        The model sees the frame downscaled by ``k`` (:func:`background_factor`,
-        ``cv2.INTER_AREA``: each of its pixels the mean of a ``k x k`` block);
-        its foreground is brought back to ``W x H`` by nearest neighbour, so a
-        foreground pixel of the small frame is the whole block. ``gray`` is
-        the full frame's grey image (for the tone curve).
+        ``gray`` is the frame's grey image (for the tone curve), converted once.
         """
         if self._subtractor is None:
             # No shadow test: it takes dark vehicles on a light road for shadows.
@@ -488,11 +454,6 @@ class MotionEvidence:
             self._bg_frames = 0
         self._bg_frames += 1
         curve = self._tone_curve(gray)
-        height, width = gray.shape
-        factor = background_factor(width)
-        if factor > 1:
-            image = cv2.resize(image, (width // factor, height // factor),
-                               interpolation=cv2.INTER_AREA)
         if curve is not None:
             image = cv2.LUT(image, curve)
         if not self.selective or self._bg_frames == 1:
@@ -503,17 +464,14 @@ class MotionEvidence:
             self._learn_background(image)
         if self._bg_frames <= _GLOBAL_WARMUP:
             # A new model calls most of the frame foreground: nothing yet.
-            return np.zeros((height, width), np.uint8)
+            return np.zeros_like(foreground)
         if cv2.countNonZero(foreground) > _GLOBAL_CHANGE * foreground.size:
             # Most of the view changed at once (exposure stepped in a way the
             # gain does not describe, a light switched): no vehicle covers half
             # the frame; the model no longer describes the scene, learn anew.
             self.global_resets += 1
             self._subtractor = None
-            return np.zeros((height, width), np.uint8)
-        if factor > 1:
-            foreground = cv2.resize(foreground, (width, height),
-                                    interpolation=cv2.INTER_NEAREST)
+            return np.zeros_like(foreground)
         return foreground
 
     def _learn_background(self, image: np.ndarray) -> None:
@@ -525,20 +483,13 @@ class MotionEvidence:
         still scene there instead of the vehicle, so a slow vehicle, or a
         lane whose vehicles all look alike, never becomes background.
         Elsewhere it learns the frame. The learning
-        rate follows MOG2's own schedule, ``1 / min(2 n, history)``. ``image``
-        is the frame the model sees (downscaled by :func:`background_factor`);
-        the last objects are brought to its size by block area, a block with
-        any object pixel counting as moving.
+        rate follows MOG2's own schedule, ``1 / min(2 n, history)``.
         """
         rate = 1.0 / min(2 * self._bg_frames, self.background_history)
         still = None
-        objects = self._last_objects
-        if objects is not None and objects.shape[1] // background_factor(objects.shape[1]) \
-                == image.shape[1]:
-            if objects.shape[1] != image.shape[1]:
-                objects = cv2.compare(cv2.resize(objects, (image.shape[1], image.shape[0]),
-                                                 interpolation=cv2.INTER_AREA), 0, cv2.CMP_GT)
-            moving = cv2.dilate(objects, structuring_element(max(5, image.shape[1] // 32) | 1))
+        if self._last_objects is not None and self._last_objects.shape == image.shape[:2]:
+            moving = cv2.dilate(self._last_objects,
+                                structuring_element(max(5, image.shape[1] // 32) | 1))
             still = cv2.bitwise_not(moving)
         if still is None or self._still_mean.shape != image.shape:
             self._still_mean = image.astype(np.float32)

@@ -672,10 +672,8 @@ class Tracker:
 
         """
         # Lost tracks waiting for a continuation are ended too: none can come.
-        ended = self._lost + [trk for trk in self._tracks if trk.confirmed]
-        for trk in ended:
-            self._trim_coast(trk)
-        self._finished.extend(trk.history for trk in ended)
+        for trk in self._lost + [trk for trk in self._tracks if trk.confirmed]:
+            self._retire(trk)
         self._tracks, self._lost = [], []
         return self.pop_finished()
 
@@ -708,8 +706,7 @@ class Tracker:
         waiting = [trk for trk in self._lost if stamp - trk.history.t[-1] <= self.stitch_s]
         for trk in self._lost:
             if trk not in waiting:
-                self._trim_coast(trk)
-                self._finished.append(trk.history)
+                self._retire(trk)
         self._lost = waiting
         blobs, coast_only, consumed = self._split_merge(blobs)
         u, v = measure_points(blobs, self.measure_point)
@@ -738,8 +735,8 @@ class Tracker:
                                  track_height)[0]
             trk.update(z, np.array([u[bi], v[bi]]), box, stamp, cov)
             # A continuation of a lost vehicle needs no travel of its own (step 6).
-            if (not trk.confirmed and self._ready(trk, z, travel=False)
-                    and not self._stitch(trk) and self._ready(trk, z)):
+            if (not trk.confirmed and self._eligible(trk)
+                    and not self._stitch(trk) and self._travelled(trk, z)):
                 trk.history.track_id = self._next_id
                 self._next_id += 1
             area = float(box[2] * box[3])
@@ -777,7 +774,7 @@ class Tracker:
                          meas_cov[bi], (10.0 * self.gate_of(foot[bi])) ** 2)
             trk.add_footprint(foot[bi], bool(blobs['clipped'][bi]))
             trk.born_clipped = bool(blobs['clipped'][bi])
-            if self._ready(trk, trk.birth_z):
+            if self._eligible(trk) and self._travelled(trk, trk.birth_z):
                 trk.history.track_id = self._next_id
                 self._next_id += 1
             self._record(trk, frame_index, stamp, np.array([x[bi], y[bi]]),
@@ -796,47 +793,60 @@ class Tracker:
         trk.record(frame, stamp, z, measured, method=self.live_method,
                    meas_var=sigma ** 2, accel=accel, stable_sigma=self.stable_sigma)
 
-    def _ready(self, trk: _Track, z: np.ndarray, travel: bool = True) -> bool:
+    def _eligible(self, trk: _Track) -> bool:
         """
-        Tell whether a tentative track may get its id (step 4).
+        Tell whether a track had ``min_hits`` frames and (``confirm_whole``) a whole blob.
 
         Parameters
         ----------
         trk : _Track
             The tentative track, updated with this frame's blob.
-        z : numpy.ndarray
-            This frame's measured road position.
-        travel : bool
-            Whether the travel counts (not for a continuation, step 6).
 
         Returns
         -------
         bool
-            True after ``min_hits`` frames, a whole blob (``confirm_whole``)
-            and a travel ``|z - z_0| >= confirm_travel * footprint``.
+            True when it may get an id, or continue a lost one (step 4).
 
         """
-        if trk.hits < self.min_hits or (self.confirm_whole and not trk.whole_footprints):
-            return False
-        if not travel or self.confirm_travel <= 0.0:
+        return trk.hits >= self.min_hits and (not self.confirm_whole or trk.whole_footprints)
+
+    def _travelled(self, trk: _Track, z: np.ndarray) -> bool:
+        """
+        Tell whether a track moved ``|z - z_0| >= confirm_travel * footprint`` (step 4).
+
+        Parameters
+        ----------
+        trk : _Track
+            The tentative track.
+        z : numpy.ndarray
+            This frame's measured road position.
+
+        Returns
+        -------
+        bool
+            Always True with ``confirm_travel`` 0.
+
+        """
+        if self.confirm_travel <= 0.0:
             return True
         footprint = trk.footprint if trk.footprints else float('nan')
-        travel = math.hypot(z[0] - trk.birth_z[0], z[1] - trk.birth_z[1])
-        return math.isfinite(footprint) and travel >= self.confirm_travel * footprint
+        moved = math.hypot(z[0] - trk.birth_z[0], z[1] - trk.birth_z[1])
+        return math.isfinite(footprint) and moved >= self.confirm_travel * footprint
 
-    @staticmethod
-    def _trim_coast(trk: _Track) -> None:
+    def _retire(self, trk: _Track) -> None:
         """
-        Drop the frames a dead track only coasted through after it was last seen.
+        Report a dead track: its history, less the frames it only coasted through.
 
-        They are the filter's prediction alone: the vehicle had left, or the
-        blob was never one. A track hidden in a merged blob is seen.
+        The frames after it was last seen are the filter's prediction alone
+        (the vehicle had left, or the blob was never one); a track hidden in a
+        merged blob is seen.
         """
         hist = trk.history
         keep = len(hist)
         while keep > 1 and hist.t[keep - 1] > trk.seen_stamp:
             keep -= 1
         hist.truncate(keep)
+        self._finished.append(hist)
 
     def _end(self, trk: _Track) -> None:
         if not trk.confirmed:
@@ -844,8 +854,7 @@ class Tracker:
         if self.stitch_s > 0.0:
             self._lost.append(trk)
         else:
-            self._trim_coast(trk)
-            self._finished.append(trk.history)
+            self._retire(trk)
 
     def _stitch(self, trk: _Track) -> bool:
         """
