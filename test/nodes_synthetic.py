@@ -15,7 +15,7 @@ import numpy as np
 WIDTH, HEIGHT, FPS, FRAMES = 160, 120, 25.0, 40
 #: The dissertation's method (config/vspeed_seed.yaml): the boxes are in view,
 #: textured like the road, from the first of only 40 frames, which the default
-#: motion evidence's background model takes for the road (a finding, README
+#: motion evidence's background model takes for the road (a finding, docs/accuracy.md
 #: "Real footage"); these tests are of the nodes' plumbing and exact speeds.
 SEED = {'segmentation.mode': 'seed', 'tracking.confirm_whole': False,
         'tracking.confirm_travel': 0.0}

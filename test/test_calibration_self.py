@@ -261,7 +261,7 @@ def test_calibrate_road_plane_only_option(tmp_path, capsys):
 # One toy car at 18.90 cm/s (Table 1, run 1), 160x120 at 15 fps; its centroid
 # is at half the toy's 0.065 m height. The dissertation's scene runs its method
 # (config/vspeed_seed.yaml; the motion evidence reads this slow toy of a short
-# clip 9 % slow, a finding in the README).
+# clip 9 % slow, a finding in docs/accuracy.md).
 RUN = 'replica_single_1'
 TOY_PARAMS = ('/**:\n  ros__parameters:\n    segmentation: {mode: seed}\n'
               '    tracking: {point_height_m: 0.0325, confirm_whole: false, '

@@ -23,7 +23,7 @@ FPS = 15.0
 # dissertation's scene runs its method (config/vspeed_seed.yaml): the default
 # motion evidence reads this slow toy of a 127-frame clip 9 % slow (the
 # background model's fast first-seconds learning takes its rear in; a finding,
-# README "Real footage").
+# docs/accuracy.md "Real footage").
 PARAMS = ('/**:\n  ros__parameters:\n    segmentation: {mode: seed}\n'
           '    tracking: {point_height_m: 0.0325, confirm_whole: false, confirm_travel: 0.0}\n')
 

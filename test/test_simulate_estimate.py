@@ -20,7 +20,7 @@ def estimated(tmp_path_factory: pytest.TempPathFactory) -> dict:
     report = out / 'report.json'
     # The tracker's gate and noises follow the toy's own footprint; its
     # centroid height too with point_height_m 0 (the default, 0.7 m, is a
-    # car's: a finding of the scale-free defaults, see the README).
+    # car's: a finding of the scale-free defaults, see docs/nodes.md).
     params = out / 'toy.yaml'
     # The dissertation's scene, its method (config/vspeed_seed.yaml; the default
     # motion evidence reads the slow toys about 3 % slow, see bench/accuracy.py).
