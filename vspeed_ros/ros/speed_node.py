@@ -29,10 +29,9 @@ from visualization_msgs.msg import MarkerArray
 from vspeed_ros.core.calibration import load_calibration
 from vspeed_ros.core.frame_pipeline import TrackingStep
 from vspeed_ros.core.measure_point import road_plane_fallback
-from vspeed_ros.core.output_files import check_writable
 from vspeed_ros.core.params import ParamSpec
-from vspeed_ros.core.report import build_report, vehicles_csv_text, write_report_json, \
-    write_vehicles_csv
+from vspeed_ros.core.report import build_report
+from vspeed_ros.core.report_rotation import RotatingReport
 from vspeed_ros.core.tables import BLOB_DTYPE
 from vspeed_ros.core.tracking import TrackHistory
 from vspeed_ros.ros.codec import CAMERA_ENCODINGS, cloud_to_table, numpy_to_image, \
@@ -116,31 +115,18 @@ class SpeedNode(Node):
                 self.calibration = load_calibration(local['calibration_path'])
             except ValueError as err:
                 raise ValueError(f'parameter calibration_path: {err}') from err
-        # Vehicles of the current report part (at most report.max_vehicles), and counts.
-        self.vehicles_done: list[dict[str, Any]] = []
-        self.vehicles_total = 0
-        self.parts_written = 0
-        self._csv_rows = 0  # rows of vehicles_done already in the CSV
-        self._csv_started = False
         self.frames = 0
         self._last_index = -1
         self._first_stamp: float | None = None
         self._last_stamp: float | None = None
         self._stamp_drops: dict[str, int] = {}
-        self._report_path = Path(local['report.path']) if local['report.path'] else None
-        if self._report_path is not None:
-            # A report that could not be written is refused now, not at the first vehicle.
-            check_writable(self._report_path, what='parameter report.path')
-        if self._report_path is not None and not local['report.overwrite']:
-            # Never replace a file this node did not create, unless told to.
-            # Rotated parts of an earlier run (report-0001.json, ...) count too.
-            parts = sorted(self._report_path.parent.glob(
-                f'{self._report_path.stem}-[0-9][0-9][0-9][0-9]{self._report_path.suffix}'))
-            csv = [self._report_path.with_suffix('.csv')] if local['report.csv'] else []
-            for path in [self._report_path, *csv, *parts]:
-                if path.exists():
-                    raise ValueError(f'parameter report.path: {path} exists (set '
-                                     f'report.overwrite:=true to replace it)')
+        # The report files: refused now if they cannot be written or would replace a
+        # file this node did not create; rotated every report.max_vehicles vehicles.
+        self.reports = RotatingReport(
+            local['report.path'] or None, local['report.max_vehicles'], self._build_report,
+            csv=local['report.csv'], overwrite=local['report.overwrite'],
+            what='parameter report.path', overwrite_hint='report.overwrite:=true',
+            on_error=lambda message: self.get_logger().error(message))
         self.step: TrackingStep | None = None
         self.parameters = CoreParameters(self, CORE_SPECS, self._configure)
         qos = qos_from_values(local)
@@ -222,22 +208,75 @@ class SpeedNode(Node):
             return lines
         for history in finished:
             entry = self.step.vehicle_entry(history)
-            self.vehicles_done.append(entry)
-            self.vehicles_total += 1
+            self.reports.add(entry)
             lines.append(vehicle_line(entry, self.step.units))
-            if len(self.vehicles_done) >= self.local['report.max_vehicles']:
-                self._rotate()
-        if self.vehicles_done:  # (a rotation has just written an empty part)
-            self.write_report()
+        if self.reports.vehicles:  # (a rotation has just written an empty part)
+            self.reports.write()
         if self.context.ok():
             for line in lines:
                 self.get_logger().info(line)
             return []
         return lines
 
+    @property
+    def vehicles_done(self) -> list[dict[str, Any]]:
+        """
+        Return the vehicles of the current report part.
+
+        Returns
+        -------
+        list of dict
+            At most ``report.max_vehicles`` report entries.
+
+        """
+        return self.reports.vehicles
+
+    @property
+    def vehicles_total(self) -> int:
+        """
+        Return the number of vehicles reported since the start.
+
+        Returns
+        -------
+        int
+            Over every report part.
+
+        """
+        return self.reports.total
+
+    @property
+    def parts_written(self) -> int:
+        """
+        Return the number of report parts closed (``report-0001.json``...).
+
+        Returns
+        -------
+        int
+            Rotations so far.
+
+        """
+        return self.reports.parts_written
+
     def report(self) -> dict[str, Any]:
         """
-        Return the report of every vehicle finished so far.
+        Return the report of the vehicles of the current part.
+
+        Returns
+        -------
+        dict
+            The DESIGN.md report (see :func:`vspeed_ros.core.report.build_report`).
+
+        """
+        return self.reports.report()
+
+    def _build_report(self, vehicles: list[dict[str, Any]]) -> dict[str, Any]:
+        """
+        Return the report of some vehicles, with this run's source, frames and stamps.
+
+        Parameters
+        ----------
+        vehicles : list of dict
+            Report entries (a report part).
 
         Returns
         -------
@@ -258,7 +297,7 @@ class SpeedNode(Node):
                                else self.calibration.reprojection_error_px)}
         stamps = None if self.step is None else vars(self.step.timebase.counts)
         return build_report(self.source, fps, self._last_index + 1, calibration,
-                            self.vehicles_done, units=self.step.units, stamps=stamps)
+                            vehicles, units=self.step.units, stamps=stamps)
 
     def part_path(self, number: int) -> Path:
         """
@@ -275,66 +314,11 @@ class SpeedNode(Node):
             ``report-0001.json`` beside ``report.path`` (``report.json``).
 
         """
-        path = self._report_path
-        return path.with_name(f'{path.stem}-{number:04d}{path.suffix}')
-
-    def _rotate(self) -> None:
-        """
-        Close the current report part: write it as the next numbered file, start a new one.
-
-        The part is a complete DESIGN.md report of its vehicles (frames and
-        stamps counted from the start); its CSV rows are already appended.
-        """
-        self.parts_written += 1
-        if self._report_path is not None:
-            report = self.report()
-            try:
-                self.write_report()
-                write_report_json(self.part_path(self.parts_written), report, overwrite=True)
-            except OSError as err:
-                self.get_logger().error(
-                    f'report {self.part_path(self.parts_written)}: cannot write ({err})')
-        self.vehicles_done = []
-        self._csv_rows = 0
-        if self._report_path is not None:
-            self.write_report()
+        return self.reports.part_path(number)
 
     def write_report(self) -> None:
         """Rewrite the JSON report of the current part and append new rows to the CSV."""
-        if self._report_path is None:
-            return
-        report = self.report()
-        try:
-            write_report_json(self._report_path, report, overwrite=True)
-            if self.local['report.csv']:
-                self._append_csv(report)
-        except OSError as err:
-            self.get_logger().error(f'report {self._report_path}: cannot write ({err})')
-
-    def _append_csv(self, report: dict[str, Any]) -> None:
-        """
-        Write the CSV on first use, then append only the rows not yet in it.
-
-        Parameters
-        ----------
-        report : dict
-            The current part's report.
-
-        """
-        path = self._report_path.with_suffix('.csv')
-        if not self._csv_started:
-            write_vehicles_csv(path, report, overwrite=True)
-            self._csv_started = True
-            self._csv_rows = len(report['vehicles'])
-            return
-        new = report['vehicles'][self._csv_rows:]
-        if not new:
-            return
-        # Rows only: the header line is in the file already.
-        text = vehicles_csv_text({'vehicles': new}, header=False)
-        with open(path, 'a', encoding='utf-8') as stream:
-            stream.write(text)
-        self._csv_rows += len(new)
+        self.reports.write()
 
     def destroy_node(self) -> None:
         """
