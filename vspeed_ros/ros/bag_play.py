@@ -26,7 +26,7 @@ from rosgraph_msgs.msg import Clock
 
 from vspeed_ros.core.process_setup import setup_frame_process
 from vspeed_ros.ros.bag_io import BagError, BagReader, deserialize, typestore
-from vspeed_ros.ros.node_common import non_ros_args
+from vspeed_ros.ros.node_main import non_ros_args
 
 #: QoS of played topics unless ``--qos`` says otherwise: reliable, keep last.
 DEFAULT_DEPTH = 100

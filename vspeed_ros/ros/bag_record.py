@@ -24,7 +24,7 @@ from rclpy.signals import SignalHandlerOptions
 from vspeed_ros.core.output_files import check_writable
 from vspeed_ros.ros.bag_io import BagError, BagWriter, STORAGES
 from vspeed_ros.ros.bag_play import absolute, message_class, parse_qos, QosSpec
-from vspeed_ros.ros.node_common import shutdown_executor
+from vspeed_ros.ros.node_main import shutdown_executor
 
 
 def parse_topic(text: str) -> tuple[str, str | None]:

@@ -27,10 +27,13 @@ from sensor_msgs.msg import Image, PointCloud2
 from vspeed_ros.core.frame_pipeline import BlobStep
 from vspeed_ros.core.params import ParamSpec
 from vspeed_ros.ros.codec import CAMERA_ENCODINGS, numpy_to_image, table_to_cloud, to_uint8
-from vspeed_ros.ros.node_common import CHAIN_SPECS, core_specs, CoreParameters, \
-    declare_specs, decode_image, Diagnostics, DIAGNOSTICS_SPECS, Fanout, INPUT_SPECS, \
-    qos_from_values, QOS_SPECS, run_nodes, stamp_key, subscribe_after_output, \
-    subscription_events, table_qos
+from vspeed_ros.ros.node_diagnostics import Diagnostics
+from vspeed_ros.ros.node_links import decode_image, Fanout, stamp_key, subscribe_after_output
+from vspeed_ros.ros.node_main import node_main
+from vspeed_ros.ros.node_params import CoreParameters, declare_specs
+from vspeed_ros.ros.node_qos import qos_from_values, subscribe_input, table_qos
+from vspeed_ros.ros.node_specs import CHAIN_SPECS, core_specs, DIAGNOSTICS_SPECS, INPUT_SPECS, \
+    QOS_SPECS
 
 BLOB_NODE_SPECS = (
     ParamSpec('image_buffer', 30,
@@ -87,9 +90,8 @@ class BlobNode(Node):
         if subscribe:
             subscribe_after_output(
                 self, self.blobs_out.publisher, local['wait_for_subscribers.output'],
-                lambda: self.create_subscription(Image, 'flow', self.on_flow, qos,
-                                                 event_callbacks=subscription_events(
-                                                     self, 'flow', self.diagnostics.drops)))
+                lambda: subscribe_input(self, Image, 'flow', self.on_flow, qos,
+                                        self.diagnostics.drops))
 
     @property
     def wants_images(self) -> bool:
@@ -164,9 +166,8 @@ class BlobNode(Node):
         if not self.wants_images:
             self._images.clear()
         if self._subscribe and self._image_sub is None:
-            self._image_sub = self.create_subscription(
-                Image, 'image_raw', self.on_image, self._qos,
-                event_callbacks=subscription_events(self, 'image_raw', self.diagnostics.drops))
+            self._image_sub = subscribe_input(self, Image, 'image_raw', self.on_image, self._qos,
+                                              self.diagnostics.drops)
 
     def on_flow(self, msg: Image) -> None:
         """
@@ -210,22 +211,8 @@ class BlobNode(Node):
         self.diagnostics.frame_done(header.stamp)
 
 
-def main(args: list[str] | None = None) -> int:
-    """
-    Run blob_node until Ctrl-C.
-
-    Parameters
-    ----------
-    args : list of str, optional
-        Command line (default ``sys.argv``).
-
-    Returns
-    -------
-    int
-        Exit status: 0, or 1 for a bad parameter.
-
-    """
-    return run_nodes(lambda: [BlobNode()], args, 'blob_node', DESCRIPTION, ALL_SPECS)
+#: The program: run blob_node until Ctrl-C (exit status 0, or 1 for a bad parameter or file).
+main = node_main(BlobNode, 'blob_node', DESCRIPTION, ALL_SPECS)
 
 
 if __name__ == '__main__':

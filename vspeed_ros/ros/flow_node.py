@@ -22,9 +22,13 @@ from vspeed_ros.core.flow import flow_to_bgr, magnitude_squared
 from vspeed_ros.core.frame_pipeline import FlowStep
 from vspeed_ros.core.params import ParamSpec
 from vspeed_ros.ros.codec import CAMERA_ENCODINGS, numpy_to_image
-from vspeed_ros.ros.node_common import CHAIN_SPECS, core_specs, CoreParameters, \
-    declare_specs, decode_image, Diagnostics, DIAGNOSTICS_SPECS, Fanout, INPUT_SPECS, \
-    qos_from_values, QOS_SPECS, run_nodes, subscribe_after_output, subscription_events
+from vspeed_ros.ros.node_diagnostics import Diagnostics
+from vspeed_ros.ros.node_links import decode_image, Fanout, subscribe_after_output
+from vspeed_ros.ros.node_main import node_main
+from vspeed_ros.ros.node_params import CoreParameters, declare_specs
+from vspeed_ros.ros.node_qos import qos_from_values, subscribe_input
+from vspeed_ros.ros.node_specs import CHAIN_SPECS, core_specs, DIAGNOSTICS_SPECS, INPUT_SPECS, \
+    QOS_SPECS
 
 #: flow_node's own parameters.
 FLOW_NODE_SPECS: tuple[ParamSpec, ...] = (
@@ -79,10 +83,8 @@ class FlowNode(Node):
         if subscribe:
             subscribe_after_output(
                 self, self.flow_out.publisher, local['wait_for_subscribers.output'],
-                lambda: self.create_subscription(Image, 'image_raw', self.on_image, qos,
-                                                 event_callbacks=subscription_events(
-                                                     self, 'image_raw',
-                                                     self.diagnostics.drops)))
+                lambda: subscribe_input(self, Image, 'image_raw', self.on_image, qos,
+                                        self.diagnostics.drops))
 
     def _configure(self, values: dict[str, Any]) -> None:
         """
@@ -144,22 +146,8 @@ class FlowNode(Node):
         self.diagnostics.frame_done(header.stamp)
 
 
-def main(args: list[str] | None = None) -> int:
-    """
-    Run flow_node until Ctrl-C.
-
-    Parameters
-    ----------
-    args : list of str, optional
-        Command line (default ``sys.argv``).
-
-    Returns
-    -------
-    int
-        Exit status: 0, or 1 for a bad parameter.
-
-    """
-    return run_nodes(lambda: [FlowNode()], args, 'flow_node', DESCRIPTION, ALL_SPECS)
+#: The program: run flow_node until Ctrl-C (exit status 0, or 1 for a bad parameter or file).
+main = node_main(FlowNode, 'flow_node', DESCRIPTION, ALL_SPECS)
 
 
 if __name__ == '__main__':

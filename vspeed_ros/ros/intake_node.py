@@ -48,8 +48,10 @@ from vspeed_ros.core.sources import FrameSource, open_source, prepare_image, Sou
 from vspeed_ros.ros.codec import camera_info_from_calibration, \
     compressed_to_numpy, DEFAULT_MAX_PIXELS, image_to_numpy, ImageDecodeError, \
     numpy_to_image, to_bgr
-from vspeed_ros.ros.node_common import declare_specs, DIAGNOSTICS_SPECS, format_parameters, \
-    non_ros_args, qos_from_values, QOS_SPECS, table_qos
+from vspeed_ros.ros.node_main import non_ros_args
+from vspeed_ros.ros.node_params import declare_specs, format_parameters
+from vspeed_ros.ros.node_qos import qos_from_values, table_qos
+from vspeed_ros.ros.node_specs import DIAGNOSTICS_SPECS, QOS_SPECS
 
 #: Choices of ``wait_for_subscribers.mode``.
 WAIT_MODES = ('auto', 'always', 'never')

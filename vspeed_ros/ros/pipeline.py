@@ -26,7 +26,9 @@ from vspeed_ros.ros.blob_node import BLOB_NODE_SPECS, BlobNode
 from vspeed_ros.ros.codec import CAMERA_ENCODINGS, to_bgr, to_uint8
 from vspeed_ros.ros.flow_node import FLOW_NODE_SPECS, FlowNode
 from vspeed_ros.ros.intake_node import INTAKE_SPECS, IntakeNode
-from vspeed_ros.ros.node_common import decode_image, DIAGNOSTICS_SPECS, QOS_SPECS, run_nodes
+from vspeed_ros.ros.node_links import decode_image
+from vspeed_ros.ros.node_main import run_nodes
+from vspeed_ros.ros.node_specs import DIAGNOSTICS_SPECS, QOS_SPECS
 from vspeed_ros.ros.speed_node import SPEED_NODE_SPECS, SpeedNode
 
 ALL_SPECS = PARAMS + INTAKE_SPECS + FLOW_NODE_SPECS + BLOB_NODE_SPECS + SPEED_NODE_SPECS + \

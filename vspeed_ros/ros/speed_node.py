@@ -37,9 +37,12 @@ from vspeed_ros.core.tracking import TrackHistory
 from vspeed_ros.ros.codec import CAMERA_ENCODINGS, cloud_to_table, numpy_to_image, \
     stamp_to_seconds, table_to_cloud, to_bgr
 from vspeed_ros.ros.markers import VehicleMarkers
-from vspeed_ros.ros.node_common import core_specs, CoreParameters, declare_specs, \
-    decode_image, Diagnostics, DIAGNOSTICS_SPECS, Fanout, INPUT_SPECS, qos_from_values, \
-    QOS_SPECS, run_nodes, stamp_key, subscription_events, table_qos
+from vspeed_ros.ros.node_diagnostics import Diagnostics
+from vspeed_ros.ros.node_links import decode_image, Fanout, stamp_key
+from vspeed_ros.ros.node_main import node_main
+from vspeed_ros.ros.node_params import CoreParameters, declare_specs
+from vspeed_ros.ros.node_qos import qos_from_values, subscribe_input, table_qos
+from vspeed_ros.ros.node_specs import core_specs, DIAGNOSTICS_SPECS, INPUT_SPECS, QOS_SPECS
 
 #: speed_node's own parameters (all fixed at start).
 SPEED_NODE_SPECS: tuple[ParamSpec, ...] = (
@@ -146,11 +149,8 @@ class SpeedNode(Node):
         if subscribe:
             # Images first: an executor serves ready subscriptions in creation order.
             drops = self.diagnostics.drops
-            self.create_subscription(Image, 'image_raw', self.on_image, qos,
-                                     event_callbacks=subscription_events(self, 'image_raw',
-                                                                         drops))
-            self.create_subscription(PointCloud2, 'blobs', self.on_blobs, tables,
-                                     event_callbacks=subscription_events(self, 'blobs', drops))
+            subscribe_input(self, Image, 'image_raw', self.on_image, qos, drops)
+            subscribe_input(self, PointCloud2, 'blobs', self.on_blobs, tables, drops)
 
     # -- parameters and report ------------------------------------------------------
 
@@ -509,22 +509,8 @@ def vehicle_line(entry: dict[str, Any], units: str) -> str:
             f'{entry["first_frame"]}-{entry["last_frame"]}')
 
 
-def main(args: list[str] | None = None) -> int:
-    """
-    Run speed_node until Ctrl-C; the report is complete on exit.
-
-    Parameters
-    ----------
-    args : list of str, optional
-        Command line (default ``sys.argv``).
-
-    Returns
-    -------
-    int
-        Exit status: 0, or 1 for a bad parameter or calibration file.
-
-    """
-    return run_nodes(lambda: [SpeedNode()], args, 'speed_node', DESCRIPTION, ALL_SPECS)
+#: The program: run speed_node until Ctrl-C (exit status 0, or 1 for a bad parameter or file).
+main = node_main(SpeedNode, 'speed_node', DESCRIPTION, ALL_SPECS)
 
 
 if __name__ == '__main__':
