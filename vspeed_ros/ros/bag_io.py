@@ -43,6 +43,24 @@ _DESERIALIZE_ERRORS = (SerdeError, struct.error, IndexError, ValueError, Unicode
                        AssertionError, KeyError, TypeError, OverflowError, MemoryError)
 
 
+def absolute(topic: str) -> str:
+    """
+    Return a topic name with a leading slash.
+
+    Parameters
+    ----------
+    topic : str
+        ``image_raw`` or ``/image_raw``.
+
+    Returns
+    -------
+    str
+        ``/image_raw``.
+
+    """
+    return '/' + topic.lstrip('/')
+
+
 class BagError(ValueError):
     """A bag that cannot be read or written; the message is one line naming it."""
 
@@ -262,7 +280,7 @@ class BagReader(_ClosedOnExit):
 
         """
         names = self.topics
-        for candidate in (topic, '/' + topic.lstrip('/')):
+        for candidate in (topic, absolute(topic)):
             if candidate in names:
                 return candidate
         raise BagError(f'bag {self.path}: no topic {topic!r} (topics: '

@@ -25,7 +25,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosgraph_msgs.msg import Clock
 
 from vspeed_ros.core.process_setup import setup_frame_process
-from vspeed_ros.ros.bag_io import BagError, BagReader, deserialize, typestore
+from vspeed_ros.ros.bag_io import absolute, BagError, BagReader, deserialize, typestore
 from vspeed_ros.ros.node_main import non_ros_args
 
 #: QoS of played topics unless ``--qos`` says otherwise: reliable, keep last.
@@ -94,24 +94,6 @@ def parse_qos(text: str) -> tuple[str, QosSpec]:
         else:
             raise ValueError(f'--qos {text!r}: unknown item {item!r}')
     return absolute(topic), QosSpec(reliable, depth, transient)
-
-
-def absolute(topic: str) -> str:
-    """
-    Return a topic name with a leading slash.
-
-    Parameters
-    ----------
-    topic : str
-        ``image_raw`` or ``/image_raw``.
-
-    Returns
-    -------
-    str
-        ``/image_raw``.
-
-    """
-    return '/' + topic.lstrip('/')
 
 
 def parse_remap(text: str) -> tuple[str, str]:

@@ -22,8 +22,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 
 from vspeed_ros.core.output_files import check_writable
-from vspeed_ros.ros.bag_io import BagError, BagWriter, STORAGES
-from vspeed_ros.ros.bag_play import absolute, message_class, parse_qos, QosSpec
+from vspeed_ros.ros.bag_io import absolute, BagError, BagWriter, STORAGES
+from vspeed_ros.ros.bag_play import message_class, parse_qos, QosSpec
 from vspeed_ros.ros.node_main import shutdown_executor
 
 
