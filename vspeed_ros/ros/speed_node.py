@@ -16,7 +16,6 @@ track is ended and written too.
 
 from collections import OrderedDict
 import math
-from pathlib import Path
 import sys
 from typing import Any
 
@@ -220,41 +219,17 @@ class SpeedNode(Node):
 
     @property
     def vehicles_done(self) -> list[dict[str, Any]]:
-        """
-        Return the vehicles of the current report part.
-
-        Returns
-        -------
-        list of dict
-            At most ``report.max_vehicles`` report entries.
-
-        """
+        """Vehicles of the current report part (at most ``report.max_vehicles``)."""
         return self.reports.vehicles
 
     @property
     def vehicles_total(self) -> int:
-        """
-        Return the number of vehicles reported since the start.
-
-        Returns
-        -------
-        int
-            Over every report part.
-
-        """
+        """Vehicles reported since the start, over every report part."""
         return self.reports.total
 
     @property
     def parts_written(self) -> int:
-        """
-        Return the number of report parts closed (``report-0001.json``...).
-
-        Returns
-        -------
-        int
-            Rotations so far.
-
-        """
+        """Report parts closed so far (``report-0001.json``...)."""
         return self.reports.parts_written
 
     def report(self) -> dict[str, Any]:
@@ -298,23 +273,6 @@ class SpeedNode(Node):
         stamps = None if self.step is None else vars(self.step.timebase.counts)
         return build_report(self.source, fps, self._last_index + 1, calibration,
                             vehicles, units=self.step.units, stamps=stamps)
-
-    def part_path(self, number: int) -> Path:
-        """
-        Return the path of a rotated report part.
-
-        Parameters
-        ----------
-        number : int
-            Part number, from 1.
-
-        Returns
-        -------
-        pathlib.Path
-            ``report-0001.json`` beside ``report.path`` (``report.json``).
-
-        """
-        return self.reports.part_path(number)
 
     def write_report(self) -> None:
         """Rewrite the JSON report of the current part and append new rows to the CSV."""
