@@ -24,8 +24,8 @@ from pathlib import Path
 import sys
 import time
 
-from vspeed_ros.cli.demo_input import DemoError, EXIT_ERROR, EXIT_INTERRUPTED, make_bag, \
-    prepare_input
+from vspeed_ros.cli.common import EXIT_INTERRUPTED, run_reporting_errors
+from vspeed_ros.cli.demo_input import DemoError, EXIT_ERROR, make_bag, prepare_input
 from vspeed_ros.cli.demo_lines import progress, VehicleFeed
 from vspeed_ros.cli.demo_nodes import dds_environment, NODES, Processes, program, replay, \
     REPLAY_TOPIC, wait_connected, Watcher, write_node_parameters
@@ -174,14 +174,9 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_ERROR
     dds_environment(os.environ)
     try:
-        return run_demo(args)
-    except DemoError as err:
-        print(f'demo: {err}', file=sys.stderr)
-        return EXIT_ERROR
-    except OSError as err:
-        # An output folder or file that cannot be written (the message names it).
-        print(f'demo: {err}', file=sys.stderr)
-        return EXIT_ERROR
+        # OSError: an output folder or file that cannot be written (the message names it).
+        return run_reporting_errors('demo', lambda: run_demo(args), (DemoError, OSError),
+                                    EXIT_ERROR, label='')
     except KeyboardInterrupt:
         report = args.out / 'report.json'
         print('demo: interrupted' + (f'; the report of what was tracked: {report}'

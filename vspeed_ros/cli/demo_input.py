@@ -25,8 +25,8 @@ class DemoError(Exception):
     """A problem with an input or a process; the message is one line naming it."""
 
 
-# Exit statuses.
-EXIT_OK, EXIT_ERROR, EXIT_INTERRUPTED = 0, 1, 130
+# Exit statuses (an interrupted run: cli.common.EXIT_INTERRUPTED).
+EXIT_OK, EXIT_ERROR = 0, 1
 
 
 @dataclass

@@ -20,7 +20,8 @@ from vspeed_ros.cli.common import run_reporting_errors
 from vspeed_ros.core.decoder import BACKENDS
 from vspeed_ros.core.output_files import check_writable
 from vspeed_ros.core.sources import open_source, prepare_image, SourceError, VIDEO_SUFFIXES
-from vspeed_ros.ros.bag_io import BagError, BagWriter, camera_info_cdr, image_cdr, STORAGES
+from vspeed_ros.ros.bag_io import absolute, BagError, BagWriter, camera_info_cdr, image_cdr, \
+    STORAGES
 from vspeed_ros.ros.codec import camera_info_fields
 
 #: Calibration files looked for in a directory input, in this order.
@@ -147,8 +148,8 @@ def convert(options: argparse.Namespace) -> dict[str, int]:
         raise ValueError(f'--start-time must be >= 0, got {options.start_time}')
     source = open_source(source_path, start_frame=options.start_frame,
                          end_frame=options.end_frame, fps=options.fps, decoder=options.decoder)
-    topic = '/' + options.topic.lstrip('/')
-    info_topic = '/' + options.info_topic.lstrip('/')
+    topic = absolute(options.topic)
+    info_topic = absolute(options.info_topic)
     encoding = 'mono8' if options.grayscale else 'bgr8'
     with BagWriter(options.output, options.storage) as writer:
         writer.add_topic(topic, 'sensor_msgs/msg/Image')
