@@ -52,6 +52,8 @@ TABLE2_CMPS = ((5.625, 38.50), (9.4158, 41.81), (11.705, 28.70), (10.896, 33.94)
 # The toy track: the car's centre enters at -x_in, leaves at +x_in (metres).
 _TRACK_ENTRY_X = 0.75
 _TRACK_GAP_S = 1.0
+#: km/h to m/s.
+_KMH = 1.0 / 3.6
 
 
 def _enter(vid: int, speed_mps: float, direction: str, t_enter: float, x_entry: float,
@@ -117,6 +119,58 @@ def _replica_base(name: str, lanes_backward: int, frames: int) -> dict:
     }
 
 
+def _selected_runs(table: tuple, run: int | None) -> list[tuple[int, object]]:
+    """
+    Pick the runs of a dissertation table a replica plays.
+
+    Parameters
+    ----------
+    table : tuple
+        :data:`TABLE1_CMPS` or :data:`TABLE2_CMPS`.
+    run : int, optional
+        1..5 for that run alone; None for all five.
+
+    Returns
+    -------
+    list of (int, object)
+        ``(index, row)`` pairs, the index counting from 0 in the table.
+
+    """
+    if run is None:
+        return list(enumerate(table))
+    return [(run - 1, table[run - 1])]
+
+
+def _replica_scene(kind: str, run: int | None, lanes_backward: int, vehicles: list,
+                   t_end: float) -> dict:
+    """
+    Wrap the vehicles of a replica's runs in the replica set-up.
+
+    Parameters
+    ----------
+    kind : str
+        ``'single'`` or ``'pair'``.
+    run : int, optional
+        The run played alone, or None for all five.
+    lanes_backward : int
+        0 for the single-car track, 1 for the two-car track.
+    vehicles : list
+        Vehicle blocks.
+    t_end : float
+        Time after the last run's gap, seconds.
+
+    Returns
+    -------
+    dict
+        Scene dict.
+
+    """
+    name = f'replica_{kind}' if run is None else f'replica_{kind}_{run}'
+    scene = _replica_base(name, lanes_backward, int(round((t_end - _TRACK_GAP_S + 0.5) * 15.0)))
+    scene['vehicles'] = vehicles
+    return scene
+
+
 def replica_single(run: int | None = None) -> dict:
     """
     Table 1 replica: one toy car per run, runs in sequence (or one run).
@@ -132,18 +186,13 @@ def replica_single(run: int | None = None) -> dict:
         Scene dict.
 
     """
-    speeds = TABLE1_CMPS if run is None else (TABLE1_CMPS[run - 1],)
     vehicles, t = [], 0.0
-    for k, cmps in enumerate(speeds):
+    for index, cmps in _selected_runs(TABLE1_CMPS, run):
         v = cmps / 100.0
-        vid = k + 1 if run is None else run
-        vehicles.append(_enter(vid, v, 'forward', t, -_TRACK_ENTRY_X, kind='toy',
+        vehicles.append(_enter(index + 1, v, 'forward', t, -_TRACK_ENTRY_X, kind='toy',
                                color=[40, 40, 210]))
         t += 2.0 * _TRACK_ENTRY_X / v + _TRACK_GAP_S
-    name = 'replica_single' if run is None else f'replica_single_{run}'
-    scene = _replica_base(name, 0, int(round((t - _TRACK_GAP_S + 0.5) * 15.0)))
-    scene['vehicles'] = vehicles
-    return scene
+    return _replica_scene('single', run, 0, vehicles, t)
 
 
 def replica_pair(run: int | None = None) -> dict:
@@ -161,21 +210,57 @@ def replica_pair(run: int | None = None) -> dict:
         Scene dict.
 
     """
-    pairs = TABLE2_CMPS if run is None else (TABLE2_CMPS[run - 1],)
     vehicles, t = [], 0.0
-    for k, (slow, fast) in enumerate(pairs):
-        base = 2 * (k if run is None else run - 1)
-        vehicles.append(_enter(base + 1, slow / 100.0, 'forward', t, -_TRACK_ENTRY_X,
+    for index, (slow, fast) in _selected_runs(TABLE2_CMPS, run):
+        vehicles.append(_enter(2 * index + 1, slow / 100.0, 'forward', t, -_TRACK_ENTRY_X,
                                kind='toy', color=[40, 40, 210]))
-        vehicles.append(_enter(base + 2, fast / 100.0, 'backward', t, _TRACK_ENTRY_X,
+        vehicles.append(_enter(2 * index + 2, fast / 100.0, 'backward', t, _TRACK_ENTRY_X,
                                kind='toy', color=[200, 120, 30]))
         t += 2.0 * _TRACK_ENTRY_X / (min(slow, fast) / 100.0) + _TRACK_GAP_S
-    name = 'replica_pair' if run is None else f'replica_pair_{run}'
-    scene = _replica_base(name, 1, int(round((t - _TRACK_GAP_S + 0.5) * 15.0)))
+    scene = _replica_scene('pair', run, 1, vehicles, t)
     # A strip between the two lanes keeps each car in its half of the frame.
     scene['road']['median'] = 0.16
-    scene['vehicles'] = vehicles
     return scene
+
+
+def _road_scene(name: str, size: tuple[int, int], fps: float, frames: int, seed: int,
+                supersample: int, camera: dict, road: dict, vehicles: list,
+                **blocks: object) -> dict:
+    """
+    Assemble a road scene dict in the scene-file schema, keys in file order.
+
+    Parameters
+    ----------
+    name : str
+        Scene name.
+    size : tuple of int
+        Image width and height, pixels.
+    fps : float
+        Frame rate.
+    frames : int
+        Number of frames.
+    seed : int
+        Random seed.
+    supersample : int
+        Supersampling factor.
+    camera : dict
+        ``camera`` block.
+    road : dict
+        ``road`` block.
+    vehicles : list
+        Vehicle blocks.
+    **blocks
+        Further blocks (``sun``, ``effects``, ``sky``, ...), in file order.
+
+    Returns
+    -------
+    dict
+        Scene dict.
+
+    """
+    return {'name': name, 'width': size[0], 'height': size[1], 'fps': fps, 'frames': frames,
+            'seed': seed, 'supersample': supersample, 'camera': camera, 'road': road,
+            **blocks, 'vehicles': vehicles}
 
 
 def highway() -> dict:
@@ -189,30 +274,27 @@ def highway() -> dict:
 
     """
     f_in, b_in = -30.0, 150.0
-    kmh = 1.0 / 3.6
     vehicles = [
         # Car 2 overtakes car 1 at t = 2 s, x = 20 m, in mid view, hiding part of it.
-        _enter(1, 90 * kmh, 'forward', 0.0, f_in, lane=0),
-        _enter(2, 120 * kmh, 'forward', 0.5, f_in, lane=1),
-        _enter(3, 80 * kmh, 'forward', 3.2, f_in, lane=0, kind='truck'),
+        _enter(1, 90 * _KMH, 'forward', 0.0, f_in, lane=0),
+        _enter(2, 120 * _KMH, 'forward', 0.5, f_in, lane=1),
+        _enter(3, 80 * _KMH, 'forward', 3.2, f_in, lane=0, kind='truck'),
         # Car 4 passes the truck near the camera: the truck hides part of it.
-        _enter(4, 130 * kmh, 'forward', 3.5, f_in, lane=1),
-        _enter(5, 60 * kmh, 'forward', 7.0, f_in, lane=0, kind='van'),
-        _enter(6, 100 * kmh, 'backward', 0.0, b_in - 40.0, lane=0),
-        _enter(7, 110 * kmh, 'backward', 2.5, b_in, lane=1),
-        _enter(8, 70 * kmh, 'backward', 4.0, b_in, lane=0, kind='van'),
-        _enter(9, 125 * kmh, 'backward', 6.5, b_in, lane=1),
+        _enter(4, 130 * _KMH, 'forward', 3.5, f_in, lane=1),
+        _enter(5, 60 * _KMH, 'forward', 7.0, f_in, lane=0, kind='van'),
+        _enter(6, 100 * _KMH, 'backward', 0.0, b_in - 40.0, lane=0),
+        _enter(7, 110 * _KMH, 'backward', 2.5, b_in, lane=1),
+        _enter(8, 70 * _KMH, 'backward', 4.0, b_in, lane=0, kind='van'),
+        _enter(9, 125 * _KMH, 'backward', 6.5, b_in, lane=1),
     ]
-    return {
-        'name': 'highway', 'width': 640, 'height': 480, 'fps': 30.0, 'frames': 300,
-        'seed': 2, 'supersample': 3,
-        'camera': {'position': [-8.0, -14.0, 11.0], 'target': [28.0, 0.0, 0.0],
-                   'focal_px': 560.0},
-        'road': {'lanes_forward': 2, 'lanes_backward': 2, 'lane_width': 3.5, 'median': 2.0,
-                 'shoulder': 2.0, 'roadside': 25.0, 'x_range': [-60.0, 240.0], 'texel': 0.04},
-        'sun': {'azimuth_deg': 120.0, 'elevation_deg': 60.0},
-        'vehicles': vehicles,
-    }
+    return _road_scene(
+        'highway', (640, 480), 30.0, 300, seed=2, supersample=3,
+        camera={'position': [-8.0, -14.0, 11.0], 'target': [28.0, 0.0, 0.0],
+                'focal_px': 560.0},
+        road={'lanes_forward': 2, 'lanes_backward': 2, 'lane_width': 3.5, 'median': 2.0,
+              'shoulder': 2.0, 'roadside': 25.0, 'x_range': [-60.0, 240.0], 'texel': 0.04},
+        sun={'azimuth_deg': 120.0, 'elevation_deg': 60.0},
+        vehicles=vehicles)
 
 
 def urban() -> dict:
@@ -226,27 +308,24 @@ def urban() -> dict:
 
     """
     f_in, b_in = -25.0, 90.0
-    kmh = 1.0 / 3.6
     vehicles = [
-        _enter(1, 40 * kmh, 'forward', 0.0, f_in + 10.0),
-        _enter(2, 55 * kmh, 'forward', 3.5, f_in, kind='van'),
-        _enter(3, 30 * kmh, 'forward', 6.0, f_in),
-        _enter(4, 50 * kmh, 'backward', 1.0, b_in),
-        _enter(5, 60 * kmh, 'backward', 5.0, b_in),
-        _enter(6, 35 * kmh, 'backward', 8.0, b_in - 20.0),
+        _enter(1, 40 * _KMH, 'forward', 0.0, f_in + 10.0),
+        _enter(2, 55 * _KMH, 'forward', 3.5, f_in, kind='van'),
+        _enter(3, 30 * _KMH, 'forward', 6.0, f_in),
+        _enter(4, 50 * _KMH, 'backward', 1.0, b_in),
+        _enter(5, 60 * _KMH, 'backward', 5.0, b_in),
+        _enter(6, 35 * _KMH, 'backward', 8.0, b_in - 20.0),
     ]
-    return {
-        'name': 'urban', 'width': 640, 'height': 360, 'fps': 25.0, 'frames': 300,
-        'seed': 3, 'supersample': 3,
-        'camera': {'position': [-4.0, -10.0, 6.5], 'target': [16.0, 0.0, 0.0],
-                   'focal_px': 380.0, 'dist_coeffs': [-0.28, 0.08, 0.0, 0.0, 0.0]},
-        'road': {'lanes_forward': 1, 'lanes_backward': 1, 'lane_width': 3.3, 'median': 0.0,
-                 'shoulder': 2.5, 'roadside': 15.0, 'x_range': [-50.0, 150.0], 'texel': 0.03,
-                 'verge': [150, 150, 155]},
-        'sun': {'azimuth_deg': 60.0, 'elevation_deg': 45.0},
-        'effects': {'noise_std': 3.0, 'brightness_drift': 0.08, 'drift_period_s': 7.0},
-        'vehicles': vehicles,
-    }
+    return _road_scene(
+        'urban', (640, 360), 25.0, 300, seed=3, supersample=3,
+        camera={'position': [-4.0, -10.0, 6.5], 'target': [16.0, 0.0, 0.0],
+                'focal_px': 380.0, 'dist_coeffs': [-0.28, 0.08, 0.0, 0.0, 0.0]},
+        road={'lanes_forward': 1, 'lanes_backward': 1, 'lane_width': 3.3, 'median': 0.0,
+              'shoulder': 2.5, 'roadside': 15.0, 'x_range': [-50.0, 150.0], 'texel': 0.03,
+              'verge': [150, 150, 155]},
+        sun={'azimuth_deg': 60.0, 'elevation_deg': 45.0},
+        effects={'noise_std': 3.0, 'brightness_drift': 0.08, 'drift_period_s': 7.0},
+        vehicles=vehicles)
 
 
 def hd() -> dict:
@@ -260,27 +339,24 @@ def hd() -> dict:
 
     """
     f_in, b_in = -5.0, 170.0
-    kmh = 1.0 / 3.6
     vehicles = [
-        _enter(1, 100 * kmh, 'forward', 0.0, f_in + 30.0, lane=0),
-        _enter(2, 120 * kmh, 'forward', 1.5, f_in, lane=1),
-        _enter(3, 85 * kmh, 'forward', 3.0, f_in, lane=0, kind='truck'),
-        _enter(4, 130 * kmh, 'forward', 4.5, f_in, lane=2),
-        _enter(5, 95 * kmh, 'backward', 0.0, b_in - 60.0, lane=1),
-        _enter(6, 110 * kmh, 'backward', 2.0, b_in, lane=2),
-        _enter(7, 80 * kmh, 'backward', 3.5, b_in, lane=0, kind='van'),
-        _enter(8, 125 * kmh, 'backward', 5.0, b_in, lane=1),
+        _enter(1, 100 * _KMH, 'forward', 0.0, f_in + 30.0, lane=0),
+        _enter(2, 120 * _KMH, 'forward', 1.5, f_in, lane=1),
+        _enter(3, 85 * _KMH, 'forward', 3.0, f_in, lane=0, kind='truck'),
+        _enter(4, 130 * _KMH, 'forward', 4.5, f_in, lane=2),
+        _enter(5, 95 * _KMH, 'backward', 0.0, b_in - 60.0, lane=1),
+        _enter(6, 110 * _KMH, 'backward', 2.0, b_in, lane=2),
+        _enter(7, 80 * _KMH, 'backward', 3.5, b_in, lane=0, kind='van'),
+        _enter(8, 125 * _KMH, 'backward', 5.0, b_in, lane=1),
     ]
-    return {
-        'name': 'hd', 'width': 1280, 'height': 720, 'fps': 30.0, 'frames': 240, 'seed': 4,
-        'supersample': 2,
-        'camera': {'position': [-12.0, -6.0, 12.0], 'target': [35.0, 0.0, 0.0],
-                   'focal_px': 1100.0},
-        'road': {'lanes_forward': 3, 'lanes_backward': 3, 'lane_width': 3.6, 'median': 3.0,
-                 'shoulder': 2.5, 'roadside': 25.0, 'x_range': [-40.0, 260.0], 'texel': 0.04},
-        'sun': {'azimuth_deg': 200.0, 'elevation_deg': 50.0},
-        'vehicles': vehicles,
-    }
+    return _road_scene(
+        'hd', (1280, 720), 30.0, 240, seed=4, supersample=2,
+        camera={'position': [-12.0, -6.0, 12.0], 'target': [35.0, 0.0, 0.0],
+                'focal_px': 1100.0},
+        road={'lanes_forward': 3, 'lanes_backward': 3, 'lane_width': 3.6, 'median': 3.0,
+              'shoulder': 2.5, 'roadside': 25.0, 'x_range': [-40.0, 260.0], 'texel': 0.04},
+        sun={'azimuth_deg': 200.0, 'elevation_deg': 50.0},
+        vehicles=vehicles)
 
 
 def demo() -> dict:
@@ -294,22 +370,19 @@ def demo() -> dict:
 
     """
     f_in, b_in = -25.0, 110.0
-    kmh = 1.0 / 3.6
     vehicles = [
-        _enter(1, 72 * kmh, 'forward', 0.0, f_in + 15.0),
-        _enter(2, 54 * kmh, 'backward', 0.5, b_in - 30.0, kind='van'),
-        _enter(3, 90 * kmh, 'forward', 4.0, f_in),
-        _enter(4, 80 * kmh, 'backward', 5.5, b_in),
+        _enter(1, 72 * _KMH, 'forward', 0.0, f_in + 15.0),
+        _enter(2, 54 * _KMH, 'backward', 0.5, b_in - 30.0, kind='van'),
+        _enter(3, 90 * _KMH, 'forward', 4.0, f_in),
+        _enter(4, 80 * _KMH, 'backward', 5.5, b_in),
     ]
-    return {
-        'name': 'demo', 'width': 640, 'height': 480, 'fps': 30.0, 'frames': 300, 'seed': 5,
-        'supersample': 3,
-        'camera': {'position': [-6.0, -12.0, 9.0], 'target': [22.0, 0.0, 0.0],
-                   'focal_px': 520.0},
-        'road': {'lanes_forward': 1, 'lanes_backward': 1, 'lane_width': 3.5, 'median': 0.0,
-                 'shoulder': 1.5, 'roadside': 20.0, 'x_range': [-50.0, 200.0], 'texel': 0.04},
-        'vehicles': vehicles,
-    }
+    return _road_scene(
+        'demo', (640, 480), 30.0, 300, seed=5, supersample=3,
+        camera={'position': [-6.0, -12.0, 9.0], 'target': [22.0, 0.0, 0.0],
+                'focal_px': 520.0},
+        road={'lanes_forward': 1, 'lanes_backward': 1, 'lane_width': 3.5, 'median': 0.0,
+              'shoulder': 1.5, 'roadside': 20.0, 'x_range': [-50.0, 200.0], 'texel': 0.04},
+        vehicles=vehicles)
 
 
 def _real_camera(noise: float, jpeg: int, shake_px: float, corr_s: float) -> dict:
@@ -352,43 +425,40 @@ def robust_highway() -> dict:
 
     """
     f_in, b_in = -30.0, 150.0
-    kmh = 1.0 / 3.6
     vehicles = [
         # A pair side by side at the same speed, forward lanes 0 and 1.
-        _enter(1, 100 * kmh, 'forward', 0.0, f_in, lane=0),
-        _enter(2, 100 * kmh, 'forward', 0.0, f_in, lane=1),
-        _enter(3, 110 * kmh, 'forward', 1.0, f_in, lane=2, kind='motorbike'),
+        _enter(1, 100 * _KMH, 'forward', 0.0, f_in, lane=0),
+        _enter(2, 100 * _KMH, 'forward', 0.0, f_in, lane=1),
+        _enter(3, 110 * _KMH, 'forward', 1.0, f_in, lane=2, kind='motorbike'),
         # A 14 m truck in lane 0 hides the car passing it in lane 1.
-        _enter(4, 80 * kmh, 'forward', 2.0, f_in, lane=0, kind='truck', size=[14.0, 2.5, 4.0]),
-        _enter(5, 95 * kmh, 'forward', 2.6, f_in, lane=1),
-        _enter(6, 120 * kmh, 'forward', 5.0, f_in, lane=2),
-        _enter(7, 70 * kmh, 'forward', 6.0, f_in, lane=1, kind='van'),
+        _enter(4, 80 * _KMH, 'forward', 2.0, f_in, lane=0, kind='truck', size=[14.0, 2.5, 4.0]),
+        _enter(5, 95 * _KMH, 'forward', 2.6, f_in, lane=1),
+        _enter(6, 120 * _KMH, 'forward', 5.0, f_in, lane=2),
+        _enter(7, 70 * _KMH, 'forward', 6.0, f_in, lane=1, kind='van'),
         # A car at 20 km/h in the outer backward lane, in view from the start.
-        _enter(8, 20 * kmh, 'backward', 0.0, 60.0, lane=0),
+        _enter(8, 20 * _KMH, 'backward', 0.0, 60.0, lane=0),
         # A pair side by side at the same speed, backward lanes 1 and 2.
-        _enter(9, 90 * kmh, 'backward', 1.0, b_in, lane=1),
-        _enter(10, 90 * kmh, 'backward', 1.0, b_in, lane=2),
+        _enter(9, 90 * _KMH, 'backward', 1.0, b_in, lane=1),
+        _enter(10, 90 * _KMH, 'backward', 1.0, b_in, lane=2),
         # A 16 m truck in the lane nearest the camera hides the car in lane 1.
-        _enter(11, 80 * kmh, 'backward', 3.0, b_in, lane=2, kind='truck',
+        _enter(11, 80 * _KMH, 'backward', 3.0, b_in, lane=2, kind='truck',
                size=[16.0, 2.55, 4.0]),
-        _enter(12, 110 * kmh, 'backward', 4.0, b_in, lane=1),
+        _enter(12, 110 * _KMH, 'backward', 4.0, b_in, lane=1),
     ]
-    return {
-        'name': 'robust_highway', 'width': 640, 'height': 480, 'fps': 30.0, 'frames': 300,
-        'seed': 11, 'supersample': 2,
-        'camera': {'position': [-8.0, -16.0, 12.0], 'target': [45.0, 0.0, 0.0],
-                   'focal_px': 560.0},
-        'road': {'lanes_forward': 3, 'lanes_backward': 3, 'lane_width': 3.6, 'median': 3.0,
-                 'shoulder': 2.5, 'roadside': 25.0, 'x_range': [-60.0, 300.0], 'texel': 0.05},
-        'sun': {'azimuth_deg': 150.0, 'elevation_deg': 55.0},
-        'effects': _real_camera(3.0, 50, 0.3, 0.5),
-        'sky': dict(_SKY, clouds=5, cloud_size_px=28.0, cloud_speed_px_s=5.0),
-        'vegetation': {'sides': ['forward', 'backward'], 'offset_m': 1.0, 'depth_m': 6.0,
-                       'height_m': 9.0, 'cover': 0.6, 'sway_px': 1.5, 'sway_hz': 0.7},
-        'cloud_shadow': {'strength': 0.35, 'radius_m': 30.0, 'softness': 0.6,
-                         'start': [25.0, -45.0], 'velocity': [1.0, 7.0]},
-        'vehicles': vehicles,
-    }
+    return _road_scene(
+        'robust_highway', (640, 480), 30.0, 300, seed=11, supersample=2,
+        camera={'position': [-8.0, -16.0, 12.0], 'target': [45.0, 0.0, 0.0],
+                'focal_px': 560.0},
+        road={'lanes_forward': 3, 'lanes_backward': 3, 'lane_width': 3.6, 'median': 3.0,
+              'shoulder': 2.5, 'roadside': 25.0, 'x_range': [-60.0, 300.0], 'texel': 0.05},
+        sun={'azimuth_deg': 150.0, 'elevation_deg': 55.0},
+        effects=_real_camera(3.0, 50, 0.3, 0.5),
+        sky=dict(_SKY, clouds=5, cloud_size_px=28.0, cloud_speed_px_s=5.0),
+        vegetation={'sides': ['forward', 'backward'], 'offset_m': 1.0, 'depth_m': 6.0,
+                    'height_m': 9.0, 'cover': 0.6, 'sway_px': 1.5, 'sway_hz': 0.7},
+        cloud_shadow={'strength': 0.35, 'radius_m': 30.0, 'softness': 0.6,
+                      'start': [25.0, -45.0], 'velocity': [1.0, 7.0]},
+        vehicles=vehicles)
 
 
 def robust_urban() -> dict:
@@ -402,32 +472,29 @@ def robust_urban() -> dict:
 
     """
     f_in = -25.0
-    kmh = 1.0 / 3.6
     vehicles = [
         # A pair side by side at the same speed.
-        _enter(1, 40 * kmh, 'forward', 0.5, f_in, lane=0),
-        _enter(2, 40 * kmh, 'forward', 0.5, f_in, lane=1),
-        _enter(3, 20 * kmh, 'forward', 2.5, f_in, lane=1),
-        _enter(4, 45 * kmh, 'forward', 3.0, f_in, lane=0, kind='motorbike'),
-        _enter(5, 35 * kmh, 'forward', 6.5, f_in, lane=0, kind='van'),
-        _enter(6, 50 * kmh, 'forward', 8.5, f_in, lane=0),
+        _enter(1, 40 * _KMH, 'forward', 0.5, f_in, lane=0),
+        _enter(2, 40 * _KMH, 'forward', 0.5, f_in, lane=1),
+        _enter(3, 20 * _KMH, 'forward', 2.5, f_in, lane=1),
+        _enter(4, 45 * _KMH, 'forward', 3.0, f_in, lane=0, kind='motorbike'),
+        _enter(5, 35 * _KMH, 'forward', 6.5, f_in, lane=0, kind='van'),
+        _enter(6, 50 * _KMH, 'forward', 8.5, f_in, lane=0),
     ]
-    return {
-        'name': 'robust_urban', 'width': 640, 'height': 360, 'fps': 25.0, 'frames': 300,
-        'seed': 12, 'supersample': 2,
-        'camera': {'position': [-4.0, -9.0, 6.5], 'target': [18.0, 0.0, 0.0],
-                   'focal_px': 380.0, 'dist_coeffs': [-0.2, 0.05, 0.0, 0.0, 0.0]},
-        'road': {'lanes_forward': 2, 'lanes_backward': 0, 'lane_width': 3.3, 'median': 0.0,
-                 'shoulder': 2.5, 'roadside': 15.0, 'x_range': [-50.0, 150.0], 'texel': 0.03,
-                 'verge': [150, 150, 155]},
-        'sun': {'azimuth_deg': 60.0, 'elevation_deg': 45.0},
-        'effects': _real_camera(4.0, 45, 0.15, 0.3),
-        'sky': dict(_SKY, clouds=3),
-        'vegetation': {'sides': ['forward', 'backward'], 'offset_m': 1.0, 'depth_m': 4.0,
-                       'height_m': 8.0, 'cover': 0.7, 'sway_px': 1.5, 'sway_hz': 0.8,
-                       'sway_scale_px': 40.0},
-        'vehicles': vehicles,
-    }
+    return _road_scene(
+        'robust_urban', (640, 360), 25.0, 300, seed=12, supersample=2,
+        camera={'position': [-4.0, -9.0, 6.5], 'target': [18.0, 0.0, 0.0],
+                'focal_px': 380.0, 'dist_coeffs': [-0.2, 0.05, 0.0, 0.0, 0.0]},
+        road={'lanes_forward': 2, 'lanes_backward': 0, 'lane_width': 3.3, 'median': 0.0,
+              'shoulder': 2.5, 'roadside': 15.0, 'x_range': [-50.0, 150.0], 'texel': 0.03,
+              'verge': [150, 150, 155]},
+        sun={'azimuth_deg': 60.0, 'elevation_deg': 45.0},
+        effects=_real_camera(4.0, 45, 0.15, 0.3),
+        sky=dict(_SKY, clouds=3),
+        vegetation={'sides': ['forward', 'backward'], 'offset_m': 1.0, 'depth_m': 4.0,
+                    'height_m': 8.0, 'cover': 0.7, 'sway_px': 1.5, 'sway_hz': 0.8,
+                    'sway_scale_px': 40.0},
+        vehicles=vehicles)
 
 
 def robust_shake() -> dict:
@@ -441,25 +508,22 @@ def robust_shake() -> dict:
 
     """
     f_in, b_in = -25.0, 110.0
-    kmh = 1.0 / 3.6
     vehicles = [
-        _enter(1, 70 * kmh, 'forward', 0.5, f_in),
-        _enter(2, 60 * kmh, 'backward', 2.0, b_in - 30.0),
-        _enter(3, 50 * kmh, 'forward', 5.0, f_in, kind='van'),
+        _enter(1, 70 * _KMH, 'forward', 0.5, f_in),
+        _enter(2, 60 * _KMH, 'backward', 2.0, b_in - 30.0),
+        _enter(3, 50 * _KMH, 'forward', 5.0, f_in, kind='van'),
     ]
-    return {
-        'name': 'robust_shake', 'width': 640, 'height': 480, 'fps': 30.0, 'frames': 300,
-        'seed': 13, 'supersample': 2,
-        'camera': {'position': [-6.0, -12.0, 9.0], 'target': [22.0, 0.0, 0.0],
-                   'focal_px': 520.0},
-        'road': {'lanes_forward': 1, 'lanes_backward': 1, 'lane_width': 3.5, 'median': 0.0,
-                 'shoulder': 1.5, 'roadside': 20.0, 'x_range': [-50.0, 200.0], 'texel': 0.04},
-        'effects': _real_camera(2.0, 55, 0.5, 0.3),
-        'sky': dict(_SKY),
-        'vegetation': {'sides': ['forward', 'backward'], 'offset_m': 0.5, 'depth_m': 8.0,
-                       'height_m': 7.0, 'cover': 0.8, 'sway_px': 0.0},
-        'vehicles': vehicles,
-    }
+    return _road_scene(
+        'robust_shake', (640, 480), 30.0, 300, seed=13, supersample=2,
+        camera={'position': [-6.0, -12.0, 9.0], 'target': [22.0, 0.0, 0.0],
+                'focal_px': 520.0},
+        road={'lanes_forward': 1, 'lanes_backward': 1, 'lane_width': 3.5, 'median': 0.0,
+              'shoulder': 1.5, 'roadside': 20.0, 'x_range': [-50.0, 200.0], 'texel': 0.04},
+        effects=_real_camera(2.0, 55, 0.5, 0.3),
+        sky=dict(_SKY),
+        vegetation={'sides': ['forward', 'backward'], 'offset_m': 0.5, 'depth_m': 8.0,
+                    'height_m': 7.0, 'cover': 0.8, 'sway_px': 0.0},
+        vehicles=vehicles)
 
 
 def replica_real(kind: str) -> dict:
