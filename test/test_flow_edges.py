@@ -1,16 +1,12 @@
 """Edge-aware and finest-level smoothness of hs_pyramid against known answers."""
 
+from flow_reference import AVERAGE, cube_derivatives
 import numpy as np
 import pytest
 from scipy import ndimage
 
 from vspeed_ros.core.flow import make_flow_estimator
 from vspeed_ros.core.flow.synthetic import endpoint_error, shifted_pair, side_by_side_pair
-
-# Neighbour-average kernel of eq. 3.7: 1/6 at the edges, 1/12 at the corners.
-AVERAGE = np.array([[1 / 12, 1 / 6, 1 / 12],
-                    [1 / 6, 0.0, 1 / 6],
-                    [1 / 12, 1 / 6, 1 / 12]])
 
 # Single level, one warp by zero, no median: the pyramid is one eq. 3.8 solve.
 ONE_LEVEL = {'levels': 1, 'warps': 1, 'median': 0, 'warm_start': False}
@@ -37,15 +33,8 @@ def reference_edge_aware(e1, e2, alpha, sigma, iterations):
         u and v.
 
     """
-    a = np.pad(e1.astype(np.float64), ((0, 1), (0, 1)), mode='edge')
-    b = np.pad(e2.astype(np.float64), ((0, 1), (0, 1)), mode='edge')
     # Eq. 3.6: first differences averaged over the 2x2x2 cube.
-    ix = 0.25 * (a[:-1, 1:] - a[:-1, :-1] + a[1:, 1:] - a[1:, :-1]
-                 + b[:-1, 1:] - b[:-1, :-1] + b[1:, 1:] - b[1:, :-1])
-    iy = 0.25 * (a[1:, :-1] - a[:-1, :-1] + a[1:, 1:] - a[:-1, 1:]
-                 + b[1:, :-1] - b[:-1, :-1] + b[1:, 1:] - b[:-1, 1:])
-    it = 0.25 * (b[:-1, :-1] - a[:-1, :-1] + b[:-1, 1:] - a[:-1, 1:]
-                 + b[1:, :-1] - a[1:, :-1] + b[1:, 1:] - a[1:, 1:])
+    ix, iy, it = cube_derivatives(e1, e2)
     # Diffusivity from central differences of frame k, borders replicated.
     c = np.pad(e1.astype(np.float64), 1, mode='edge')
     gx = 0.5 * (c[1:-1, 2:] - c[1:-1, :-2])

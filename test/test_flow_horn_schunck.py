@@ -1,16 +1,12 @@
 """Horn-Schunck flow against known answers: eq. 3.8 by hand, exact shifts, a vehicle."""
 
+from flow_reference import AVERAGE, cube_derivatives, uniform
 import numpy as np
 import pytest
 from scipy import ndimage
 
 from vspeed_ros.core.flow import make_flow_estimator
 from vspeed_ros.core.flow.synthetic import endpoint_error, shifted_pair, vehicle_pair
-
-# Neighbour-average kernel of eq. 3.7: 1/6 at the edges, 1/12 at the corners.
-AVERAGE = np.array([[1 / 12, 1 / 6, 1 / 12],
-                    [1 / 6, 0.0, 1 / 6],
-                    [1 / 12, 1 / 6, 1 / 12]])
 
 
 def reference_horn_schunck(e1, e2, alpha, iterations):
@@ -32,15 +28,8 @@ def reference_horn_schunck(e1, e2, alpha, iterations):
         u and v.
 
     """
-    a = np.pad(e1.astype(np.float64), ((0, 1), (0, 1)), mode='edge')
-    b = np.pad(e2.astype(np.float64), ((0, 1), (0, 1)), mode='edge')
     # Eq. 3.6: first differences averaged over the 2x2x2 cube.
-    ix = 0.25 * (a[:-1, 1:] - a[:-1, :-1] + a[1:, 1:] - a[1:, :-1]
-                 + b[:-1, 1:] - b[:-1, :-1] + b[1:, 1:] - b[1:, :-1])
-    iy = 0.25 * (a[1:, :-1] - a[:-1, :-1] + a[1:, 1:] - a[:-1, 1:]
-                 + b[1:, :-1] - b[:-1, :-1] + b[1:, 1:] - b[:-1, 1:])
-    it = 0.25 * (b[:-1, :-1] - a[:-1, :-1] + b[:-1, 1:] - a[:-1, 1:]
-                 + b[1:, :-1] - a[1:, :-1] + b[1:, 1:] - a[1:, 1:])
+    ix, iy, it = cube_derivatives(e1, e2)
     u = np.zeros_like(ix)
     v = np.zeros_like(ix)
     for _ in range(iterations):
@@ -51,13 +40,6 @@ def reference_horn_schunck(e1, e2, alpha, iterations):
         u = ubar - ix * common
         v = vbar - iy * common
     return u, v
-
-
-def uniform(shape, shift):
-    """Return a constant flow field."""
-    truth = np.zeros(shape + (2,), np.float32)
-    truth[..., 0], truth[..., 1] = shift
-    return truth
 
 
 def test_classic_matches_equation_3_8():

@@ -1,17 +1,11 @@
 """Lucas-Kanade and the OpenCV baselines against known answers."""
 
+from flow_reference import uniform
 import numpy as np
 import pytest
 
 from vspeed_ros.core.flow import fill_invalid, make_flow_estimator, valid_mask
 from vspeed_ros.core.flow.synthetic import endpoint_error, shifted_pair, vehicle_pair
-
-
-def uniform(shape, shift):
-    """Return a constant flow field."""
-    truth = np.zeros(shape + (2,), np.float32)
-    truth[..., 0], truth[..., 1] = shift
-    return truth
 
 
 def test_lk_single_scale_small_shift():

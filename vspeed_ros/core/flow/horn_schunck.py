@@ -13,7 +13,7 @@ same iteration coarse to fine, warping the second frame by the current flow
 (bicubic) at each level and solving for the total flow there.
 """
 
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from typing import Iterator
 
 import cv2
@@ -100,8 +100,10 @@ def _serial(threads: int, size: int) -> bool:
 
 
 def _solve_level(e1: np.ndarray, e2: np.ndarray, u: np.ndarray, v: np.ndarray,
-                 alpha: float, iterations: int, linearise: bool,
-                 threads: int = 1, omega: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+                 alpha: float, iterations: int, linearise: bool, threads: int = 1,
+                 omega: float = 0.0,
+                 weights: tuple[np.ndarray, np.ndarray] | None = None
+                 ) -> tuple[np.ndarray, np.ndarray]:
     """
     Run the Horn-Schunck iteration on one pair, starting from ``u, v``.
 
@@ -116,12 +118,17 @@ def _solve_level(e1: np.ndarray, e2: np.ndarray, u: np.ndarray, v: np.ndarray,
     iterations : int
         Jacobi sweeps.
     linearise : bool
-        Solve for the total flow about ``u, v`` (warped frames).
+        Solve for the total flow about ``u, v`` (warped frames); the
+        edge-aware term always does.
     threads : int
         Numba threads from :func:`kernel_threads` (1: serial kernels).
     omega : float
         0: Jacobi sweeps (:func:`hs_jacobi`); else red-black SOR sweeps with
-        this relaxation factor (:func:`hs_sor`, serial whatever ``threads``).
+        this relaxation factor (:func:`hs_sor`, serial whatever ``threads``;
+        Jacobi always with ``weights``).
+    weights : tuple of numpy.ndarray, optional
+        ``(g, W_p)`` of :func:`hs_edge_kernels.edge_weights` for ``e1``: the
+        edge-aware smoothness term; None: the plain eq. 3.8.
 
     Returns
     -------
@@ -130,57 +137,20 @@ def _solve_level(e1: np.ndarray, e2: np.ndarray, u: np.ndarray, v: np.ndarray,
 
     """
     ax, ay, at, scratch_u, scratch_v = _level_buffers(e1.shape)
-    if omega > 0.0:
-        if _serial(threads, e1.size):
-            hs_coefficients(e1, e2, u, v, alpha * alpha, linearise, ax, ay, at)
+    serial = _serial(threads, e1.size)
+    with nullcontext() if serial else numba_threads(threads):
+        if weights is None:
+            (hs_coefficients if serial else hs_coefficients_parallel)(
+                e1, e2, u, v, alpha * alpha, linearise, ax, ay, at)
+            if omega <= 0.0:
+                return (hs_jacobi if serial else hs_jacobi_parallel)(
+                    ax, ay, at, u, v, scratch_u, scratch_v, iterations)
         else:
-            with numba_threads(threads):
-                hs_coefficients_parallel(e1, e2, u, v, alpha * alpha, linearise, ax, ay, at)
-        return hs_sor(ax, ay, at, u, v, iterations, omega)
-    if _serial(threads, e1.size):
-        hs_coefficients(e1, e2, u, v, alpha * alpha, linearise, ax, ay, at)
-        return hs_jacobi(ax, ay, at, u, v, scratch_u, scratch_v, iterations)
-    with numba_threads(threads):
-        hs_coefficients_parallel(e1, e2, u, v, alpha * alpha, linearise, ax, ay, at)
-        return hs_jacobi_parallel(ax, ay, at, u, v, scratch_u, scratch_v, iterations)
-
-
-def _solve_level_edges(e1: np.ndarray, e2: np.ndarray, u: np.ndarray, v: np.ndarray,
-                       alpha: float, iterations: int, weights: tuple[np.ndarray, np.ndarray],
-                       threads: int = 1) -> tuple[np.ndarray, np.ndarray]:
-    """
-    Run the edge-aware Horn-Schunck iteration on one warped pair.
-
-    Parameters
-    ----------
-    e1, e2 : numpy.ndarray
-        ``(H, W)`` float32 frame k and frame k+1 warped by ``u, v``.
-    u, v : numpy.ndarray
-        ``(H, W)`` float32 starting flow (overwritten).
-    alpha : float
-        Smoothness weight.
-    iterations : int
-        Jacobi sweeps.
-    weights : tuple of numpy.ndarray
-        ``(g, W_p)`` of :func:`hs_edge_kernels.edge_weights` for ``e1``.
-    threads : int
-        Numba threads from :func:`kernel_threads` (1: serial kernels).
-
-    Returns
-    -------
-    tuple of numpy.ndarray
-        The total flow after the iterations.
-
-    """
-    g, wsum = weights
-    ax, ay, at, scratch_u, scratch_v = _level_buffers(e1.shape)
-    if _serial(threads, e1.size):
-        hs_coefficients_weighted(e1, e2, u, v, alpha * alpha, wsum, ax, ay, at)
-        return hs_jacobi_weighted(ax, ay, at, g, wsum, u, v, scratch_u, scratch_v, iterations)
-    with numba_threads(threads):
-        hs_coefficients_weighted_parallel(e1, e2, u, v, alpha * alpha, wsum, ax, ay, at)
-        return hs_jacobi_weighted_parallel(ax, ay, at, g, wsum, u, v, scratch_u, scratch_v,
-                                           iterations)
+            (hs_coefficients_weighted if serial else hs_coefficients_weighted_parallel)(
+                e1, e2, u, v, alpha * alpha, weights[1], ax, ay, at)
+            return (hs_jacobi_weighted if serial else hs_jacobi_weighted_parallel)(
+                ax, ay, at, *weights, u, v, scratch_u, scratch_v, iterations)
+    return hs_sor(ax, ay, at, u, v, iterations, omega)
 
 
 def _stack(u: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -325,13 +295,9 @@ class HornSchunckPyramid(FlowEstimator):
             weights = edge_weights(e1, opts['edge_sigma']) if opts['edge_sigma'] > 0.0 else None
             for _ in range(opts['warps']):
                 warped = warp_image(e2, u, v)
-                if weights is None:
-                    omega = opts['fine_sor_omega'] if level == 0 else 0.0
-                    u, v = _solve_level(e1, warped, u, v, alpha, iterations, True, threads,
-                                        omega)
-                else:
-                    u, v = _solve_level_edges(e1, warped, u, v, alpha, iterations, weights,
-                                              threads)
+                omega = opts['fine_sor_omega'] if level == 0 and weights is None else 0.0
+                u, v = _solve_level(e1, warped, u, v, alpha, iterations, True, threads,
+                                    omega, weights)
                 if opts['median']:
                     # Median filtering of the flow between warps removes the
                     # outliers the linearisation leaves at motion boundaries

@@ -29,7 +29,8 @@ import cv2
 import numba
 import numpy as np
 
-from vspeed_ros.core.flow.hs_kernels import _cube, _JIT, _JIT_PARALLEL, SIXTH, TWELFTH
+from vspeed_ros.core.flow.hs_kernels import (_coefficient_row, _JIT, _JIT_PARALLEL, SIXTH,
+                                             TWELFTH)
 
 #: Smallest diffusivity, so that ``W_p`` never vanishes (no 0 / 0).
 MIN_DIFFUSIVITY = np.float32(1e-4)
@@ -71,31 +72,6 @@ def edge_weights(image: np.ndarray, sigma: float) -> tuple[np.ndarray, np.ndarra
 
 
 @numba.njit(**_JIT)
-def _weighted_coefficient_row(i, e1, e2, u0, v0, a2, wsum, ax, ay, at):
-    # Row i of the coefficients with the local weight alpha^2 W_p; reads rows i, i+1.
-    height, width = e1.shape
-    xmax = np.float32(width - 1)
-    ymax = np.float32(height - 1)
-    ip = min(i + 1, height - 1)
-    y0 = np.float32(i)
-    y1 = np.float32(ip)
-    e1a, e1b, e2a, e2b = e1[i], e1[ip], e2[i], e2[ip]
-    u0a, v0a, u0b, v0b = u0[i], v0[i], u0[ip], v0[ip]
-    axr, ayr, atr, wr = ax[i], ay[i], at[i], wsum[i]
-    for j in range(width - 1):
-        axr[j], ayr[j], atr[j] = _cube(
-            e1a[j], e1a[j + 1], e1b[j], e1b[j + 1], e2a[j], e2a[j + 1], e2b[j], e2b[j + 1],
-            u0a[j], v0a[j], u0b[j + 1], v0b[j + 1], np.float32(j), y0, np.float32(j + 1), y1,
-            xmax, ymax, a2 * wr[j], True)
-    # Last column: the cube's column j+1 is replicated.
-    last = width - 1
-    axr[last], ayr[last], atr[last] = _cube(
-        e1a[last], e1a[last], e1b[last], e1b[last], e2a[last], e2a[last], e2b[last], e2b[last],
-        u0a[last], v0a[last], u0b[last], v0b[last], xmax, y0, xmax, y1, xmax, ymax,
-        a2 * wr[last], True)
-
-
-@numba.njit(**_JIT)
 def hs_coefficients_weighted(e1: np.ndarray, e2: np.ndarray, u0: np.ndarray, v0: np.ndarray,
                              alpha2: float, wsum: np.ndarray, ax: np.ndarray, ay: np.ndarray,
                              at: np.ndarray) -> None:
@@ -120,7 +96,7 @@ def hs_coefficients_weighted(e1: np.ndarray, e2: np.ndarray, u0: np.ndarray, v0:
     """
     a2 = np.float32(alpha2)
     for i in range(e1.shape[0]):
-        _weighted_coefficient_row(i, e1, e2, u0, v0, a2, wsum, ax, ay, at)
+        _coefficient_row(i, e1, e2, u0, v0, a2, wsum, True, ax, ay, at)
 
 
 @numba.njit(**_JIT_PARALLEL)
@@ -146,7 +122,7 @@ def hs_coefficients_weighted_parallel(e1: np.ndarray, e2: np.ndarray, u0: np.nda
     """
     a2 = np.float32(alpha2)
     for i in numba.prange(e1.shape[0]):
-        _weighted_coefficient_row(i, e1, e2, u0, v0, a2, wsum, ax, ay, at)
+        _coefficient_row(i, e1, e2, u0, v0, a2, wsum, True, ax, ay, at)
 
 
 @numba.njit(inline='always', **_JIT)

@@ -67,8 +67,19 @@ def _cube(a00, a01, a10, a11, b00, b01, b10, b11, u00, v00, u11, v11, x0, y0, x1
 
 
 @numba.njit(**_JIT)
-def _coefficient_row(i, e1, e2, u0, v0, a2, linearise, ax, ay, at):
+def _local_alpha2(a2, wsum, i, j):
+    # The smoothness weight of pixel (i, j): alpha^2, or alpha^2 W_p of the
+    # edge-aware term (hs_edge_kernels) when a weight image is given. Numba
+    # compiles the two cases apart: `wsum is None` is decided at compile time.
+    if wsum is None:
+        return a2
+    return a2 * wsum[i, j]
+
+
+@numba.njit(**_JIT)
+def _coefficient_row(i, e1, e2, u0, v0, a2, wsum, linearise, ax, ay, at):
     # Row i of the scaled derivatives (eq. 3.6, 3.8); it reads rows i and i+1.
+    # wsum: None, or the (H, W) local weight W_p that scales alpha^2 per pixel.
     height, width = e1.shape
     # Coordinates in float32 so that the bounds test stays in single precision.
     xmax = np.float32(width - 1)
@@ -83,12 +94,13 @@ def _coefficient_row(i, e1, e2, u0, v0, a2, linearise, ax, ay, at):
         axr[j], ayr[j], atr[j] = _cube(
             e1a[j], e1a[j + 1], e1b[j], e1b[j + 1], e2a[j], e2a[j + 1], e2b[j], e2b[j + 1],
             u0a[j], v0a[j], u0b[j + 1], v0b[j + 1], np.float32(j), y0, np.float32(j + 1), y1,
-            xmax, ymax, a2, linearise)
+            xmax, ymax, _local_alpha2(a2, wsum, i, j), linearise)
     # Last column: the cube's column j+1 is replicated.
     last = width - 1
     axr[last], ayr[last], atr[last] = _cube(
         e1a[last], e1a[last], e1b[last], e1b[last], e2a[last], e2a[last], e2b[last], e2b[last],
-        u0a[last], v0a[last], u0b[last], v0b[last], xmax, y0, xmax, y1, xmax, ymax, a2, linearise)
+        u0a[last], v0a[last], u0b[last], v0b[last], xmax, y0, xmax, y1, xmax, ymax,
+        _local_alpha2(a2, wsum, i, last), linearise)
 
 
 @numba.njit(**_JIT)
@@ -116,7 +128,7 @@ def hs_coefficients(e1: np.ndarray, e2: np.ndarray, u0: np.ndarray, v0: np.ndarr
     """
     a2 = np.float32(alpha2)
     for i in range(e1.shape[0]):
-        _coefficient_row(i, e1, e2, u0, v0, a2, linearise, ax, ay, at)
+        _coefficient_row(i, e1, e2, u0, v0, a2, None, linearise, ax, ay, at)
 
 
 @numba.njit(**_JIT_PARALLEL)
@@ -142,7 +154,7 @@ def hs_coefficients_parallel(e1: np.ndarray, e2: np.ndarray, u0: np.ndarray, v0:
     """
     a2 = np.float32(alpha2)
     for i in numba.prange(e1.shape[0]):
-        _coefficient_row(i, e1, e2, u0, v0, a2, linearise, ax, ay, at)
+        _coefficient_row(i, e1, e2, u0, v0, a2, None, linearise, ax, ay, at)
 
 
 @numba.njit(inline='always', **_JIT)
