@@ -1,5 +1,6 @@
 """Threaded Horn-Schunck: the row-parallel kernels give the serial kernels' numbers."""
 
+from flow_reference import uniform
 import numba
 import numpy as np
 import pytest
@@ -19,13 +20,6 @@ needs_two_threads = pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2,
                                        reason='numba thread pool has one thread')
 
 
-def uniform(shape, shift):
-    """Return a constant flow field."""
-    truth = np.zeros(shape + (2,), np.float32)
-    truth[..., 0], truth[..., 1] = shift
-    return truth
-
-
 def with_threads(count, function, *args):
     """Call ``function(*args)`` with ``count`` numba threads, then restore."""
     with numba_threads(count):
@@ -42,45 +36,84 @@ def random_level(shape, seed):
     return e1, e2, u0, v0
 
 
+def checked_coefficients(serial_kernel, parallel_kernel, *args):
+    """
+    Run a coefficient kernel serially and over two threads, check the two equal.
+
+    Parameters
+    ----------
+    serial_kernel, parallel_kernel : callable
+        The kernel's two forms.
+    *args
+        Their arguments before the three outputs (``e1`` first).
+
+    Returns
+    -------
+    list of numpy.ndarray
+        The serial outputs ``Ix s, Iy s, It s``.
+
+    """
+    serial = [np.empty_like(args[0]) for _ in range(3)]
+    parallel = [np.full_like(args[0], np.nan) for _ in range(3)]
+    serial_kernel(*args, *serial)
+    with_threads(2, parallel_kernel, *args, *parallel)
+    for ours, theirs in zip(parallel, serial):
+        np.testing.assert_array_equal(ours, theirs)
+    return serial
+
+
+def checked_jacobi(serial_solver, parallel_solver, before, u0, v0, iterations):
+    """
+    Run a Jacobi solver serially and over two threads, check the two equal.
+
+    Parameters
+    ----------
+    serial_solver, parallel_solver : callable
+        The solver's two forms.
+    before : sequence
+        Their arguments before the flow buffers (coefficients, weights).
+    u0, v0 : numpy.ndarray
+        Starting flow (copied).
+    iterations : int
+        Sweeps.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        The serial solver's ``u, v``.
+
+    """
+    flows = []
+    for function, count in ((serial_solver, 1), (parallel_solver, 2)):
+        buffers = (u0.copy(), v0.copy(), np.empty_like(u0), np.empty_like(u0))
+        flows.append(with_threads(count, function, *before, *buffers, iterations))
+    for ours, theirs in zip(flows[1], flows[0]):
+        np.testing.assert_array_equal(ours, theirs)
+    return flows[0]
+
+
 @needs_two_threads
 @pytest.mark.parametrize('linearise', [False, True])
 def test_parallel_kernels_equal_serial_kernels(linearise):
     # 97 rows do not split evenly over two threads; the warp reaches outside
     # the image in places, so both branches of the data term are exercised.
     e1, e2, u0, v0 = random_level((97, 131), seed=11)
-    serial = [np.empty_like(e1) for _ in range(3)]
-    parallel = [np.full_like(e1, np.nan) for _ in range(3)]
-    hs_coefficients(e1, e2, u0, v0, 1e-3, linearise, *serial)
-    with_threads(2, hs_coefficients_parallel, e1, e2, u0, v0, 1e-3, linearise, *parallel)
-    for ours, theirs in zip(parallel, serial):
-        np.testing.assert_array_equal(ours, theirs)
+    serial = checked_coefficients(hs_coefficients, hs_coefficients_parallel,
+                                  e1, e2, u0, v0, 1e-3, linearise)
     assert np.count_nonzero(serial[2]) > 0.5 * e1.size
     # An odd number of sweeps: the result lies in the scratch buffers.
-    flows = []
-    for function, count in ((hs_jacobi, 1), (hs_jacobi_parallel, 2)):
-        buffers = (u0.copy(), v0.copy(), np.empty_like(e1), np.empty_like(e1))
-        flows.append(with_threads(count, function, *serial, *buffers, 7))
-    for ours, theirs in zip(flows[1], flows[0]):
-        np.testing.assert_array_equal(ours, theirs)
-    assert not np.array_equal(flows[0][0], u0)
+    u, _ = checked_jacobi(hs_jacobi, hs_jacobi_parallel, serial, u0, v0, 7)
+    assert not np.array_equal(u, u0)
 
 
 @needs_two_threads
 def test_parallel_edge_kernels_equal_serial_kernels():
     e1, e2, u0, v0 = random_level((81, 120), seed=12)
     g, wsum = edge_weights(e1, 0.05)
-    serial = [np.empty_like(e1) for _ in range(3)]
-    parallel = [np.full_like(e1, np.nan) for _ in range(3)]
-    hs_coefficients_weighted(e1, e2, u0, v0, 1e-3, wsum, *serial)
-    with_threads(2, hs_coefficients_weighted_parallel, e1, e2, u0, v0, 1e-3, wsum, *parallel)
-    for ours, theirs in zip(parallel, serial):
-        np.testing.assert_array_equal(ours, theirs)
-    flows = []
-    for function, count in ((hs_jacobi_weighted, 1), (hs_jacobi_weighted_parallel, 2)):
-        buffers = (u0.copy(), v0.copy(), np.empty_like(e1), np.empty_like(e1))
-        flows.append(with_threads(count, function, *serial, g, wsum, *buffers, 6))
-    for ours, theirs in zip(flows[1], flows[0]):
-        np.testing.assert_array_equal(ours, theirs)
+    serial = checked_coefficients(hs_coefficients_weighted, hs_coefficients_weighted_parallel,
+                                  e1, e2, u0, v0, 1e-3, wsum)
+    checked_jacobi(hs_jacobi_weighted, hs_jacobi_weighted_parallel, (*serial, g, wsum),
+                   u0, v0, 6)
 
 
 @needs_two_threads
