@@ -146,9 +146,7 @@ class RoadSpec:
     def __post_init__(self) -> None:
         """Validate the road block."""
         for name in ('lanes_forward', 'lanes_backward'):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or not 0 <= value <= 8:
-                raise ValueError(f'road.{name}: must be an integer in 0..8, got {value!r}')
+            _check_int(getattr(self, name), 0, 8, f'road.{name}')
         if self.lanes_forward + self.lanes_backward == 0:
             raise ValueError('road: needs at least one lane (lanes_forward + lanes_backward)')
         for name in ('lane_width', 'texel', 'marking_width', 'dash_length'):
@@ -294,8 +292,7 @@ class VehicleSpec:
         if self.direction not in DIRECTIONS:
             raise ValueError(f'{where}.direction: must be one of {DIRECTIONS}, '
                              f'got {self.direction!r}')
-        if not isinstance(self.lane, int) or isinstance(self.lane, bool) or self.lane < 0:
-            raise ValueError(f'{where}.lane: must be a non-negative integer, got {self.lane!r}')
+        _check_int(self.lane, 0, None, f'{where}.lane')
         _check_non_negative(self.speed_mps, f'{where}.speed_mps')
         for name in ('x0', 't0', 'accel_mps2', 'y_offset'):
             _check_finite(getattr(self, name), f'{where}.{name}')
@@ -431,10 +428,7 @@ class EffectsSpec:
         _check_range(self.brightness_drift, 0.0, 0.9, 'effects.brightness_drift')
         _check_positive(self.drift_period_s, 'effects.drift_period_s')
         _check_range(self.shake_px, 0.0, 20.0, 'effects.shake_px')
-        if (not isinstance(self.motion_blur, int) or isinstance(self.motion_blur, bool)
-                or not 1 <= self.motion_blur <= 32):
-            raise ValueError(f'effects.motion_blur: must be an integer in 1..32, '
-                             f'got {self.motion_blur!r}')
+        _check_int(self.motion_blur, 1, 32, 'effects.motion_blur')
         _check_range(self.shutter, 0.0, 1.0, 'effects.shutter')
         if self.jpeg_quality is not None and (
                 not isinstance(self.jpeg_quality, int) or not 1 <= self.jpeg_quality <= 100):
@@ -491,9 +485,7 @@ class SkySpec:
         if self.zenith is not None:
             _check_color(self.zenith, 'sky.zenith')
         _check_range(self.gradient_deg, 1.0, 90.0, 'sky.gradient_deg')
-        if (not isinstance(self.clouds, int) or isinstance(self.clouds, bool)
-                or not 0 <= self.clouds <= 64):
-            raise ValueError(f'sky.clouds: must be an integer in 0..64, got {self.clouds!r}')
+        _check_int(self.clouds, 0, 64, 'sky.clouds')
         _check_range(self.cloud_size_px, 1.0, 1000.0, 'sky.cloud_size_px')
         _check_range(self.cloud_speed_px_s, -1000.0, 1000.0, 'sky.cloud_speed_px_s')
         _check_range(self.cloud_opacity, 0.0, 1.0, 'sky.cloud_opacity')
@@ -683,12 +675,9 @@ class Scene:
         """Validate the scene and check its lanes and ids."""
         for name, low, high in (('width', 16, 8192), ('height', 16, 8192),
                                 ('frames', 1, 10_000_000), ('supersample', 1, 8)):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or not low <= value <= high:
-                raise ValueError(f'{name}: must be an integer in {low}..{high}, got {value!r}')
+            _check_int(getattr(self, name), low, high, name)
         _check_range(self.fps, 0.1, 1000.0, 'fps')
-        if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
-            raise ValueError(f'seed: must be a non-negative integer, got {self.seed!r}')
+        _check_int(self.seed, 0, None, 'seed')
         ids = [v.id for v in self.vehicles]
         if len(set(ids)) != len(ids):
             raise ValueError(f'vehicles: ids must be unique, got {sorted(ids)}')
@@ -864,6 +853,36 @@ def _check_range(value: Any, low: float, high: float, name: str) -> None:
     _check_finite(value, name)
     if not low <= value <= high:
         raise ValueError(f'{name}: must be in [{low}, {high}], got {value!r}')
+
+
+def _check_int(value: Any, low: int, high: int | None, name: str) -> None:
+    """
+    Refuse anything but an integer (not a bool) in ``low..high``.
+
+    Parameters
+    ----------
+    value : object
+        Value to check.
+    low : int
+        Smallest value allowed.
+    high : int or None
+        Largest value allowed; None: no bound.
+    name : str
+        Name for the message.
+
+    Raises
+    ------
+    ValueError
+        If ``value`` is not an integer in range.
+
+    """
+    if (not isinstance(value, int) or isinstance(value, bool) or value < low
+            or (high is not None and value > high)):
+        if high is not None:
+            what = f'an integer in {low}..{high}'
+        else:
+            what = 'a non-negative integer' if low == 0 else f'an integer >= {low}'
+        raise ValueError(f'{name}: must be {what}, got {value!r}')
 
 
 def _check_vector(value: Any, size: int, name: str) -> None:
