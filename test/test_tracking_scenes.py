@@ -4,7 +4,8 @@ import math
 
 import numpy as np
 import pytest
-from tracking_scenes import blob_frames, Car, merge_touching, road_camera, split_in_two
+from tracking_scenes import (blob_frames, Car, merge_touching, road_camera, split_in_two,
+                             with_gap)
 
 from vspeed_ros.core.speed import vehicle_speed
 from vspeed_ros.core.tables import BLOB_DTYPE
@@ -121,8 +122,7 @@ def test_vehicle_entering_and_leaving_is_measured_only_while_whole():
 def test_coasting_through_a_gap_keeps_the_id():
     car = Car(-2.0, 4.0, 90.0, 15.0)
     frames = blob_frames([car], FPS, 60)
-    gap = [(t, np.zeros(0, BLOB_DTYPE)) if 25 <= i < 31 else (t, b)
-           for i, (t, b) in enumerate(frames)]
+    gap = with_gap(frames, 25, 31)
     results = run(gap, max_coast_s=0.5)
     check_speeds(results, [car])
     assert sum(not m for m in results[0][0].measured) == 6
@@ -131,8 +131,7 @@ def test_coasting_through_a_gap_keeps_the_id():
 def test_gap_longer_than_timeout_ends_the_track():
     car = Car(-2.0, 4.0, 90.0, 12.0)
     frames = blob_frames([car], FPS, 60)
-    gap = [(t, np.zeros(0, BLOB_DTYPE)) if 20 <= i < 40 else (t, b)
-           for i, (t, b) in enumerate(frames)]
+    gap = with_gap(frames, 20, 40)
     results = run(gap, max_coast_s=0.3)
     assert [h.track_id for h, _ in results] == [1, 2]
 

@@ -297,3 +297,25 @@ def centred_blob(u: float, v: float = 60.0) -> np.ndarray:
 
     """
     return box_blob(u - 9.5, v - 4.5, 20, 10)
+
+
+def with_gap(frames: list[tuple[float, np.ndarray]], start: int,
+             stop: int) -> list[tuple[float, np.ndarray]]:
+    """
+    Drop every blob of the frames ``start`` to ``stop - 1`` (the stamps stay).
+
+    Parameters
+    ----------
+    frames : list of (float, numpy.ndarray)
+        ``(stamp, blobs)`` per frame, as :func:`blob_frames` returns.
+    start, stop : int
+        Frame indices of the gap, ``stop`` excluded.
+
+    Returns
+    -------
+    list of (float, numpy.ndarray)
+        The frames, empty blob tables in the gap.
+
+    """
+    return [(t, np.zeros(0, BLOB_DTYPE)) if start <= i < stop else (t, b)
+            for i, (t, b) in enumerate(frames)]

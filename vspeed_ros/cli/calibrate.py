@@ -297,9 +297,6 @@ def cmd_road(args: argparse.Namespace) -> int:
         d, unobservable = ground_calibration_dict(
             pixels, world, intrinsics=intrinsics, size=size, reference=reference,
             camera_name=args.name, self_calibrate=not args.plane_only, noise_px=args.noise)
-    except ValueError as err:
-        raise ValueError(f'{args.points}: {err}') from err
-    try:
         cal = calibration_from_dict(d)
     except ValueError as err:
         raise ValueError(f'{args.points}: {err}') from err
