@@ -248,6 +248,33 @@ def short_highway() -> dict:
     return d
 
 
+def calibrate_auto(video, options, out, capsys):
+    """
+    Run ``calibrate auto`` on a video, check it succeeds and read what it wrote.
+
+    Parameters
+    ----------
+    video : pathlib.Path
+        The video.
+    options : list of str
+        The scale cue and any other options.
+    out : pathlib.Path
+        The calibration file to write.
+    capsys : pytest.CaptureFixture
+        Captures the command's output.
+
+    Returns
+    -------
+    tuple
+        The calibration read back and the command's standard output.
+
+    """
+    rc = calibrate_main(['auto', str(video), *options, '-o', str(out)])
+    stdout, err = capsys.readouterr()
+    assert rc == 0, err
+    return load_calibration(out), stdout
+
+
 @pytest.fixture(scope='module')
 def rendered(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp('auto_highway')
@@ -257,11 +284,7 @@ def rendered(tmp_path_factory) -> Path:
 
 def test_calibrate_auto_on_a_rendered_scene(rendered, capsys):
     out = rendered / 'auto.yaml'
-    rc = calibrate_main(['auto', str(rendered / 'video.avi'), '--lane-width', '3.5',
-                         '-o', str(out)])
-    stdout, err = capsys.readouterr()
-    assert rc == 0, err
-    cal = load_calibration(out)
+    cal, stdout = calibrate_auto(rendered / 'video.avi', ['--lane-width', '3.5'], out, capsys)
     assert cal.mode == 'auto' and cal.self_calibration['cue']['lane_width_m'] == 3.5
     truth_camera = scene_camera(scene_from_dict(short_highway()))
     truth = camera_geometry(truth_camera.K, truth_camera.R, truth_camera.t)
@@ -277,11 +300,9 @@ def test_calibrate_auto_reference_cue(rendered, capsys):
     truth_camera = scene_camera(scene_from_dict(short_highway()))
     u, v = truth_camera.road_to_image(np.array([10.0, 40.0]), np.array([-3.0, -3.0]))
     ref = f'{u[0]:.3f},{v[0]:.3f},{u[1]:.3f},{v[1]:.3f},30'
-    rc = calibrate_main(['auto', str(rendered / 'video.avi'), '--reference', ref,
-                         '-o', str(rendered / 'ref.yaml'), '--check',
-                         str(rendered / 'ref_check.png')])
-    assert rc == 0, capsys.readouterr().err
-    cal = load_calibration(rendered / 'ref.yaml')
+    cal, _ = calibrate_auto(rendered / 'video.avi',
+                            ['--reference', ref, '--check', str(rendered / 'ref_check.png')],
+                            rendered / 'ref.yaml', capsys)
     assert cal.scale == pytest.approx(1.0, abs=1e-6)
     assert cal.camera.camera_center[2] == pytest.approx(11.0, rel=0.05)
 
@@ -290,11 +311,8 @@ def test_calibrate_auto_vehicle_length_cue(rendered, capsys):
     # The scene's cars are 4.4 m long (5 of its 22 vehicles are 5.2 m vans:
     # the median vehicle is a car).
     out = rendered / 'length.yaml'
-    rc = calibrate_main(['auto', str(rendered / 'video.avi'), '--vehicle-length', '4.4',
-                         '-o', str(out)])
-    stdout, err = capsys.readouterr()
-    assert rc == 0, err
-    cal = load_calibration(out)
+    cal, stdout = calibrate_auto(rendered / 'video.avi', ['--vehicle-length', '4.4'], out,
+                                 capsys)
     cue = cal.self_calibration['cue']
     assert cal.mode == 'auto' and cue['vehicle_length_m'] == 4.4
     assert cue['vehicles_measured'] >= 15 and 'vehicles_measured' in stdout
