@@ -359,6 +359,24 @@ def hd() -> dict:
         vehicles=vehicles)
 
 
+def _demo_view() -> dict:
+    """
+    Return the camera and road of the demo scene, shared by ``robust_shake``.
+
+    Returns
+    -------
+    dict
+        Fresh ``camera`` and ``road`` blocks, as keyword arguments of
+        :func:`_road_scene`.
+
+    """
+    return {'camera': {'position': [-6.0, -12.0, 9.0], 'target': [22.0, 0.0, 0.0],
+                       'focal_px': 520.0},
+            'road': {'lanes_forward': 1, 'lanes_backward': 1, 'lane_width': 3.5,
+                     'median': 0.0, 'shoulder': 1.5, 'roadside': 20.0,
+                     'x_range': [-50.0, 200.0], 'texel': 0.04}}
+
+
 def demo() -> dict:
     """
     Build the demo scene: 640x480 at 30 fps, 10 s, vehicles in both directions.
@@ -378,10 +396,7 @@ def demo() -> dict:
     ]
     return _road_scene(
         'demo', (640, 480), 30.0, 300, seed=5, supersample=3,
-        camera={'position': [-6.0, -12.0, 9.0], 'target': [22.0, 0.0, 0.0],
-                'focal_px': 520.0},
-        road={'lanes_forward': 1, 'lanes_backward': 1, 'lane_width': 3.5, 'median': 0.0,
-              'shoulder': 1.5, 'roadside': 20.0, 'x_range': [-50.0, 200.0], 'texel': 0.04},
+        **_demo_view(),
         vehicles=vehicles)
 
 
@@ -515,10 +530,7 @@ def robust_shake() -> dict:
     ]
     return _road_scene(
         'robust_shake', (640, 480), 30.0, 300, seed=13, supersample=2,
-        camera={'position': [-6.0, -12.0, 9.0], 'target': [22.0, 0.0, 0.0],
-                'focal_px': 520.0},
-        road={'lanes_forward': 1, 'lanes_backward': 1, 'lane_width': 3.5, 'median': 0.0,
-              'shoulder': 1.5, 'roadside': 20.0, 'x_range': [-50.0, 200.0], 'texel': 0.04},
+        **_demo_view(),
         effects=_real_camera(2.0, 55, 0.5, 0.3),
         sky=dict(_SKY),
         vegetation={'sides': ['forward', 'backward'], 'offset_m': 0.5, 'depth_m': 8.0,
