@@ -155,6 +155,48 @@ def _parse_reference(text: str) -> dict:
     return {'pixels': [values[0:2], values[2:4]], 'meters': values[4]}
 
 
+def require_positive(value: float, message: str) -> None:
+    """
+    Refuse a command-line number that is not finite and positive.
+
+    Parameters
+    ----------
+    value : float
+        The number given.
+    message : str
+        The error to raise, naming the option.
+
+    Raises
+    ------
+    ValueError
+        With ``message`` unless ``value`` is finite and > 0.
+
+    """
+    if not (math.isfinite(value) and value > 0.0):
+        raise ValueError(message)
+
+
+def _write_image(path: str, image: np.ndarray) -> None:
+    """
+    Write an image file, or refuse with a message naming it.
+
+    Parameters
+    ----------
+    path : str
+        Output file (its suffix picks the format).
+    image : numpy.ndarray
+        BGR image.
+
+    Raises
+    ------
+    ValueError
+        When OpenCV cannot write it.
+
+    """
+    if not cv2.imwrite(path, image):
+        raise ValueError(f'{path}: cannot write the image')
+
+
 def _read_frame(path: str) -> np.ndarray:
     """
     Read an image, or the first frame of a video.
@@ -290,8 +332,7 @@ def cmd_road(args: argparse.Namespace) -> int:
     else:
         raise ValueError('--size: the image size is needed without --intrinsics '
                          '(give --size WxH or --image frame.png)')
-    if not (math.isfinite(args.noise) and args.noise > 0.0):
-        raise ValueError(f'--noise: must be a positive number of pixels, got {args.noise}')
+    require_positive(args.noise, f'--noise: must be a positive number of pixels, got {args.noise}')
     reference = _parse_reference(args.reference) if args.reference else None
     try:
         d, unobservable = ground_calibration_dict(
@@ -373,15 +414,13 @@ def _auto_cue(args: argparse.Namespace) -> dict:
                          f'{len(given)})')
     if args.reference is not None:
         block = _parse_reference(args.reference)
-        if not (math.isfinite(block['meters']) and block['meters'] > 0):
-            raise ValueError(f'--reference: the distance must be positive, got '
-                             f'{block["meters"]}')
+        require_positive(block['meters'],
+                         f'--reference: the distance must be positive, got {block["meters"]}')
         return {'reference': block['pixels'], 'meters': block['meters']}
     name = given[0]
     value = getattr(args, name)
-    if not (math.isfinite(value) and value > 0):
-        raise ValueError(f'--{name.replace("_", "-")}: must be a positive length in metres, '
-                         f'got {value}')
+    require_positive(value, f'--{name.replace("_", "-")}: must be a positive length in '
+                     f'metres, got {value}')
     return {f'{name}_m': float(value)}
 
 
@@ -401,8 +440,7 @@ def cmd_auto(args: argparse.Namespace) -> int:
 
     """
     cue = _auto_cue(args)
-    if not (math.isfinite(args.seconds) and args.seconds > 0):
-        raise ValueError(f'--seconds: must be positive, got {args.seconds}')
+    require_positive(args.seconds, f'--seconds: must be positive, got {args.seconds}')
     if not Path(args.video).is_file():
         raise ValueError(f'{args.video}: no such file')
     capture = cv2.VideoCapture(args.video)
@@ -487,8 +525,7 @@ def cmd_auto(args: argparse.Namespace) -> int:
     picture = draw_road_grid(obs.background, cal.mapping, spacing=spacing,
                              label_every=1 if 'lane_width_m' in cue else 5,
                              reference=cal.reference)
-    if not cv2.imwrite(check, picture):
-        raise ValueError(f'{check}: cannot write the image')
+    _write_image(check, picture)
     print(f'wrote {check} (the road grid over the background: it must follow the lane lines)')
     return 0
 
@@ -517,8 +554,7 @@ def cmd_check(args: argparse.Namespace) -> int:
     out = draw_road_grid(frame, cal.mapping, spacing=args.spacing,
                          ground_pixels=cal.ground_pixels, ground_world=cal.ground_world,
                          reference=cal.reference)
-    if not cv2.imwrite(args.output, out):
-        raise ValueError(f'{args.output}: cannot write the image')
+    _write_image(args.output, out)
     error = cal.reprojection_error_px
     print(f'mode: {cal.mode}' + ('' if error is None else f', RMS {error:.4f} px')
           + f'; wrote {args.output}')

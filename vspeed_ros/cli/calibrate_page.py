@@ -50,7 +50,7 @@ from urllib.parse import parse_qs, urlsplit
 
 import cv2
 import numpy as np
-from vspeed_ros.cli.calibrate import read_points_csv
+from vspeed_ros.cli.calibrate import read_points_csv, require_positive
 from vspeed_ros.cli.calibrate_page_html import PAGE_HTML
 from vspeed_ros.core.calibration import (Calibration, check_image_size, Intrinsics,
                                          load_calibration, load_intrinsics,
@@ -1144,8 +1144,8 @@ def cmd_page(args: argparse.Namespace) -> int:
     """
     if not 0 <= args.port <= 65535:
         raise ValueError(f'--port: must be 0..65535, got {args.port}')
-    if not (math.isfinite(args.tolerance_px) and args.tolerance_px > 0.0):
-        raise ValueError(f'--tolerance-px: must be positive, got {args.tolerance_px}')
+    require_positive(args.tolerance_px, f'--tolerance-px: must be positive, got '
+                     f'{args.tolerance_px}')
     calibration = output_path(args.output or DEFAULT_OUTPUT, args.output is not None,
                               '--output')
     points = output_path(args.points or DEFAULT_POINTS, args.points is not None, '--points')
