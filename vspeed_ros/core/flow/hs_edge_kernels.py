@@ -178,6 +178,23 @@ def _sweep_weighted_parallel(ax, ay, at, g, half_inv, su, sv, du, dv):
 
 
 @numba.njit(**_JIT)
+def _jacobi_weighted(ax, ay, at, g, wsum, u, v, u_tmp, v_tmp, iterations, parallel):
+    # Sweeps alternating between two buffers; `parallel` splits each sweep's
+    # rows over the threads (one parallel region per sweep: the sweeps
+    # themselves are sequential). Both give the same numbers.
+    half_inv = HALF / wsum
+    src_u, src_v, dst_u, dst_v = u, v, u_tmp, v_tmp
+    for _ in range(iterations):
+        if parallel:
+            _sweep_weighted_parallel(ax, ay, at, g, half_inv, src_u, src_v, dst_u, dst_v)
+        else:
+            _sweep_weighted(ax, ay, at, g, half_inv, src_u, src_v, dst_u, dst_v)
+        src_u, dst_u = dst_u, src_u
+        src_v, dst_v = dst_v, src_v
+    return src_u, src_v
+
+
+@numba.njit(**_JIT)
 def hs_jacobi_weighted(ax: np.ndarray, ay: np.ndarray, at: np.ndarray, g: np.ndarray,
                        wsum: np.ndarray, u: np.ndarray, v: np.ndarray, u_tmp: np.ndarray,
                        v_tmp: np.ndarray, iterations: int) -> tuple[np.ndarray, np.ndarray]:
@@ -203,13 +220,7 @@ def hs_jacobi_weighted(ax: np.ndarray, ay: np.ndarray, at: np.ndarray, g: np.nda
         The buffers (``u, v`` or ``u_tmp, v_tmp``) that hold the result.
 
     """
-    half_inv = HALF / wsum
-    src_u, src_v, dst_u, dst_v = u, v, u_tmp, v_tmp
-    for _ in range(iterations):
-        _sweep_weighted(ax, ay, at, g, half_inv, src_u, src_v, dst_u, dst_v)
-        src_u, dst_u = dst_u, src_u
-        src_v, dst_v = dst_v, src_v
-    return src_u, src_v
+    return _jacobi_weighted(ax, ay, at, g, wsum, u, v, u_tmp, v_tmp, iterations, False)
 
 
 @numba.njit(**_JIT)
@@ -239,11 +250,4 @@ def hs_jacobi_weighted_parallel(ax: np.ndarray, ay: np.ndarray, at: np.ndarray, 
         The buffers that hold the result, equal to :func:`hs_jacobi_weighted`'s.
 
     """
-    half_inv = HALF / wsum
-    src_u, src_v, dst_u, dst_v = u, v, u_tmp, v_tmp
-    for _ in range(iterations):
-        # One parallel region per sweep: the sweeps themselves are sequential.
-        _sweep_weighted_parallel(ax, ay, at, g, half_inv, src_u, src_v, dst_u, dst_v)
-        src_u, dst_u = dst_u, src_u
-        src_v, dst_v = dst_v, src_v
-    return src_u, src_v
+    return _jacobi_weighted(ax, ay, at, g, wsum, u, v, u_tmp, v_tmp, iterations, True)
