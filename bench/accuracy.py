@@ -51,8 +51,8 @@ import sys
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 from vspeed_ros.cli.simulate import ROI_HEIGHT_M, ROI_MARGIN_M, simulate
-from vspeed_ros.core.calibration import load_calibration
-from vspeed_ros.core.params import default_params, load_params_yaml, validate_params
+from vspeed_ros.core.camera.calibration import load_calibration
+from vspeed_ros.core.pipeline.params import default_params, load_params_yaml, validate_params
 from vspeed_ros.core.render import load_preset
 from vspeed_ros.core.render.presets import ROBUST_PRESETS
 from vspeed_ros.core.render.render import scene_camera

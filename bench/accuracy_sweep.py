@@ -26,11 +26,11 @@ import sys
 from accuracy import evaluate, parse_set, print_table, scene_roi, write_scale_params
 from vspeed_ros.cli.estimate import open_input
 from vspeed_ros.cli.simulate import simulate
-from vspeed_ros.core.calibration import load_calibration
-from vspeed_ros.core.frame_pipeline import BlobStep, FlowStep, TrackingStep
-from vspeed_ros.core.params import load_params_yaml, validate_params
+from vspeed_ros.core.camera.calibration import load_calibration
+from vspeed_ros.core.formats.tables import empty_blobs
+from vspeed_ros.core.pipeline.frame_pipeline import BlobStep, FlowStep, TrackingStep
+from vspeed_ros.core.pipeline.params import load_params_yaml, validate_params
 from vspeed_ros.core.render import load_preset
-from vspeed_ros.core.tables import empty_blobs
 
 
 def parse_try(text: str) -> dict:

@@ -8,7 +8,7 @@ into a temporary folder, then decodes it to BGR frames, in the same run and
 interleaved (``--repeats`` rounds, medians reported):
 
 - ``cv2.VideoCapture`` in this process (the baseline);
-- :class:`vspeed_ros.core.sources.VideoFileSource` with ``decoder='pyav'``
+- :class:`vspeed_ros.core.intake.sources.VideoFileSource` with ``decoder='pyav'``
   (PyAV in a child process, frames over shared memory and lent to the
   reader as views of their ring slot: what estimate and intake_node use);
 - the same with ``decoder='opencv'``;
@@ -45,7 +45,7 @@ import av
 import cv2
 import numpy as np
 
-from vspeed_ros.core.sources import VideoFileSource
+from vspeed_ros.core.intake.sources import VideoFileSource
 
 WIDTH, HEIGHT, FPS = 640, 480, 25
 #: The issue's cost target: the contained decoder at most this times cv2.VideoCapture.

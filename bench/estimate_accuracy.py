@@ -17,11 +17,11 @@ import tempfile
 import time
 
 from vspeed_ros.cli.simulate import main as simulate_main
-from vspeed_ros.core.calibration import load_calibration
-from vspeed_ros.core.frame_pipeline import MotionPipeline
-from vspeed_ros.core.measure_point import MEASURE_POINTS
-from vspeed_ros.core.report import accuracy_table, build_report, read_truth
-from vspeed_ros.core.sources import VideoFileSource
+from vspeed_ros.core.camera.calibration import load_calibration
+from vspeed_ros.core.intake.sources import VideoFileSource
+from vspeed_ros.core.output.report import accuracy_table, build_report, read_truth
+from vspeed_ros.core.pipeline.frame_pipeline import MotionPipeline
+from vspeed_ros.core.tracking.measure_point import MEASURE_POINTS
 
 # Centre height of the scenes' vehicles for centroid_at_height, metres.
 HEIGHTS = {'replica_single_3': 0.0325}

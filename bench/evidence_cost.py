@@ -33,7 +33,7 @@ import time
 import cv2
 import numpy as np
 
-from vspeed_ros.core.frame_pipeline import BlobStep, FlowStep
+from vspeed_ros.core.pipeline.frame_pipeline import BlobStep, FlowStep
 
 PRESETS = ('highway', 'hd')
 

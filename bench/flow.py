@@ -33,15 +33,15 @@ os.environ.setdefault('NUMBA_NUM_THREADS', _POOL)
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
-from vspeed_ros.core.allocator import keep_freed_memory  # noqa: E402
-from vspeed_ros.core.blobs import find_blobs  # noqa: E402
 from vspeed_ros.core.flow import make_flow_estimator  # noqa: E402
 from vspeed_ros.core.flow.horn_schunck import numba_threads  # noqa: E402
 from vspeed_ros.core.flow.hs_kernels import (hs_coefficients, hs_jacobi,  # noqa: E402
                                              hs_jacobi_parallel)
 from vspeed_ros.core.flow.synthetic import (endpoint_error, shifted_pair,  # noqa: E402
                                             side_by_side_pair, vehicle_pair)
-from vspeed_ros.core.segmentation import MotionSegmenter  # noqa: E402
+from vspeed_ros.core.intake.allocator import keep_freed_memory  # noqa: E402
+from vspeed_ros.core.motion.blobs import find_blobs  # noqa: E402
+from vspeed_ros.core.motion.segmentation import MotionSegmenter  # noqa: E402
 
 SIZES = ((160, 120), (320, 240), (640, 480), (1280, 720))
 VARIANTS = (

@@ -59,7 +59,7 @@ import time
 
 import cv2
 import numpy as np
-from vspeed_ros.core.report import validate_report
+from vspeed_ros.core.output.report import validate_report
 
 BENCH_DIR = Path(__file__).resolve().parent
 TRUTH_DIR = BENCH_DIR / 'real_truth'
@@ -603,7 +603,7 @@ def load_report(path: Path) -> dict:
     ------
     RealError
         Missing, not JSON, or not of the report schema
-        (:func:`vspeed_ros.core.report.validate_report`).
+        (:func:`vspeed_ros.core.output.report.validate_report`).
 
     """
     try:

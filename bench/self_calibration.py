@@ -5,7 +5,7 @@ Benchmark: the focal length and pose solved from ground points alone, on the ren
 
 For every preset (default: the traffic scenes) the scene's camera without
 its lens distortion gives 16 exact ground points (the ``simulate``
-calibration's); :func:`vspeed_ros.core.self_calibration.self_calibrate`
+calibration's); :func:`vspeed_ros.core.camera.self_calibration.self_calibrate`
 solves the camera from all of them (exact) and from ``--draws`` random
 subsets of ``--points`` points with Gaussian pixel noise of ``--noise`` px.
 Printed per scene: the true focal length, pitch and height; the exact
@@ -19,11 +19,11 @@ import math
 
 import cv2
 import numpy as np
-from vspeed_ros.core.camera import CameraModel
+from vspeed_ros.core.camera.camera import CameraModel
+from vspeed_ros.core.camera.self_calibration import camera_geometry, self_calibrate
 from vspeed_ros.core.render import load_preset
 from vspeed_ros.core.render.calibration_files import ground_points
 from vspeed_ros.core.render.render import scene_camera
-from vspeed_ros.core.self_calibration import camera_geometry, self_calibrate
 
 PRESETS = ('highway', 'urban', 'hd', 'demo', 'robust_highway', 'robust_urban',
            'robust_shake', 'replica_single')

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from vspeed_ros.core.calibration import Intrinsics, save_intrinsics
+from vspeed_ros.core.camera.calibration import Intrinsics, save_intrinsics
 from vspeed_ros.core.render import load_preset, render_scene, scene_camera
 from vspeed_ros.core.render.calibration_files import ground_points
 

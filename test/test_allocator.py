@@ -1,4 +1,4 @@
-"""Tests of ``core.allocator``: freed frame-sized arrays are reused, not faulted in again."""
+"""Tests of ``core.intake.allocator``: freed frame-sized arrays are reused, not faulted again."""
 
 import os
 import platform
@@ -7,8 +7,8 @@ import sys
 
 import pytest
 
-from vspeed_ros.core.allocator import (environment_sets_policy, ENVIRONMENT_SETTINGS,
-                                       keep_freed_memory, OPT_OUT, TUNABLES)
+from vspeed_ros.core.intake.allocator import (environment_sets_policy, ENVIRONMENT_SETTINGS,
+                                              keep_freed_memory, OPT_OUT, TUNABLES)
 
 glibc_only = pytest.mark.skipif(platform.libc_ver()[0] != 'glibc',
                                 reason='the policy is set through glibc mallopt')
@@ -20,7 +20,7 @@ glibc_only = pytest.mark.skipif(platform.libc_ver()[0] != 'glibc',
 _FAULTS_SCRIPT = """
 import resource, sys
 import numpy as np
-from vspeed_ros.core.allocator import keep_freed_memory
+from vspeed_ros.core.intake.allocator import keep_freed_memory
 if sys.argv[1] == 'keep':
     assert keep_freed_memory()
 

@@ -27,10 +27,10 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import PointCloud2
 
 from vspeed_ros.cli import demo, estimate, simulate, video_to_bag
+from vspeed_ros.core.formats.tables import VEHICLE_DTYPE
+from vspeed_ros.core.output.report import accuracy_table, read_truth_csv, validate_report
 from vspeed_ros.core.render.presets import preset_dict
 from vspeed_ros.core.render.scene import scene_from_dict
-from vspeed_ros.core.report import accuracy_table, read_truth_csv, validate_report
-from vspeed_ros.core.tables import VEHICLE_DTYPE
 from vspeed_ros.ros.bag_io import BagReader
 from vspeed_ros.ros.codec import cloud_to_table
 from vspeed_ros.ros.node_common import reliable_qos

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from vspeed_ros.core.blobs import find_blobs
-from vspeed_ros.core.tables import BLOB_DTYPE
+from vspeed_ros.core.formats.tables import BLOB_DTYPE
+from vspeed_ros.core.motion.blobs import find_blobs
 
 
 def mask_with(*boxes, shape=(60, 80)):

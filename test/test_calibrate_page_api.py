@@ -19,8 +19,8 @@ from vspeed_ros.cli.calibrate import build_parser, main, read_points_csv
 from vspeed_ros.cli.calibrate_page import (_start, CalibrationPage, FrameSource,
                                            MAX_BODY_BYTES, MAX_POINTS, output_path,
                                            PageOutputs, PageServer)
-from vspeed_ros.core.calibration import load_calibration
-from vspeed_ros.core.params import load_params_yaml
+from vspeed_ros.core.camera.calibration import load_calibration
+from vspeed_ros.core.pipeline.params import load_params_yaml
 from vspeed_ros.core.render.calibration_files import calibration_dict
 import yaml
 

@@ -21,8 +21,8 @@ import numpy as np
 import pytest
 from vspeed_ros.cli.calibrate import read_points_csv
 from vspeed_ros.cli.calibrate_page import CalibrationPage, FrameSource, PageOutputs, PageServer
-from vspeed_ros.core.calibration import load_calibration
-from vspeed_ros.core.params import load_params_yaml
+from vspeed_ros.core.camera.calibration import load_calibration
+from vspeed_ros.core.pipeline.params import load_params_yaml
 
 pytestmark = pytest.mark.slow
 

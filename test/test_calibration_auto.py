@@ -8,16 +8,16 @@ import numpy as np
 import pytest
 from vspeed_ros.cli.calibrate import main as calibrate_main
 from vspeed_ros.cli.simulate import simulate
-from vspeed_ros.core.auto_calibration import (AutoCalibrationError, calibrate_from_traffic,
-                                              estimate_distortion, fit_vehicle_box,
-                                              lane_spacing, MIN_TRACKS,
-                                              MIN_VEHICLES, Observations)
-from vspeed_ros.core.calibration import load_calibration
-from vspeed_ros.core.camera import CameraModel
+from vspeed_ros.core.camera.auto_calibration import (AutoCalibrationError, calibrate_from_traffic,
+                                                     estimate_distortion, fit_vehicle_box,
+                                                     lane_spacing, MIN_TRACKS,
+                                                     MIN_VEHICLES, Observations)
+from vspeed_ros.core.camera.calibration import load_calibration
+from vspeed_ros.core.camera.camera import CameraModel
+from vspeed_ros.core.camera.self_calibration import camera_geometry, image_centre
 from vspeed_ros.core.render.presets import preset_dict
 from vspeed_ros.core.render.render import scene_camera
 from vspeed_ros.core.render.scene import scene_from_dict
-from vspeed_ros.core.self_calibration import camera_geometry, image_centre
 
 # The targets.
 FOCAL_REL = 0.05

@@ -3,7 +3,7 @@
 import cv2
 import numpy as np
 import pytest
-from vspeed_ros.core.chessboard import calibrate_chessboard, parse_board
+from vspeed_ros.core.camera.chessboard import calibrate_chessboard, parse_board
 
 
 def test_chessboard_photos_give_the_known_intrinsics(shared_data, tmp_path):

@@ -4,9 +4,9 @@ import cv2
 import numpy as np
 import pytest
 from vspeed_ros.cli.calibrate import main
-from vspeed_ros.core.calibration import (Intrinsics, load_calibration, load_intrinsics,
-                                         save_intrinsics)
-from vspeed_ros.core.camera import CameraModel
+from vspeed_ros.core.camera.calibration import (Intrinsics, load_calibration, load_intrinsics,
+                                                save_intrinsics)
+from vspeed_ros.core.camera.camera import CameraModel
 
 WIDTH, HEIGHT = 640, 480
 K = np.array([[600.0, 0.0, 320.0], [0.0, 600.0, 240.0], [0.0, 0.0, 1.0]])

@@ -4,9 +4,9 @@ import copy
 
 import numpy as np
 import pytest
-from vspeed_ros.core.calibration import (calibration_from_dict, check_image_size,
-                                         load_calibration, save_calibration)
-from vspeed_ros.core.camera import CameraModel
+from vspeed_ros.core.camera.calibration import (calibration_from_dict, check_image_size,
+                                                load_calibration, save_calibration)
+from vspeed_ros.core.camera.camera import CameraModel
 import yaml
 
 WIDTH, HEIGHT = 640, 480

@@ -10,15 +10,16 @@ import pytest
 from vspeed_ros.cli.calibrate import main as calibrate_main
 from vspeed_ros.cli.estimate import main as estimate_main
 from vspeed_ros.cli.simulate import main as simulate_main
-from vspeed_ros.core.calibration import calibration_from_dict, load_calibration
-from vspeed_ros.core.camera import CameraModel
-from vspeed_ros.core.measure_point import road_plane_fallback
-from vspeed_ros.core.params import validate_params
+from vspeed_ros.core.camera.calibration import calibration_from_dict, load_calibration
+from vspeed_ros.core.camera.camera import CameraModel
+from vspeed_ros.core.camera.self_calibration import (camera_geometry,
+                                                     focal_squared_from_homography, image_centre,
+                                                     self_calibrate)
+from vspeed_ros.core.pipeline.params import validate_params
 from vspeed_ros.core.render import load_preset
 from vspeed_ros.core.render.calibration_files import ground_points
 from vspeed_ros.core.render.render import scene_camera
-from vspeed_ros.core.self_calibration import (camera_geometry, focal_squared_from_homography,
-                                              image_centre, self_calibrate)
+from vspeed_ros.core.tracking.measure_point import road_plane_fallback
 import yaml
 
 # The targets.

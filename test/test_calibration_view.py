@@ -3,9 +3,9 @@
 from calibrate_page_scene import intrinsics, scene_and_camera, truth_points
 import numpy as np
 import pytest
-from vspeed_ros.core.calibration import solve_ground_calibration
-from vspeed_ros.core.calibration_view import (camera_pose, check_points, grid_runs,
-                                              horizon_runs)
+from vspeed_ros.core.camera.calibration import solve_ground_calibration
+from vspeed_ros.core.camera.calibration_view import (camera_pose, check_points, grid_runs,
+                                                     horizon_runs)
 from vspeed_ros.core.render import load_preset, scene_camera
 from vspeed_ros.core.render.calibration_files import ground_points
 

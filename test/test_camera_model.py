@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
-from vspeed_ros.core.camera import CameraModel, HomographyMapping, ScaledMapping
-from vspeed_ros.core.road_fit import fit_homography, solve_pose
+from vspeed_ros.core.camera.camera import CameraModel, HomographyMapping, ScaledMapping
+from vspeed_ros.core.camera.road_fit import fit_homography, solve_pose
 
 WIDTH, HEIGHT = 640, 480
 

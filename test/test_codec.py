@@ -5,7 +5,7 @@ import pytest
 from sensor_msgs.msg import CompressedImage, Image, PointCloud2, PointField
 from std_msgs.msg import Header
 
-from vspeed_ros.core.tables import BLOB_DTYPE, VEHICLE_DTYPE
+from vspeed_ros.core.formats.tables import BLOB_DTYPE, VEHICLE_DTYPE
 from vspeed_ros.ros.codec import camera_info_from_calibration, cloud_to_table, \
     compressed_to_numpy, ENCODINGS, image_to_numpy, ImageDecodeError, numpy_to_compressed, \
     numpy_to_image, table_to_cloud, to_bgr

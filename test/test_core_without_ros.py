@@ -26,7 +26,7 @@ import vspeed_ros.core as core
 names = [m.name for m in pkgutil.walk_packages(core.__path__, 'vspeed_ros.core.')]
 for name in names:
     importlib.import_module(name)
-from vspeed_ros.core.camera import CameraModel
+from vspeed_ros.core.camera.camera import CameraModel
 K = np.array([[500.0, 0, 320], [0, 500.0, 240], [0, 0, 1]])
 cam = CameraModel.looking_at([0.0, -10.0, 8.0], [0.0, 10.0, 0.0], K, 640, 480)
 u, v = cam.road_to_image(np.array([1.0, -2.0]), np.array([5.0, 12.0]))

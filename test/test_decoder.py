@@ -4,8 +4,8 @@ import av
 import fault_videos
 import numpy as np
 
-from vspeed_ros.core.decoder import DecoderProcess
-from vspeed_ros.core.sources import VideoFileSource
+from vspeed_ros.core.intake.decoder import DecoderProcess
+from vspeed_ros.core.intake.sources import VideoFileSource
 
 
 def _read_all(process: DecoderProcess) -> list:

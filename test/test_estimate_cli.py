@@ -11,7 +11,7 @@ import cv2
 import pytest
 from vspeed_ros.cli.estimate import main as estimate_main
 from vspeed_ros.cli.simulate import main as simulate_main
-from vspeed_ros.core.report import validate_report
+from vspeed_ros.core.output.report import validate_report
 from vspeed_ros.ros.bag_io import BagWriter, image_cdr
 import yaml
 
@@ -203,7 +203,7 @@ def test_console_script_exit_status_and_help(tmp_path):
 
 def test_input_breaking_off_keeps_the_report(scene, tmp_path, capsys, monkeypatch):
     import vspeed_ros.cli.estimate as cli
-    from vspeed_ros.core.sources import SourceError, VideoFileSource
+    from vspeed_ros.core.intake.sources import SourceError, VideoFileSource
     real_open = cli.open_input
 
     def breaking(spec, topic, fps, *options):

@@ -26,7 +26,7 @@ from sensor_msgs.msg import Image, PointCloud2, PointField
 from std_msgs.msg import Header
 
 from vspeed_ros.cli import estimate
-from vspeed_ros.core.tables import BLOB_DTYPE
+from vspeed_ros.core.formats.tables import BLOB_DTYPE
 from vspeed_ros.ros.bag_io import BagWriter, image_cdr
 from vspeed_ros.ros.blob_node import BlobNode
 from vspeed_ros.ros.codec import numpy_to_image, seconds_to_stamp, table_to_cloud

@@ -277,7 +277,7 @@ def test_bad_video_never_ends_a_tool_with_a_signal(tool, case, bad_videos, tmp_p
         assert tool == 'calibrate check' or case not in ('variable_frame_rate', 'fault_clip'), \
             result.stderr
     elif tool == 'estimate':
-        from vspeed_ros.core.report import validate_report
+        from vspeed_ros.core.output.report import validate_report
         import json
         report = json.loads((tmp_path / 'r.json').read_text())
         validate_report(report)

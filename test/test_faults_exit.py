@@ -28,8 +28,8 @@ from rclpy.serialization import serialize_message
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
 
-from vspeed_ros.core.report import validate_report
-from vspeed_ros.core.tables import BLOB_DTYPE
+from vspeed_ros.core.formats.tables import BLOB_DTYPE
+from vspeed_ros.core.output.report import validate_report
 from vspeed_ros.ros.bag_io import BagWriter
 from vspeed_ros.ros.codec import numpy_to_image, table_to_cloud
 

@@ -18,10 +18,10 @@ import rclpy
 from rclpy.parameter import Parameter
 
 from vspeed_ros.cli import estimate
-from vspeed_ros.core import output_files
-from vspeed_ros.core import report as report_module
-from vspeed_ros.core.calibration import load_calibration
-from vspeed_ros.core.params import load_params_yaml
+from vspeed_ros.core.camera.calibration import load_calibration
+from vspeed_ros.core.output import output_files
+from vspeed_ros.core.output import report as report_module
+from vspeed_ros.core.pipeline.params import load_params_yaml
 from vspeed_ros.ros.flow_node import FlowNode
 from vspeed_ros.ros.speed_node import SpeedNode
 
@@ -115,7 +115,7 @@ def test_report_write_is_atomic(tmp_path, monkeypatch):
     def crash(src: str, dst: str) -> None:
         raise OSError('disk gone')
 
-    # The atomic write lives in core/output_files.py (os.replace there).
+    # The atomic write lives in core/output/output_files.py (os.replace there).
     monkeypatch.setattr(output_files.os, 'replace', crash)
     with pytest.raises(OSError):
         report_module.write_report_json(path, good, overwrite=True)

@@ -19,8 +19,8 @@ from types import SimpleNamespace
 from hypothesis import given, HealthCheck, settings, strategies as st
 import numpy as np
 
-from vspeed_ros.core.calibration import load_calibration
-from vspeed_ros.core.tables import BLOB_DTYPE
+from vspeed_ros.core.camera.calibration import load_calibration
+from vspeed_ros.core.formats.tables import BLOB_DTYPE
 from vspeed_ros.ros.codec import cloud_fields, cloud_to_table, ENCODINGS, image_to_numpy, \
     ImageDecodeError
 import yaml

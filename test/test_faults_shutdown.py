@@ -22,7 +22,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import PointCloud2
 
-from vspeed_ros.core.report import validate_report
+from vspeed_ros.core.output.report import validate_report
 from vspeed_ros.ros.bag_io import BagReader
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM)

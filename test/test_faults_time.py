@@ -23,7 +23,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
 
-from vspeed_ros.core.tables import BLOB_DTYPE
+from vspeed_ros.core.formats.tables import BLOB_DTYPE
 from vspeed_ros.ros.codec import seconds_to_stamp
 from vspeed_ros.ros.intake_node import IntakeNode
 from vspeed_ros.ros.speed_node import SpeedNode

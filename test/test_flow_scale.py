@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from vspeed_ros.core.flow.estimator import make_flow_estimator
-from vspeed_ros.core.frame_pipeline import FlowStep
-from vspeed_ros.core.params import group_options, validate_params
+from vspeed_ros.core.pipeline.frame_pipeline import FlowStep
+from vspeed_ros.core.pipeline.params import group_options, validate_params
 
 WIDTH, HEIGHT = 320, 240
 SHIFT = (4, -2)  # true flow (u, v), px/frame at full resolution

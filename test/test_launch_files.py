@@ -11,7 +11,7 @@ from pathlib import Path
 
 from ament_index_python.packages import get_package_prefix
 import pytest
-from vspeed_ros.core.params import load_params_yaml, PARAMS
+from vspeed_ros.core.pipeline.params import load_params_yaml, PARAMS
 from vspeed_ros.ros import blob_node, flow_node, intake_node, speed_node
 import yaml
 

@@ -4,11 +4,11 @@ import cv2
 import numpy as np
 import pytest
 from scipy.ndimage import fourier_shift
-from vspeed_ros.core.blobs import find_blobs
-from vspeed_ros.core.frame_pipeline import BlobStep, FlowStep
-from vspeed_ros.core.motion_evidence import camera_flow, fit_camera_motion, \
+from vspeed_ros.core.motion.blobs import find_blobs
+from vspeed_ros.core.motion.motion_evidence import camera_flow, fit_camera_motion, \
     image_noise_sigma, MotionEvidence, split_by_direction
-from vspeed_ros.core.segmentation import MotionSegmenter
+from vspeed_ros.core.motion.segmentation import MotionSegmenter
+from vspeed_ros.core.pipeline.frame_pipeline import BlobStep, FlowStep
 
 H, W = 120, 160
 MIN_AREA = 40

@@ -17,10 +17,10 @@ from sensor_msgs.msg import Image, PointCloud2
 from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
-from vspeed_ros.core.frame import Frame
-from vspeed_ros.core.frame_pipeline import MotionPipeline
-from vspeed_ros.core.report import validate_report
-from vspeed_ros.core.tables import BLOB_DTYPE, VEHICLE_DTYPE
+from vspeed_ros.core.formats.tables import BLOB_DTYPE, VEHICLE_DTYPE
+from vspeed_ros.core.intake.frame import Frame
+from vspeed_ros.core.output.report import validate_report
+from vspeed_ros.core.pipeline.frame_pipeline import MotionPipeline
 from vspeed_ros.ros import flow_node as flow_module
 from vspeed_ros.ros.blob_node import BlobNode
 from vspeed_ros.ros.codec import cloud_to_table, image_to_numpy, numpy_to_image, \

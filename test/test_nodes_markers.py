@@ -7,7 +7,7 @@ import pytest
 from std_msgs.msg import Header
 from visualization_msgs.msg import Marker
 
-from vspeed_ros.core.tables import VEHICLE_DTYPE
+from vspeed_ros.core.formats.tables import VEHICLE_DTYPE
 from vspeed_ros.ros.markers import speed_colour, VehicleMarkers, yaw_quaternion
 
 

@@ -9,7 +9,7 @@ from rclpy.context import Context
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data, ReliabilityPolicy
 
-from vspeed_ros.core.params import PARAMS_BY_NAME
+from vspeed_ros.core.pipeline.params import PARAMS_BY_NAME
 from vspeed_ros.ros import blob_node, flow_node, pipeline, speed_node
 from vspeed_ros.ros.blob_node import BlobNode
 from vspeed_ros.ros.flow_node import FlowNode

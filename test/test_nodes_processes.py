@@ -25,7 +25,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy
 from sensor_msgs.msg import Image, PointCloud2
 from std_msgs.msg import Header
-from vspeed_ros.core.report import validate_report
+from vspeed_ros.core.output.report import validate_report
 from vspeed_ros.ros.codec import numpy_to_image, seconds_to_stamp
 from vspeed_ros.ros.node_common import reliable_qos
 

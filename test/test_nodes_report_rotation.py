@@ -19,8 +19,8 @@ import rclpy
 from rclpy.parameter import Parameter
 from std_msgs.msg import Header
 
-from vspeed_ros.core.report import validate_report
-from vspeed_ros.core.tables import BLOB_DTYPE
+from vspeed_ros.core.formats.tables import BLOB_DTYPE
+from vspeed_ros.core.output.report import validate_report
 from vspeed_ros.ros.speed_node import SpeedNode
 
 CYCLE, VISIBLE, VEHICLES, FPS = 40, 15, 25, 40.0

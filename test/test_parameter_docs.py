@@ -6,7 +6,7 @@ import re
 import pytest
 
 from vspeed_ros.cli import param_docs
-from vspeed_ros.core.params import PARAMS, ParamSpec
+from vspeed_ros.core.pipeline.params import PARAMS, ParamSpec
 from vspeed_ros.ros import blob_node, flow_node, intake_node, pipeline, speed_node
 
 REPO_ROOT = Path(__file__).resolve().parents[1]

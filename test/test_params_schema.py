@@ -3,9 +3,10 @@
 import pytest
 
 from vspeed_ros.core.flow.estimator import method_options
-from vspeed_ros.core.frame_pipeline import MotionPipeline
-from vspeed_ros.core.params import default_params, group_options, GROUPS, load_params_yaml, \
-    PARAMS, PARAMS_BY_NAME, validate_params
+from vspeed_ros.core.pipeline.frame_pipeline import MotionPipeline
+from vspeed_ros.core.pipeline.params import (default_params, group_options, GROUPS,
+                                             load_params_yaml, PARAMS, PARAMS_BY_NAME,
+                                             validate_params)
 
 
 def test_every_parameter_is_grouped_described_and_valid_by_default():

@@ -1,4 +1,8 @@
-"""Tests of ``core.process_setup``: one OpenCV thread per process unless the environment says."""
+"""
+Tests of ``core.pipeline.process_setup``: the OpenCV threads of a process.
+
+One OpenCV thread per process unless the environment says.
+"""
 
 import os
 import subprocess
@@ -6,12 +10,12 @@ import sys
 
 import pytest
 
-from vspeed_ros.core.process_setup import DEFAULT_OPENCV_THREADS, OPENCV_THREADS_VARIABLE
+from vspeed_ros.core.pipeline.process_setup import DEFAULT_OPENCV_THREADS, OPENCV_THREADS_VARIABLE
 
 _SCRIPT = """
 import sys
 import cv2
-from vspeed_ros.core.process_setup import setup_frame_process
+from vspeed_ros.core.pipeline.process_setup import setup_frame_process
 # OpenCV cannot be asked before the setup when the variable is garbage.
 before = cv2.getNumThreads() if sys.argv[1] == 'ask-before' else -1
 print(before, setup_frame_process()['opencv_threads'], cv2.getNumThreads())

@@ -3,7 +3,7 @@
 import cv2
 import numpy as np
 
-from vspeed_ros.core.params import load_params_yaml
+from vspeed_ros.core.pipeline.params import load_params_yaml
 from vspeed_ros.core.render import load_preset
 from vspeed_ros.core.render.render import scene_camera
 from vspeed_ros.core.render.road_region import road_polygon, road_region_mask, roi_params_text

@@ -7,13 +7,13 @@ import numpy as np
 import pytest
 from tracking_scenes import blob_frames, Car, road_camera
 
-from vspeed_ros.core.frame_pipeline import TrackingStep
-from vspeed_ros.core.overlay import draw_overlay
-from vspeed_ros.core.plots import road_segments, write_plots
-from vspeed_ros.core.report import accuracy_table, build_report, CSV_COLUMNS, \
+from vspeed_ros.core.formats.tables import empty_vehicles, VEHICLE_DTYPE
+from vspeed_ros.core.output.overlay import draw_overlay
+from vspeed_ros.core.output.plots import road_segments, write_plots
+from vspeed_ros.core.output.report import accuracy_table, build_report, CSV_COLUMNS, \
     format_accuracy_table, format_vehicle_table, read_truth, read_truth_csv, validate_report, \
     write_report_json, write_vehicles_csv
-from vspeed_ros.core.tables import empty_vehicles, VEHICLE_DTYPE
+from vspeed_ros.core.pipeline.frame_pipeline import TrackingStep
 
 CARS = [Car(-2.0, 3.0, 90.0, 15.0), Car(2.0, 45.0, 270.0, 12.0)]
 

@@ -14,8 +14,8 @@ import json
 
 import pytest
 
-from vspeed_ros.core.report import build_report, CSV_COLUMNS, validate_report
-from vspeed_ros.core.report_rotation import RotatingReport
+from vspeed_ros.core.output.report import build_report, CSV_COLUMNS, validate_report
+from vspeed_ros.core.output.report_rotation import RotatingReport
 
 FRAMES, EVERY, PER_PART = 20, 3, 4
 

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from vspeed_ros.core.blobs import find_blobs
 from vspeed_ros.core.flow import make_flow_estimator
 from vspeed_ros.core.flow.synthetic import shifted_pair, vehicle_pair
-from vspeed_ros.core.segmentation import MotionSegmenter
+from vspeed_ros.core.motion.blobs import find_blobs
+from vspeed_ros.core.motion.segmentation import MotionSegmenter
 
 
 def moving_box(shape=(60, 80), box=(20, 15, 30, 20), flow=(3.0, 0.0)):

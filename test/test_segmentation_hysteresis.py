@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from vspeed_ros.core.blobs import find_blobs
-from vspeed_ros.core.segmentation import hysteresis_mask, MotionSegmenter
+from vspeed_ros.core.motion.blobs import find_blobs
+from vspeed_ros.core.motion.segmentation import hysteresis_mask, MotionSegmenter
 
 
 def boxes_of(mask):

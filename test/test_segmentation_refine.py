@@ -4,8 +4,8 @@ import cv2
 import numpy as np
 import pytest
 
-from vspeed_ros.core.blobs import find_blobs
-from vspeed_ros.core.segmentation import MotionSegmenter, refine_half_max
+from vspeed_ros.core.motion.blobs import find_blobs
+from vspeed_ros.core.motion.segmentation import MotionSegmenter, refine_half_max
 
 
 def blurred_square(shape=(80, 100), box=(30, 20, 24, 16), speed=2.0, sigma=3.0):

@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from vspeed_ros.core.blobs import find_blobs
-from vspeed_ros.core.camera import CameraModel
-from vspeed_ros.core.frame_pipeline import BlobStep
-from vspeed_ros.core.road_scale import RoadScale
-from vspeed_ros.core.segmentation import MotionSegmenter
+from vspeed_ros.core.camera.camera import CameraModel
+from vspeed_ros.core.camera.road_scale import RoadScale
+from vspeed_ros.core.motion.blobs import find_blobs
+from vspeed_ros.core.motion.segmentation import MotionSegmenter
+from vspeed_ros.core.pipeline.frame_pipeline import BlobStep
 
 WIDTH, HEIGHT, FOCAL = 160, 120, 200.0
 K = [[FOCAL, 0.0, WIDTH / 2], [0.0, FOCAL, HEIGHT / 2], [0.0, 0.0, 1.0]]

@@ -11,7 +11,7 @@ import cv2
 import numpy as np
 import pytest
 from vspeed_ros.cli.simulate import main
-from vspeed_ros.core.calibration import load_calibration
+from vspeed_ros.core.camera.calibration import load_calibration
 from vspeed_ros.core.render import load_preset
 import yaml
 

@@ -1,4 +1,4 @@
-"""Tests of vspeed_ros.core.sources: files, image folders, live sources with reconnects."""
+"""Tests of vspeed_ros.core.intake.sources: files, image folders, live sources with reconnects."""
 
 from pathlib import Path
 
@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
-from vspeed_ros.core.sources import DeviceSource, ImageSequenceSource, LiveSource, \
+from vspeed_ros.core.intake.sources import DeviceSource, ImageSequenceSource, LiveSource, \
     open_source, prepare_image, SourceError, StreamSource, VideoFileSource
 
 FPS = 25.0
@@ -245,7 +245,7 @@ def test_frames_changing_size_are_yielded_at_their_size(tmp_path):
 
 
 def test_fault_clip_decoded_by_pyav_and_a_crash_of_opencv_contained(shared_data):
-    from vspeed_ros.core.decoder import DecoderCrash
+    from vspeed_ros.core.intake.decoder import DecoderCrash
     clip = shared_data / 'faults' / 'bgslibrary_demo_48x48.avi'
     frames = list(VideoFileSource(clip))
     assert len(frames) == 51 and frames[0].image.shape == (48, 48, 3)

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from vspeed_ros.core.speed import heading_degrees, vehicle_speed
+from vspeed_ros.core.tracking.speed import heading_degrees, vehicle_speed
 
 
 def line(n=40, fps=25.0, vx=12.0, vy=-5.0, ax=0.0):

@@ -4,10 +4,11 @@ import numpy as np
 import pytest
 from tracking_scenes import blob_frames, Car, road_camera
 
-from vspeed_ros.core.measure_point import DEFAULT_MEASURE_POINT, map_points, measure_points
-from vspeed_ros.core.speed import vehicle_speed
-from vspeed_ros.core.tables import BLOB_DTYPE
-from vspeed_ros.core.tracking import Tracker
+from vspeed_ros.core.formats.tables import BLOB_DTYPE
+from vspeed_ros.core.tracking.measure_point import (DEFAULT_MEASURE_POINT, map_points,
+                                                    measure_points)
+from vspeed_ros.core.tracking.speed import vehicle_speed
+from vspeed_ros.core.tracking.tracking import Tracker
 
 CARS = [Car(-2.0, 3.0, 90.0, 15.0), Car(2.0, 45.0, 270.0, 12.0), Car(4.0, 8.0, 80.0, 10.0)]
 

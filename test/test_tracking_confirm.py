@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from tracking_scenes import box_blob as blob
 
-from vspeed_ros.core.tables import BLOB_DTYPE
-from vspeed_ros.core.tracking import Tracker
+from vspeed_ros.core.formats.tables import BLOB_DTYPE
+from vspeed_ros.core.tracking.tracking import Tracker
 
 FPS = 10.0
 

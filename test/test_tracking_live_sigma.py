@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 from tracking_scenes import blob_frames, Car, centred_blob as blob, K, road_camera
 
-from vspeed_ros.core.camera import CameraModel
-from vspeed_ros.core.report import build_report, validate_report, vehicle_record
-from vspeed_ros.core.speed import vehicle_speed
-from vspeed_ros.core.tables import BLOB_DTYPE
-from vspeed_ros.core.tracking import Tracker
+from vspeed_ros.core.camera.camera import CameraModel
+from vspeed_ros.core.formats.tables import BLOB_DTYPE
+from vspeed_ros.core.output.report import build_report, validate_report, vehicle_record
+from vspeed_ros.core.tracking.speed import vehicle_speed
+from vspeed_ros.core.tracking.tracking import Tracker
 
 FPS = 10.0
 SPEED = 50.0   # px/s along +u

@@ -13,7 +13,7 @@ import math
 import pytest
 from tracking_scenes import centred_blob as blob
 
-from vspeed_ros.core.tracking import Tracker
+from vspeed_ros.core.tracking.tracking import Tracker
 
 FPS = 10.0
 SPEED = 50.0   # px/s along +u

@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 from tracking_scenes import centred_blob as blob
 
-from vspeed_ros.core.live_speed import acceleration, adaptive_velocity, window_velocity
-from vspeed_ros.core.tables import BLOB_DTYPE
-from vspeed_ros.core.tracking import Tracker
+from vspeed_ros.core.formats.tables import BLOB_DTYPE
+from vspeed_ros.core.tracking.live_speed import acceleration, adaptive_velocity, window_velocity
+from vspeed_ros.core.tracking.tracking import Tracker
 
 FPS = 30.0
 

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from vspeed_ros.core.tables import BLOB_DTYPE
-from vspeed_ros.core.tracking import _Track, Tracker
+from vspeed_ros.core.formats.tables import BLOB_DTYPE
+from vspeed_ros.core.tracking.tracking import _Track, Tracker
 
 FPS = 10.0
 

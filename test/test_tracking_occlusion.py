@@ -3,9 +3,9 @@
 import numpy as np
 from tracking_scenes import box_blob as blob
 
-from vspeed_ros.core.speed import vehicle_speed
-from vspeed_ros.core.tables import BLOB_DTYPE
-from vspeed_ros.core.tracking import Tracker
+from vspeed_ros.core.formats.tables import BLOB_DTYPE
+from vspeed_ros.core.tracking.speed import vehicle_speed
+from vspeed_ros.core.tracking.tracking import Tracker
 
 FPS = 10.0
 

@@ -7,9 +7,9 @@ import pytest
 from tracking_scenes import (blob_frames, Car, merge_touching, road_camera, split_in_two,
                              with_gap)
 
-from vspeed_ros.core.speed import vehicle_speed
-from vspeed_ros.core.tables import BLOB_DTYPE
-from vspeed_ros.core.tracking import Tracker
+from vspeed_ros.core.formats.tables import BLOB_DTYPE
+from vspeed_ros.core.tracking.speed import vehicle_speed
+from vspeed_ros.core.tracking.tracking import Tracker
 
 FPS = 30.0
 

@@ -11,9 +11,9 @@ lane, one going the other way, or one at twice the speed is not continued.
 import numpy as np
 import pytest
 
-from vspeed_ros.core.speed import vehicle_speed
-from vspeed_ros.core.tables import BLOB_DTYPE
-from vspeed_ros.core.tracking import Tracker
+from vspeed_ros.core.formats.tables import BLOB_DTYPE
+from vspeed_ros.core.tracking.speed import vehicle_speed
+from vspeed_ros.core.tracking.tracking import Tracker
 
 FPS = 10.0
 GATE = 40.0

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from tracking_scenes import blob_frames, Car, road_camera
 
-from vspeed_ros.core.frame_pipeline import TrackingStep
-from vspeed_ros.core.timebase import StampVerdict, Timebase
+from vspeed_ros.core.intake.timebase import StampVerdict, Timebase
+from vspeed_ros.core.pipeline.frame_pipeline import TrackingStep
 
 PARAMS = {'tracking.measure_point': 'bottom_centre'}
 

@@ -13,9 +13,9 @@ import math
 
 import numpy as np
 
-from vspeed_ros.core.camera import CameraModel
-from vspeed_ros.core.tables import BLOB_DTYPE
-from vspeed_ros.core.tracking import merge_blobs
+from vspeed_ros.core.camera.camera import CameraModel
+from vspeed_ros.core.formats.tables import BLOB_DTYPE
+from vspeed_ros.core.tracking.tracking import merge_blobs
 
 WIDTH, HEIGHT = 640, 480
 K = np.array([[500.0, 0.0, 320.0], [0.0, 500.0, 240.0], [0.0, 0.0, 1.0]])

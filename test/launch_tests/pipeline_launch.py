@@ -16,7 +16,7 @@ from launch_support import check_environment, check_shutdown, installed_launch_f
     launch_test_dir, launch_test_setup, Observer, replay_params, shared_clip
 import launch_testing
 from launch_testing.actions import ReadyToTest
-from vspeed_ros.core.report import validate_report
+from vspeed_ros.core.output.report import validate_report
 
 FRAMES = 60
 

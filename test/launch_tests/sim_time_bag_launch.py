@@ -22,7 +22,7 @@ from launch_support import check_environment, check_shutdown, installed_launch_f
 import launch_testing
 from launch_testing.actions import ReadyToTest
 from proc_utils import executable
-from vspeed_ros.core.report import validate_report
+from vspeed_ros.core.output.report import validate_report
 from vspeed_ros.ros.bag_io import iter_image_frames
 
 FRAMES = 40

@@ -21,16 +21,16 @@ import sys
 import cv2
 import numpy as np
 from vspeed_ros.cli.common import run_reporting_errors
-from vspeed_ros.core.auto_calibration import (AutoCalibrationError, calibrate_from_traffic,
-                                              MIN_TRACKS, MIN_VEHICLES, observe_traffic)
-from vspeed_ros.core.calibration import (Calibration, calibration_from_dict,
-                                         check_image_size, ground_calibration_dict,
-                                         Intrinsics, intrinsics_to_dict, load_calibration,
-                                         load_intrinsics, save_calibration, save_intrinsics)
-from vspeed_ros.core.chessboard import calibrate_chessboard, parse_board
-from vspeed_ros.core.road_grid import draw_road_grid
-from vspeed_ros.core.self_calibration import camera_geometry, DEFAULT_NOISE_PX
-from vspeed_ros.core.sources import SourceError, VideoFileSource
+from vspeed_ros.core.camera.auto_calibration import (AutoCalibrationError, calibrate_from_traffic,
+                                                     MIN_TRACKS, MIN_VEHICLES, observe_traffic)
+from vspeed_ros.core.camera.calibration import (Calibration, calibration_from_dict,
+                                                check_image_size, ground_calibration_dict,
+                                                Intrinsics, intrinsics_to_dict, load_calibration,
+                                                load_intrinsics, save_calibration, save_intrinsics)
+from vspeed_ros.core.camera.chessboard import calibrate_chessboard, parse_board
+from vspeed_ros.core.camera.road_grid import draw_road_grid
+from vspeed_ros.core.camera.self_calibration import camera_geometry, DEFAULT_NOISE_PX
+from vspeed_ros.core.intake.sources import SourceError, VideoFileSource
 
 PROG = 'calibrate'
 
@@ -305,7 +305,7 @@ def cmd_road(args: argparse.Namespace) -> int:
     Run ``calibrate road``.
 
     Without ``--intrinsics`` the focal length and pose are solved from the
-    points (:func:`vspeed_ros.core.self_calibration.self_calibrate`); the
+    points (:func:`vspeed_ros.core.camera.self_calibration.self_calibrate`); the
     plane-only homography is kept only when the view leaves the focal length
     unobservable (or with ``--plane-only``).
 

@@ -20,9 +20,9 @@ see :mod:`vspeed_ros.cli.calibrate_page_html`) and a JSON API:
     ``{"points": [{"pixel": [u, v], "world": [x, y] | null}], "reference":
     {"pixels": [[u1, v1], [u2, v2]], "meters": d} | null, "roi": [[u, v], ...],
     "spacing": 1.0}``: the calibration solved by
-    :func:`~vspeed_ros.core.calibration.solve_ground_calibration` (the code of
+    :func:`~vspeed_ros.core.camera.calibration.solve_ground_calibration` (the code of
     ``calibrate road``), with the road grid, the horizon, the camera height and
-    pitch and each point's errors (:mod:`vspeed_ros.core.calibration_view`).
+    pitch and each point's errors (:mod:`vspeed_ros.core.camera.calibration_view`).
 ``POST /api/save``
     The same body; writes the calibration file (``save_calibration``), the
     points CSV (``u,v,x,y``, what ``calibrate road --points`` reads) and, with
@@ -52,14 +52,15 @@ import cv2
 import numpy as np
 from vspeed_ros.cli.calibrate import read_points_csv, require_positive
 from vspeed_ros.cli.calibrate_page_html import PAGE_HTML
-from vspeed_ros.core.calibration import (Calibration, check_image_size, Intrinsics,
-                                         load_calibration, load_intrinsics,
-                                         save_calibration, solve_ground_calibration)
-from vspeed_ros.core.calibration_view import camera_pose, check_points, grid_runs, horizon_runs
-from vspeed_ros.core.output_files import atomic_output, check_overwrite
-from vspeed_ros.core.params import load_params_yaml, validate_params
+from vspeed_ros.core.camera.calibration import (Calibration, check_image_size, Intrinsics,
+                                                load_calibration, load_intrinsics,
+                                                save_calibration, solve_ground_calibration)
+from vspeed_ros.core.camera.calibration_view import (camera_pose, check_points, grid_runs,
+                                                     horizon_runs)
+from vspeed_ros.core.camera.road_grid import visible_road_extent
+from vspeed_ros.core.output.output_files import atomic_output, check_overwrite
+from vspeed_ros.core.pipeline.params import load_params_yaml, validate_params
 from vspeed_ros.core.render.road_region import roi_params_text
-from vspeed_ros.core.road_grid import visible_road_extent
 
 PROG = 'calibrate page'
 DEFAULT_HOST = '127.0.0.1'

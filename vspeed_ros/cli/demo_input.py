@@ -16,8 +16,8 @@ import shutil
 from vspeed_ros.cli import video_to_bag
 from vspeed_ros.cli.demo_lines import progress
 from vspeed_ros.cli.simulate import resolve_scene, simulate
-from vspeed_ros.core.calibration import load_calibration
-from vspeed_ros.core.sources import SourceError
+from vspeed_ros.core.camera.calibration import load_calibration
+from vspeed_ros.core.intake.sources import SourceError
 from vspeed_ros.ros.bag_io import BagError, BagReader
 
 

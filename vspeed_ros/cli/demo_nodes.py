@@ -25,7 +25,7 @@ from sensor_msgs.msg import PointCloud2
 
 from vspeed_ros.cli.demo_input import DemoError
 from vspeed_ros.cli.demo_lines import progress, VehicleFeed
-from vspeed_ros.core.tables import BLOB_DTYPE, VEHICLE_DTYPE
+from vspeed_ros.core.formats.tables import BLOB_DTYPE, VEHICLE_DTYPE
 from vspeed_ros.ros.codec import cloud_to_table
 from vspeed_ros.ros.node_qos import reliable_qos
 import yaml

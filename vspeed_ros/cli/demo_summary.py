@@ -15,11 +15,11 @@ import cv2
 from vspeed_ros.cli.demo_input import DemoError, DemoInput, EXIT_OK
 from vspeed_ros.cli.demo_lines import progress, read_report
 from vspeed_ros.cli.demo_nodes import QOS_DEPTH, Watcher
-from vspeed_ros.core.overlay import draw_overlay
-from vspeed_ros.core.plots import write_plots
-from vspeed_ros.core.report import accuracy_table, format_accuracy_table, \
+from vspeed_ros.core.formats.tables import empty_vehicles
+from vspeed_ros.core.output.overlay import draw_overlay
+from vspeed_ros.core.output.plots import write_plots
+from vspeed_ros.core.output.report import accuracy_table, format_accuracy_table, \
     format_vehicle_table, read_truth_csv
-from vspeed_ros.core.tables import empty_vehicles
 from vspeed_ros.ros.bag_io import iter_image_frames
 
 
@@ -30,7 +30,7 @@ def write_overlay(bag: Path, watcher: Watcher, units: str, path: Path, fps: floa
     Each frame of the bag gets the ``vehicles`` table speed_node published
     for its stamp (ids, tracked points, live speeds), the trail of each
     track so far and the frame's blobs (grey boxes), drawn with
-    :func:`vspeed_ros.core.overlay.draw_overlay`.
+    :func:`vspeed_ros.core.output.overlay.draw_overlay`.
 
     Parameters
     ----------

@@ -19,18 +19,18 @@ from typing import Any, Iterable
 import cv2
 
 from vspeed_ros.cli.common import EXIT_INTERRUPTED, run_reporting_errors
-from vspeed_ros.core.calibration import check_image_size, load_calibration
-from vspeed_ros.core.decoder import BACKENDS
-from vspeed_ros.core.frame_pipeline import MotionPipeline
-from vspeed_ros.core.measure_point import road_plane_fallback
-from vspeed_ros.core.output_files import atomic_output, check_writable, OutputPathError
-from vspeed_ros.core.params import load_params_yaml, validate_params
-from vspeed_ros.core.plots import write_plots
-from vspeed_ros.core.process_setup import setup_frame_process
-from vspeed_ros.core.report import accuracy_table, build_report, format_accuracy_table, \
+from vspeed_ros.core.camera.calibration import check_image_size, load_calibration
+from vspeed_ros.core.intake.decoder import BACKENDS
+from vspeed_ros.core.intake.sources import ImageSequenceSource, SourceError, VideoFileSource
+from vspeed_ros.core.output.output_files import atomic_output, check_writable, OutputPathError
+from vspeed_ros.core.output.plots import write_plots
+from vspeed_ros.core.output.report import accuracy_table, build_report, format_accuracy_table, \
     format_vehicle_table, read_truth, validate_report, write_report_json, \
     write_vehicles_csv
-from vspeed_ros.core.sources import ImageSequenceSource, SourceError, VideoFileSource
+from vspeed_ros.core.pipeline.frame_pipeline import MotionPipeline
+from vspeed_ros.core.pipeline.params import load_params_yaml, validate_params
+from vspeed_ros.core.pipeline.process_setup import setup_frame_process
+from vspeed_ros.core.tracking.measure_point import road_plane_fallback
 
 # Exit statuses.
 EXIT_OK, EXIT_ERROR, EXIT_USAGE = 0, 1, 2

@@ -19,8 +19,8 @@ import time
 
 import cv2
 from vspeed_ros.cli.common import run_reporting_errors
-from vspeed_ros.core.output_files import check_writable
-from vspeed_ros.core.process_setup import setup_frame_process
+from vspeed_ros.core.output.output_files import check_writable
+from vspeed_ros.core.pipeline.process_setup import setup_frame_process
 from vspeed_ros.core.render.calibration_files import calibration_dict, VARIANTS
 from vspeed_ros.core.render.presets import load_preset, preset_dict, PRESETS
 from vspeed_ros.core.render.render import render_scene, scene_camera

@@ -3,7 +3,7 @@ video_to_bag: a video (or image folder, or simulate output) -> a rosbag2 of imag
 
 Each frame becomes a ``sensor_msgs/Image`` (bgr8, or mono8 with
 ``--grayscale``) on ``/image_raw`` with ``header.stamp`` = the frame's
-presentation time (see :mod:`vspeed_ros.core.sources`) plus ``--start-time``;
+presentation time (see :mod:`vspeed_ros.core.intake.sources`) plus ``--start-time``;
 the log time is the same stamp, so a replay keeps the video's timing. With a
 calibration, a ``sensor_msgs/CameraInfo`` with the same header goes on
 ``/camera_info`` for every frame. No rclpy: messages are serialised with
@@ -17,9 +17,9 @@ import sys
 import cv2
 
 from vspeed_ros.cli.common import run_reporting_errors
-from vspeed_ros.core.decoder import BACKENDS
-from vspeed_ros.core.output_files import check_writable
-from vspeed_ros.core.sources import open_source, prepare_image, SourceError, VIDEO_SUFFIXES
+from vspeed_ros.core.intake.decoder import BACKENDS
+from vspeed_ros.core.intake.sources import open_source, prepare_image, SourceError, VIDEO_SUFFIXES
+from vspeed_ros.core.output.output_files import check_writable
 from vspeed_ros.ros.bag_io import absolute, BagError, BagWriter, camera_info_cdr, image_cdr, \
     STORAGES
 from vspeed_ros.ros.codec import camera_info_fields

@@ -7,7 +7,7 @@ file) and turns every problem (missing path, empty directory, broken
 :class:`BagError` naming the bag. :class:`BagWriter` writes raw CDR.
 :func:`iter_image_frames` yields the images of one topic
 (``sensor_msgs/Image`` or ``CompressedImage``) as
-:class:`vspeed_ros.core.frame.Frame` with ``stamp`` = ``header.stamp``: the
+:class:`vspeed_ros.core.intake.frame.Frame` with ``stamp`` = ``header.stamp``: the
 offline ``estimate`` tool reads bags through it. Messages built here
 (:func:`image_cdr`, :func:`camera_info_cdr`) are serialised by rosbags'
 typestore and are byte-compatible with rclpy's.
@@ -28,7 +28,7 @@ from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer, WriterEr
 from rosbags.serde import SerdeError
 from rosbags.typesys import get_types_from_msg, get_typestore, Stores, TypesysError
 
-from vspeed_ros.core.frame import Frame
+from vspeed_ros.core.intake.frame import Frame
 from vspeed_ros.ros.codec import compressed_to_numpy, DEFAULT_MAX_PIXELS, image_to_numpy, \
     ImageDecodeError
 
@@ -720,7 +720,7 @@ def iter_image_frames(path: str | Path, topic: str | None = None, *,
     Returns
     -------
     ImageBagFrames
-        Iterable of :class:`vspeed_ros.core.frame.Frame`, with ``dropped``.
+        Iterable of :class:`vspeed_ros.core.intake.frame.Frame`, with ``dropped``.
 
     Raises
     ------

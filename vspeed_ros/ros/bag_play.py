@@ -24,7 +24,7 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from vspeed_ros.core.process_setup import setup_frame_process
+from vspeed_ros.core.pipeline.process_setup import setup_frame_process
 from vspeed_ros.ros.bag_io import absolute, BagError, BagReader, deserialize, typestore
 from vspeed_ros.ros.node_main import non_ros_args
 

@@ -21,7 +21,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-from vspeed_ros.core.output_files import check_writable
+from vspeed_ros.core.output.output_files import check_writable
 from vspeed_ros.ros.bag_io import absolute, BagError, BagWriter, STORAGES
 from vspeed_ros.ros.bag_play import message_class, parse_qos, QosSpec
 from vspeed_ros.ros.node_main import shutdown_executor

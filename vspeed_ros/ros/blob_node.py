@@ -2,10 +2,10 @@
 blob_node: flow (+ image_raw) -> motion_mask (mono8) and blobs (PointCloud2 table).
 
 Each ``flow`` image (32FC2, px/frame) is segmented by the core
-(:class:`vspeed_ros.core.frame_pipeline.BlobStep`: the seed's threshold of
+(:class:`vspeed_ros.core.pipeline.frame_pipeline.BlobStep`: the seed's threshold of
 ``|V|^2`` by default, or the motion evidence of flow and image; median
 filter, morphology) into a motion mask, 255 where moving, and its
-blobs into a table of :data:`vspeed_ros.core.tables.BLOB_DTYPE`, one
+blobs into a table of :data:`vspeed_ros.core.formats.tables.BLOB_DTYPE`, one
 PointCloud2 point per blob (fields u, v, x0, y0, w, h, area, flow_u,
 flow_v, clipped). Both keep the flow's header. The ``segmentation.*`` and
 ``blobs.*`` parameters (threshold, filters, areas, region of interest) can
@@ -24,8 +24,8 @@ import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import Image, PointCloud2
 
-from vspeed_ros.core.frame_pipeline import BlobStep
-from vspeed_ros.core.params import ParamSpec
+from vspeed_ros.core.pipeline.frame_pipeline import BlobStep
+from vspeed_ros.core.pipeline.params import ParamSpec
 from vspeed_ros.ros.codec import CAMERA_ENCODINGS, numpy_to_image, table_to_cloud, to_uint8
 from vspeed_ros.ros.node_diagnostics import Diagnostics
 from vspeed_ros.ros.node_links import decode_image, Fanout, stamp_key, subscribe_after_output

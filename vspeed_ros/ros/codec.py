@@ -4,8 +4,8 @@ The one codec between ROS messages and numpy: images, tables, camera info.
 No cv_bridge: ``sensor_msgs/Image`` <-> ``numpy.ndarray`` honouring
 ``encoding``, ``step`` (row padding) and ``is_bigendian``;
 ``sensor_msgs/CompressedImage`` -> BGR through ``cv2.imdecode``; structured
-numpy tables (:data:`vspeed_ros.core.tables.BLOB_DTYPE`,
-:data:`~vspeed_ros.core.tables.VEHICLE_DTYPE`, any other) <->
+numpy tables (:data:`vspeed_ros.core.formats.tables.BLOB_DTYPE`,
+:data:`~vspeed_ros.core.formats.tables.VEHICLE_DTYPE`, any other) <->
 ``sensor_msgs/PointCloud2`` with one point per row and one ``PointField`` per
 dtype field; a calibration file -> ``sensor_msgs/CameraInfo``.
 
@@ -22,7 +22,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from vspeed_ros.core.text_files import load_yaml_file
+from vspeed_ros.core.formats.text_files import load_yaml_file
 
 #: Largest image (width * height) a decoder accepts unless told otherwise.
 DEFAULT_MAX_PIXELS = 50_000_000

@@ -2,7 +2,7 @@
 flow_node: image_raw -> flow (32FC2, px/frame), flow_magnitude (32FC1, |V|^2), flow_viz (bgr8).
 
 The flow of a frame is the optical flow from the previous frame to it
-(:class:`vspeed_ros.core.frame_pipeline.FlowStep`), in pixels per frame;
+(:class:`vspeed_ros.core.pipeline.frame_pipeline.FlowStep`), in pixels per frame;
 the first frame (and the first after a size change or a parameter update)
 has none and publishes nothing. ``flow_magnitude`` is ``|V|^2 = u^2 + v^2``,
 the quantity the segmentation thresholds; ``flow_viz`` is the usual HSV
@@ -19,8 +19,8 @@ from rclpy.node import Node
 from sensor_msgs.msg import Image
 
 from vspeed_ros.core.flow import flow_to_bgr, magnitude_squared
-from vspeed_ros.core.frame_pipeline import FlowStep
-from vspeed_ros.core.params import ParamSpec
+from vspeed_ros.core.pipeline.frame_pipeline import FlowStep
+from vspeed_ros.core.pipeline.params import ParamSpec
 from vspeed_ros.ros.codec import CAMERA_ENCODINGS, numpy_to_image
 from vspeed_ros.ros.node_diagnostics import Diagnostics
 from vspeed_ros.ros.node_links import decode_image, Fanout, subscribe_after_output

@@ -40,11 +40,11 @@ from rclpy.task import Future
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 from std_msgs.msg import Header
 
-from vspeed_ros.core.decoder import BACKENDS, RTSP_TRANSPORTS
-from vspeed_ros.core.frame import Frame
-from vspeed_ros.core.params import ParamSpec
-from vspeed_ros.core.process_setup import setup_frame_process
-from vspeed_ros.core.sources import FrameSource, open_source, prepare_image, SourceError
+from vspeed_ros.core.intake.decoder import BACKENDS, RTSP_TRANSPORTS
+from vspeed_ros.core.intake.frame import Frame
+from vspeed_ros.core.intake.sources import FrameSource, open_source, prepare_image, SourceError
+from vspeed_ros.core.pipeline.params import ParamSpec
+from vspeed_ros.core.pipeline.process_setup import setup_frame_process
 from vspeed_ros.ros.codec import camera_info_from_calibration, \
     compressed_to_numpy, DEFAULT_MAX_PIXELS, image_to_numpy, ImageDecodeError, \
     numpy_to_image, to_bgr

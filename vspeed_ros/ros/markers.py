@@ -1,7 +1,7 @@
 """
 RViz markers of the live vehicles: boxes on the road plane, trajectories, speed labels.
 
-Built from the vehicle table (:data:`vspeed_ros.core.tables.VEHICLE_DTYPE`)
+Built from the vehicle table (:data:`vspeed_ros.core.formats.tables.VEHICLE_DTYPE`)
 of each frame. Three namespaces, the marker id being the track id:
 ``boxes`` (a CUBE standing on the road plane z = 0, turned to the heading),
 ``trajectories`` (a LINE_STRIP of the track's past road positions) and

@@ -19,8 +19,8 @@ from rclpy.node import Node
 from rclpy.task import Future
 from rclpy.utilities import remove_ros_args
 
-from vspeed_ros.core.params import ParamSpec
-from vspeed_ros.core.process_setup import setup_frame_process
+from vspeed_ros.core.pipeline.params import ParamSpec
+from vspeed_ros.core.pipeline.process_setup import setup_frame_process
 from vspeed_ros.ros.node_params import format_parameters
 
 

@@ -1,11 +1,11 @@
 """
 ROS parameters from the core schema: declared, validated whole, listed by ``--help``.
 
-Each :class:`~vspeed_ros.core.params.ParamSpec` becomes a ROS parameter of
+Each :class:`~vspeed_ros.core.pipeline.params.ParamSpec` becomes a ROS parameter of
 the same dotted name with a ``ParameterDescriptor`` (description, range,
 read-only). A node's own plumbing parameters (QoS, topics, files) are specs
 too, all read-only. Updates are validated whole by the core's pure
-:func:`~vspeed_ros.core.params.validate_params` in an ``on_set_parameters``
+:func:`~vspeed_ros.core.pipeline.params.validate_params` in an ``on_set_parameters``
 callback: an invalid set is rejected with the reason and nothing of it is
 applied.
 """
@@ -20,7 +20,7 @@ from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValu
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from vspeed_ros.core.params import ParamSpec, validate_params
+from vspeed_ros.core.pipeline.params import ParamSpec, validate_params
 
 
 # Largest magnitude a ROS range end may take (int64 / finite double).
@@ -146,7 +146,7 @@ class CoreParameters:
         The core specs the node uses (see :func:`core_specs`).
     apply : callable
         ``apply(values)`` with the complete validated set (every core
-        parameter, :func:`~vspeed_ros.core.params.validate_params` output),
+        parameter, :func:`~vspeed_ros.core.pipeline.params.validate_params` output),
         at start and on each accepted update; it rebuilds the node's core
         step. A ``ValueError`` it raises rejects the update.
 

@@ -1,7 +1,7 @@
 """
 The plumbing parameters of the vspeed_ros nodes, and the core ones a node uses.
 
-Specs (:class:`~vspeed_ros.core.params.ParamSpec`) of what every node sets
+Specs (:class:`~vspeed_ros.core.pipeline.params.ParamSpec`) of what every node sets
 at start, all read-only: the QoS of camera-rate topics, the diagnostics
 period, the input checks of image subscriptions and the start order in a
 graph; :func:`core_specs` picks the core schema's groups a node runs.
@@ -12,7 +12,7 @@ offline replay, where no frame may be lost.
 
 from typing import Iterable
 
-from vspeed_ros.core.params import PARAMS, ParamSpec
+from vspeed_ros.core.pipeline.params import PARAMS, ParamSpec
 from vspeed_ros.ros.codec import DEFAULT_MAX_PIXELS
 
 
@@ -65,12 +65,12 @@ def core_specs(groups: Iterable[str]) -> tuple[ParamSpec, ...]:
     Parameters
     ----------
     groups : iterable of str
-        Group names of :data:`vspeed_ros.core.params.GROUPS` (``'flow'``).
+        Group names of :data:`vspeed_ros.core.pipeline.params.GROUPS` (``'flow'``).
 
     Returns
     -------
     tuple of ParamSpec
-        The specs of :data:`~vspeed_ros.core.params.PARAMS` in those groups,
+        The specs of :data:`~vspeed_ros.core.pipeline.params.PARAMS` in those groups,
         in schema order.
 
     """

@@ -21,7 +21,7 @@ from typing import Any
 from rclpy.node import Node
 from rclpy.task import Future
 
-from vspeed_ros.core.params import PARAMS
+from vspeed_ros.core.pipeline.params import PARAMS
 from vspeed_ros.ros.blob_node import BLOB_NODE_SPECS, BlobNode
 from vspeed_ros.ros.codec import CAMERA_ENCODINGS, to_bgr, to_uint8
 from vspeed_ros.ros.flow_node import FLOW_NODE_SPECS, FlowNode

@@ -2,11 +2,11 @@
 speed_node: blobs (+ image_raw) -> vehicles, markers, overlay, /diagnostics, the report.
 
 Each ``blobs`` table is tracked by the core
-(:class:`vspeed_ros.core.frame_pipeline.TrackingStep`: stamp checks, Kalman
+(:class:`vspeed_ros.core.pipeline.frame_pipeline.TrackingStep`: stamp checks, Kalman
 tracking on the road through the calibration, speed over the well-measured
 span) at its ``header.stamp``. Published per frame, with the header of the
 image: ``vehicles`` (PointCloud2, one point per live track, fields of
-:data:`vspeed_ros.core.tables.VEHICLE_DTYPE`), ``markers`` (RViz boxes,
+:data:`vspeed_ros.core.formats.tables.VEHICLE_DTYPE`), ``markers`` (RViz boxes,
 trajectories and speed labels) and ``overlay`` (the image_raw frame of the
 same stamp with boxes, ids, speeds and trajectories; drawn only while
 subscribed). Each finished vehicle is logged in one line and the report (the
@@ -25,14 +25,14 @@ from sensor_msgs.msg import Image, PointCloud2
 from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
-from vspeed_ros.core.calibration import load_calibration
-from vspeed_ros.core.frame_pipeline import TrackingStep
-from vspeed_ros.core.measure_point import road_plane_fallback
-from vspeed_ros.core.params import ParamSpec
-from vspeed_ros.core.report import build_report
-from vspeed_ros.core.report_rotation import RotatingReport
-from vspeed_ros.core.tables import BLOB_DTYPE
-from vspeed_ros.core.tracking import TrackHistory
+from vspeed_ros.core.camera.calibration import load_calibration
+from vspeed_ros.core.formats.tables import BLOB_DTYPE
+from vspeed_ros.core.output.report import build_report
+from vspeed_ros.core.output.report_rotation import RotatingReport
+from vspeed_ros.core.pipeline.frame_pipeline import TrackingStep
+from vspeed_ros.core.pipeline.params import ParamSpec
+from vspeed_ros.core.tracking.measure_point import road_plane_fallback
+from vspeed_ros.core.tracking.tracking import TrackHistory
 from vspeed_ros.ros.codec import CAMERA_ENCODINGS, cloud_to_table, numpy_to_image, \
     stamp_to_seconds, table_to_cloud, to_bgr
 from vspeed_ros.ros.markers import VehicleMarkers
@@ -239,7 +239,7 @@ class SpeedNode(Node):
         Returns
         -------
         dict
-            The DESIGN.md report (see :func:`vspeed_ros.core.report.build_report`).
+            The DESIGN.md report (see :func:`vspeed_ros.core.output.report.build_report`).
 
         """
         return self.reports.report()
@@ -256,7 +256,7 @@ class SpeedNode(Node):
         Returns
         -------
         dict
-            The DESIGN.md report (see :func:`vspeed_ros.core.report.build_report`).
+            The DESIGN.md report (see :func:`vspeed_ros.core.output.report.build_report`).
 
         """
         fps = None

@@ -6,6 +6,8 @@ Usage::
     est = make_flow_estimator('hs_pyramid', alpha=0.02)
     flow = est.compute(prev, next)      # (H, W, 2) float32, px/frame
     mag2 = magnitude_squared(flow)      # |V|^2, the seed's output
+
+May import: formats, intake.
 """
 
 from vspeed_ros.core.flow.base import FlowEstimator

@@ -3,6 +3,8 @@ Synthetic traffic scenes with exact ground truth (ROS-free).
 
 :func:`load_preset` or :func:`load_scene` give a :class:`Scene`;
 :func:`render_scene` renders it frame by frame with the truth of each frame.
+
+May import: formats, intake, camera.
 """
 
 from vspeed_ros.core.render.presets import load_preset, PRESETS

@@ -2,7 +2,7 @@
 The exact calibration of a rendered scene, in the calibration-file schema.
 
 Three variants (``DESIGN.md`` schema, readable by
-:func:`vspeed_ros.core.calibration.load_calibration`):
+:func:`vspeed_ros.core.camera.calibration.load_calibration`):
 
 * ``extrinsics``: intrinsics, distortion and the pose ``x_cam = R x_road + t``;
 * ``points``: intrinsics and distortion with ground points (the pose is
@@ -17,7 +17,7 @@ projections, written with full float precision.
 
 import numpy as np
 
-from vspeed_ros.core.camera import CameraModel
+from vspeed_ros.core.camera.camera import CameraModel
 from vspeed_ros.core.render.scene import Scene
 
 VARIANTS = ('extrinsics', 'points', 'homography')

@@ -36,7 +36,7 @@ import math
 import cv2
 import numpy as np
 
-from vspeed_ros.core.camera import CameraModel
+from vspeed_ros.core.camera.camera import CameraModel
 from vspeed_ros.core.render.scene import (
     CloudShadowSpec, RoadSpec, Scene, SkySpec, tree_line_y, vegetation_band, VegetationSpec)
 from vspeed_ros.core.render.textures import _smooth_noise, texel_coordinates

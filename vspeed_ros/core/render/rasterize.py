@@ -24,7 +24,7 @@ import math
 import cv2
 import numpy as np
 
-from vspeed_ros.core.camera import CameraModel
+from vspeed_ros.core.camera.camera import CameraModel
 from vspeed_ros.core.render.scene import RoadSpec, SunSpec, VehicleSpec
 from vspeed_ros.core.render.textures import texel_coordinates
 from vspeed_ros.core.render.vehicles import (

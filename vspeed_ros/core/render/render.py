@@ -23,8 +23,8 @@ from typing import Iterable, Iterator
 import cv2
 import numpy as np
 
-from vspeed_ros.core.camera import CameraModel
-from vspeed_ros.core.frame import Frame
+from vspeed_ros.core.camera.camera import CameraModel
+from vspeed_ros.core.intake.frame import Frame
 from vspeed_ros.core.render.environment import Environment
 from vspeed_ros.core.render.rasterize import (
     draw_region, draw_vehicles, fixed_point, fold_radius2, project_vehicle,
@@ -40,7 +40,7 @@ _SHAKE_BLOCK = 1024
 
 def scene_camera(scene: Scene) -> CameraModel:
     """
-    Build the scene's camera as a :class:`~vspeed_ros.core.camera.CameraModel`.
+    Build the scene's camera as a :class:`~vspeed_ros.core.camera.camera.CameraModel`.
 
     Parameters
     ----------

@@ -13,7 +13,7 @@ polygon, clipped to the image by construction.
 
 import cv2
 import numpy as np
-from vspeed_ros.core.camera import CameraModel
+from vspeed_ros.core.camera.camera import CameraModel
 from vspeed_ros.core.render.scene import Scene
 import yaml
 

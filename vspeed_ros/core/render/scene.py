@@ -19,7 +19,7 @@ from pathlib import Path
 import typing
 from typing import Any, Mapping
 
-from vspeed_ros.core.text_files import load_yaml_file
+from vspeed_ros.core.formats.text_files import load_yaml_file
 import yaml
 
 #: Default vehicle size (length, width, height) in metres by kind.

@@ -12,7 +12,7 @@ The file is a superset of the ROS ``camera_calibration`` YAML (see
 
 An optional ``self_calibration`` block records how intrinsics and extrinsics
 were found when no chessboard was used (``method: ground_points``, by
-:mod:`vspeed_ros.core.self_calibration`; ``method: auto``, from the traffic by
+:mod:`vspeed_ros.core.camera.self_calibration`; ``method: auto``, from the traffic by
 ``calibrate auto``, mode ``'auto'``) with the uncertainties and residuals of
 that fit; it is kept as read and written back.
 
@@ -29,10 +29,10 @@ from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
-from vspeed_ros.core.camera import (CameraModel, HomographyMapping, ScaledMapping,
-                                    validate_camera_matrix, validate_distortion)
-from vspeed_ros.core.road_fit import fit_homography, solve_pose
-from vspeed_ros.core.text_files import load_yaml_file
+from vspeed_ros.core.camera.camera import (CameraModel, HomographyMapping, ScaledMapping,
+                                           validate_camera_matrix, validate_distortion)
+from vspeed_ros.core.camera.road_fit import fit_homography, solve_pose
+from vspeed_ros.core.formats.text_files import load_yaml_file
 import yaml
 
 MODES = ('extrinsics', 'pose_from_points', 'homography', 'auto')
@@ -585,7 +585,7 @@ def ground_calibration_dict(pixels: Any, world: Any, *,
     solved on loading, ``pose_from_points``). Without them, and with
     ``self_calibrate``, the focal length and the pose are solved from the
     points' homography (principal point at the image centre, square pixels;
-    :func:`vspeed_ros.core.self_calibration.self_calibrate`) and written as
+    :func:`vspeed_ros.core.camera.self_calibration.self_calibrate`) and written as
     intrinsics, extrinsics and a ``self_calibration`` block; where the view
     leaves the focal length unobservable (a near top-down view), or without
     ``self_calibrate``, the file is a plane homography.
@@ -621,8 +621,8 @@ def ground_calibration_dict(pixels: Any, world: Any, *,
 
     """
     # Imported here: self_calibration's fit is a layer above the file format.
-    from vspeed_ros.core.self_calibration import (DEFAULT_NOISE_PX, self_calibrate as solve,
-                                                  self_calibration_block)
+    from vspeed_ros.core.camera.self_calibration import (DEFAULT_NOISE_PX, self_calibrate as solve,
+                                                         self_calibration_block)
     unobservable = None
     if intrinsics is not None:
         d = intrinsics_to_dict(intrinsics)

@@ -11,7 +11,7 @@ from typing import Mapping, Sequence
 import cv2
 import numpy as np
 
-from vspeed_ros.core.tables import VEHICLE_DTYPE
+from vspeed_ros.core.formats.tables import VEHICLE_DTYPE
 
 
 def track_colour(track_id: int) -> tuple[int, int, int]:

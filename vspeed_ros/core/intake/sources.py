@@ -1,7 +1,7 @@
 """
 Frame sources (ROS-free): video files, image directories, V4L2 devices, streams.
 
-Every source yields :class:`vspeed_ros.core.frame.Frame` objects with a
+Every source yields :class:`vspeed_ros.core.intake.frame.Frame` objects with a
 strictly increasing ``stamp`` and ``index`` and never yields the same frame
 twice. Time stamps:
 
@@ -16,9 +16,9 @@ twice. Time stamps:
   across reconnects.
 
 Video files and streams are decoded in a child process
-(:mod:`vspeed_ros.core.decoder`), by PyAV or, as a fallback, OpenCV, so a
+(:mod:`vspeed_ros.core.intake.decoder`), by PyAV or, as a fallback, OpenCV, so a
 decoder that crashes on a bad input cannot take this process with it: a file
-ends with a :class:`~vspeed_ros.core.decoder.DecoderCrash` naming the frame,
+ends with a :class:`~vspeed_ros.core.intake.decoder.DecoderCrash` naming the frame,
 a stream reconnects. V4L2 devices and image folders are read by OpenCV in
 this process.
 
@@ -39,9 +39,9 @@ from typing import Any
 import cv2
 import numpy as np
 
-from vspeed_ros.core.decoder import BACKENDS, DecoderError, DecoderProcess, \
+from vspeed_ros.core.intake.decoder import BACKENDS, DecoderError, DecoderProcess, \
     RTSP_TRANSPORTS, SourceError
-from vspeed_ros.core.frame import Frame
+from vspeed_ros.core.intake.frame import Frame
 
 #: File name suffixes read as images by :class:`ImageSequenceSource`.
 IMAGE_SUFFIXES = ('.png', '.jpg', '.jpeg', '.bmp', '.tif', '.tiff', '.pgm', '.ppm', '.webp')
@@ -219,7 +219,7 @@ class VideoFileSource(FrameSource):
     Frames of a video file, decoded in a child process (see :mod:`.decoder`).
 
     A decoder that crashes on a bad file takes only its child process with
-    it: the iteration raises :class:`~vspeed_ros.core.decoder.DecoderCrash`
+    it: the iteration raises :class:`~vspeed_ros.core.intake.decoder.DecoderCrash`
     (a :class:`SourceError`) naming the file, the frame and the signal, after
     every frame before it was yielded.
 
@@ -525,11 +525,11 @@ class ContainedCapture:
     url : str
         The stream.
     decoder : str
-        One of :data:`~vspeed_ros.core.decoder.BACKENDS`.
+        One of :data:`~vspeed_ros.core.intake.decoder.BACKENDS`.
     open_timeout_s, read_timeout_s : float
         Stream timeouts.
     rtsp_transport : str
-        One of :data:`~vspeed_ros.core.decoder.RTSP_TRANSPORTS`.
+        One of :data:`~vspeed_ros.core.intake.decoder.RTSP_TRANSPORTS`.
     max_pixels : int
         Larger frames come back as drops.
 

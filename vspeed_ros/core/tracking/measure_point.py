@@ -40,7 +40,7 @@ def measure_points(blobs: np.ndarray, method: str = DEFAULT_MEASURE_POINT
     Parameters
     ----------
     blobs : numpy.ndarray
-        Blob table of dtype :data:`vspeed_ros.core.tables.BLOB_DTYPE`.
+        Blob table of dtype :data:`vspeed_ros.core.formats.tables.BLOB_DTYPE`.
     method : str
         ``'bottom_centre'``: the middle of the box's lower edge,
         ``(x0 + (w - 1) / 2, y0 + h - 1/2)`` (the lower boundary of the

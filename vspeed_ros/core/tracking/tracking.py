@@ -54,10 +54,11 @@ from typing import Any
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from vspeed_ros.core.live_speed import adaptive_velocity, LIVE_METHODS, live_speed, \
+from vspeed_ros.core.formats.tables import BLOB_DTYPE, VEHICLE_DTYPE
+from vspeed_ros.core.tracking.live_speed import adaptive_velocity, LIVE_METHODS, live_speed, \
     rts_velocity, SYSTEMATIC_SHARE, WANDER_S, WINDOW_S, WINDOW_SPANS_S
-from vspeed_ros.core.measure_point import DEFAULT_MEASURE_POINT, map_points, measure_points
-from vspeed_ros.core.tables import BLOB_DTYPE, VEHICLE_DTYPE
+from vspeed_ros.core.tracking.measure_point import (DEFAULT_MEASURE_POINT, map_points,
+                                                    measure_points)
 
 # Cost of a forbidden pairing in the assignment matrix.
 _FORBIDDEN = 1e9
@@ -121,7 +122,7 @@ class TrackHistory:
         Its norm and direction (radians, counter-clockwise from +x): what
         the vehicles table carried on that frame.
     speed_sigma, heading_sigma : list
-        Their standard deviations (:mod:`vspeed_ros.core.live_speed`).
+        Their standard deviations (:mod:`vspeed_ros.core.tracking.live_speed`).
     stable : list of bool
         True once ``speed_sigma`` is under the tracker's ``stable_sigma``
         threshold (with hysteresis).
@@ -349,9 +350,9 @@ class _Track:
 
         ``window``: the line fit of the measured positions of the recent
         span with the smallest expected error, 1 to 3 s
-        (:func:`~vspeed_ros.core.live_speed.adaptive_velocity`); ``rts``: the
+        (:func:`~vspeed_ros.core.tracking.live_speed.adaptive_velocity`); ``rts``: the
         fixed-lag smoother on the Kalman states of the last
-        :data:`~vspeed_ros.core.live_speed.WINDOW_S` seconds. Before the
+        :data:`~vspeed_ros.core.tracking.live_speed.WINDOW_S` seconds. Before the
         window holds enough measured frames, the filter's velocity and ``P``.
         """
         hist = self.history
@@ -520,7 +521,7 @@ class Tracker:
         mapping), or None to track in image space (pixels).
     measure_point : str
         Image point of a blob mapped to the road, see
-        :func:`vspeed_ros.core.measure_point.measure_points`.
+        :func:`vspeed_ros.core.tracking.measure_point.measure_points`.
     point_height_m : float
         Height of the point for ``'centroid_at_height'``.
     min_hits : int
@@ -561,7 +562,7 @@ class Tracker:
         ``max(speed, one footprint per second)``.
     live_method : str
         The live speed's smoother, ``'window'`` or ``'rts'``
-        (:mod:`vspeed_ros.core.live_speed`).
+        (:mod:`vspeed_ros.core.tracking.live_speed`).
     stitch_s : float
         Seconds a dead confirmed track waits for a new track to continue it
         (step 6 above) before it is reported; 0 turns stitching off.
@@ -687,7 +688,7 @@ class Tracker:
             The frame's blobs (:data:`BLOB_DTYPE`).
         stamp : float
             The frame's stamp in seconds, later than the previous call's
-            (see :class:`vspeed_ros.core.timebase.Timebase`).
+            (see :class:`vspeed_ros.core.intake.timebase.Timebase`).
         frame_index : int
             The frame's index in its input.
 

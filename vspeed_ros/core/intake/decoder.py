@@ -6,7 +6,7 @@ bundled FFmpeg corrupts the heap on a 48x48 uncompressed AVI and the
 process dies with ``malloc_consolidate(): invalid chunk size``) must not
 take the process that reads the frames with it. :class:`DecoderProcess`
 therefore runs the decoder in a child Python process
-(:mod:`vspeed_ros.core.decoder_child`, which imports PyAV or OpenCV and
+(:mod:`vspeed_ros.core.intake.decoder_child`, which imports PyAV or OpenCV and
 never rclpy; numpy only for OpenCV) that inherits the environment as it is
 (``LD_LIBRARY_PATH`` included). The two talk over a socket pair
 (:class:`multiprocessing.connection.Connection`, small pickled messages)
@@ -55,7 +55,7 @@ import weakref
 
 import numpy as np
 
-from vspeed_ros.core.decoder_child import HEADER_BYTES
+from vspeed_ros.core.intake.decoder_child import HEADER_BYTES
 
 #: Decoders a file or stream can be read with.
 BACKENDS = ('pyav', 'opencv')
@@ -175,7 +175,7 @@ class DecoderProcess:
         parent_sock, child_sock = socket.socketpair()
         env = dict(os.environ)
         # The child finds this package where the parent found it.
-        package_root = str(Path(__file__).resolve().parents[2])
+        package_root = str(Path(__file__).resolve().parents[3])
         env['PYTHONPATH'] = os.pathsep.join(filter(None, [package_root,
                                                           env.get('PYTHONPATH', '')]))
         # FFmpeg's messages are the frames' drop reasons already (PyAV keeps
@@ -188,7 +188,7 @@ class DecoderProcess:
         fd = child_sock.fileno()
         try:
             self._proc = subprocess.Popen(
-                [sys.executable, '-m', 'vspeed_ros.core.decoder_child', str(fd)],
+                [sys.executable, '-m', 'vspeed_ros.core.intake.decoder_child', str(fd)],
                 pass_fds=(fd,), env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                 stderr=self._stderr)
         finally:

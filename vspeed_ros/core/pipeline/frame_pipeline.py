@@ -16,21 +16,21 @@ from typing import Any, Mapping
 import cv2
 import numpy as np
 
-from vspeed_ros.core.blobs import find_blobs
+from vspeed_ros.core.camera.road_scale import RoadScale
 from vspeed_ros.core.flow.estimator import make_flow_estimator
 from vspeed_ros.core.flow.validation import to_intensity
-from vspeed_ros.core.frame import Frame
-from vspeed_ros.core.measure_point import plane_height
-from vspeed_ros.core.motion_evidence import MotionEvidence
-from vspeed_ros.core.overlay import draw_overlay
-from vspeed_ros.core.params import group_options, validate_params
-from vspeed_ros.core.report import vehicle_record
-from vspeed_ros.core.road_scale import RoadScale
-from vspeed_ros.core.segmentation import MotionSegmenter
-from vspeed_ros.core.speed import vehicle_speed
-from vspeed_ros.core.tables import empty_blobs, empty_vehicles
-from vspeed_ros.core.timebase import StampVerdict, Timebase
-from vspeed_ros.core.tracking import Tracker, TrackHistory
+from vspeed_ros.core.formats.tables import empty_blobs, empty_vehicles
+from vspeed_ros.core.intake.frame import Frame
+from vspeed_ros.core.intake.timebase import StampVerdict, Timebase
+from vspeed_ros.core.motion.blobs import find_blobs
+from vspeed_ros.core.motion.motion_evidence import MotionEvidence
+from vspeed_ros.core.motion.segmentation import MotionSegmenter
+from vspeed_ros.core.output.overlay import draw_overlay
+from vspeed_ros.core.output.report import vehicle_record
+from vspeed_ros.core.pipeline.params import group_options, validate_params
+from vspeed_ros.core.tracking.measure_point import plane_height
+from vspeed_ros.core.tracking.speed import vehicle_speed
+from vspeed_ros.core.tracking.tracking import Tracker, TrackHistory
 
 # Verdicts under which a frame is used.
 _USED = (StampVerdict.OK, StampVerdict.RESET)
@@ -184,7 +184,7 @@ class BlobStep:
     mapping : object, optional
         ``image_to_road(u, v, height=0.0)`` of the calibration. With it and
         ``segmentation.space: road`` the threshold is on each pixel's road
-        speed (:class:`vspeed_ros.core.road_scale.RoadScale`, on the plane of
+        speed (:class:`vspeed_ros.core.camera.road_scale.RoadScale`, on the plane of
         ``tracking.point_height_m`` for ``centroid_at_height``, else the
         road); None (or ``space: image``): on ``|V|^2`` in pixels.
 
@@ -395,7 +395,7 @@ class TrackingStep:
         Returns
         -------
         dict
-            See :func:`vspeed_ros.core.report.vehicle_record`.
+            See :func:`vspeed_ros.core.output.report.vehicle_record`.
 
         """
         a = history.arrays()
@@ -486,7 +486,7 @@ class MotionPipeline:
     Parameters
     ----------
     params : mapping, optional
-        Pipeline parameters (any subset of :data:`vspeed_ros.core.params.PARAMS`).
+        Pipeline parameters (any subset of :data:`vspeed_ros.core.pipeline.params.PARAMS`).
     mapping : object, optional
         The calibration's ``image_to_road`` mapping; None for image space.
 

@@ -42,8 +42,8 @@ import cv2
 import numpy as np
 from scipy.optimize import least_squares
 from scipy.signal import find_peaks
-from vspeed_ros.core.camera import CameraModel
-from vspeed_ros.core.self_calibration import camera_geometry, focal_matrix, image_centre
+from vspeed_ros.core.camera.camera import CameraModel
+from vspeed_ros.core.camera.self_calibration import camera_geometry, focal_matrix, image_centre
 
 #: Straight tracks needed for the first vanishing point.
 MIN_TRACKS = 15

@@ -19,7 +19,7 @@ from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 import numpy as np
 
-from vspeed_ros.core.output_files import atomic_output
+from vspeed_ros.core.output.output_files import atomic_output
 
 
 def _points(vehicle: Mapping[str, Any], *keys: str) -> list[np.ndarray]:

@@ -2,11 +2,11 @@
 What a calibration shows a person checking it: grid, horizon, pose, point errors.
 
 ``calibrate page`` redraws these after every click. They are computed from a
-:class:`~vspeed_ros.core.calibration.Calibration` (solved by
-:func:`~vspeed_ros.core.calibration.solve_ground_calibration`, the code of
+:class:`~vspeed_ros.core.camera.calibration.Calibration` (solved by
+:func:`~vspeed_ros.core.camera.calibration.solve_ground_calibration`, the code of
 ``calibrate road``):
 
-* the road grid, as runs of pixels (:func:`vspeed_ros.core.road_grid.road_grid_lines`);
+* the road grid, as runs of pixels (:func:`vspeed_ros.core.camera.road_grid.road_grid_lines`);
 * the horizon, the image of the road plane's line at infinity: in undistorted
   pixels the line ``l = (H^-1)_3`` (third row of the inverse of the road-to-image
   homography ``H = K [r1 r2 t]``, or of the fitted ``H``), bent by the lens
@@ -23,8 +23,8 @@ from typing import Any
 
 import cv2
 import numpy as np
-from vspeed_ros.core.calibration import Calibration, solve_ground_calibration
-from vspeed_ros.core.road_grid import road_grid_lines, visible_runs
+from vspeed_ros.core.camera.calibration import Calibration, solve_ground_calibration
+from vspeed_ros.core.camera.road_grid import road_grid_lines, visible_runs
 
 #: Road points projected along each grid line: a quarter of ``calibrate
 #: check``'s, enough for lines bent by lens distortion and four times faster.

@@ -2,7 +2,7 @@
 Motion evidence: from a flow field and its image to a motion mask that holds on a real camera.
 
 The seed thresholds ``|V|^2`` against the frame mean
-(:class:`vspeed_ros.core.segmentation.MotionSegmenter`, kept as the ``seed``
+(:class:`vspeed_ros.core.motion.segmentation.MotionSegmenter`, kept as the ``seed``
 mode). On footage nobody tuned to that floods: flow over flat sky and road is
 noise, trees sway, a pole shakes the whole image, compression changes every
 frame. :class:`MotionEvidence` puts four cues between the flow and the mask,
@@ -74,7 +74,7 @@ and a cut of every region whose flow runs both ways
 import cv2
 import numpy as np
 
-from vspeed_ros.core.segmentation import check_filter_sizes, hysteresis_mask, \
+from vspeed_ros.core.motion.segmentation import check_filter_sizes, hysteresis_mask, \
     refine_half_max, structuring_element
 
 # No camera motion, [A | b] = [I | 0] (read-only).

@@ -1,14 +1,14 @@
 """
-The decoder child of :class:`vspeed_ros.core.decoder.DecoderProcess`.
+The decoder child of :class:`vspeed_ros.core.intake.decoder.DecoderProcess`.
 
-Run as ``python -m vspeed_ros.core.decoder_child FD`` by
-:class:`~vspeed_ros.core.decoder.DecoderProcess` only. The child is a fresh
+Run as ``python -m vspeed_ros.core.intake.decoder_child FD`` by
+:class:`~vspeed_ros.core.intake.decoder.DecoderProcess` only. The child is a fresh
 interpreter, so what this module imports is paid at every start: it imports
 the standard library and PyAV (or OpenCV and numpy for the ``'opencv'``
 backend, on demand), never numpy for PyAV and never rclpy. Frames go into
 the parent's shared-memory ring as bytes (a PyAV plane is a buffer).
 
-The protocol (see :mod:`vspeed_ros.core.decoder`): every child -> parent
+The protocol (see :mod:`vspeed_ros.core.intake.decoder`): every child -> parent
 message is a list of items, so that a file's frames are announced
 ``batch`` at a time (one wake-up of the parent per batch, not per frame);
 the parent gives slots back in batches too. Either side sends what it holds
@@ -388,8 +388,8 @@ def child_main(fd: int) -> int:
     # this child itself.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     # Every frame's converted copy is the same size: keep freed blocks for reuse
-    # instead of faulting their pages in again (see vspeed_ros.core.allocator).
-    from vspeed_ros.core.allocator import keep_freed_memory
+    # instead of faulting their pages in again (see vspeed_ros.core.intake.allocator).
+    from vspeed_ros.core.intake.allocator import keep_freed_memory
     keep_freed_memory()
     conn = Connection(fd)
     try:

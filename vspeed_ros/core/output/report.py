@@ -38,10 +38,10 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from vspeed_ros.core.output_files import write_text_atomic
-from vspeed_ros.core.speed import heading_degrees, SpeedEstimate
-from vspeed_ros.core.text_files import read_text_file
-from vspeed_ros.core.tracking import TrackHistory
+from vspeed_ros.core.formats.text_files import read_text_file
+from vspeed_ros.core.output.output_files import write_text_atomic
+from vspeed_ros.core.tracking.speed import heading_degrees, SpeedEstimate
+from vspeed_ros.core.tracking.tracking import TrackHistory
 
 MPS_TO_KMH = 3.6
 
@@ -84,7 +84,7 @@ def vehicle_record(history: TrackHistory, estimate: SpeedEstimate,
         The vehicle's track.
     estimate : SpeedEstimate
         Its speed over the well-measured span
-        (:func:`vspeed_ros.core.speed.vehicle_speed`).
+        (:func:`vspeed_ros.core.tracking.speed.vehicle_speed`).
     units : str
         ``'m'`` (road metres) or ``'px'`` (image space); km/h only for metres.
 

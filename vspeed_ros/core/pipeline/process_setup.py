@@ -6,7 +6,7 @@ Every entry point that processes frames (the nodes, ``pipeline``,
 once, before its first frame:
 
 - the C allocator keeps freed frame-sized blocks for reuse
-  (:func:`vspeed_ros.core.allocator.keep_freed_memory`);
+  (:func:`vspeed_ros.core.intake.allocator.keep_freed_memory`);
 - OpenCV runs one thread per process. Its thread pool splits each call
   (bicubic remap, median filter, resize) over the cores and its workers
   spin while they wait for the next call: at 1280x720 on two cores a flow
@@ -23,7 +23,7 @@ import sys
 
 import cv2
 
-from vspeed_ros.core.allocator import keep_freed_memory
+from vspeed_ros.core.intake.allocator import keep_freed_memory
 
 #: OpenCV's environment variable for the size of its thread pool.
 OPENCV_THREADS_VARIABLE = 'OPENCV_FOR_THREADS_NUM'
@@ -39,7 +39,7 @@ def setup_frame_process() -> dict[str, object]:
     -------
     dict
         ``freed_memory_kept`` (bool, see
-        :func:`~vspeed_ros.core.allocator.keep_freed_memory`) and
+        :func:`~vspeed_ros.core.intake.allocator.keep_freed_memory`) and
         ``opencv_threads`` (int, OpenCV's thread count now).
 
     """

@@ -40,7 +40,7 @@ from typing import Any
 import cv2
 import numpy as np
 from scipy.optimize import least_squares
-from vspeed_ros.core.road_fit import check_ground_points, fit_homography
+from vspeed_ros.core.camera.road_fit import check_ground_points, fit_homography
 
 #: Pixel noise assumed for clicked ground points when the residuals are smaller.
 DEFAULT_NOISE_PX = 0.5

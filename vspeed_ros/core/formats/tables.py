@@ -36,7 +36,7 @@ BLOB_DTYPE = np.dtype([
 #: (radians) the standard deviations of ``speed`` and ``heading``; ``stable`` 1
 #: once ``speed_sigma`` is under ``tracking.stable_sigma`` of the speed (read
 #: the speed when it is 1). ``vx, vy`` come from a line fit of the last second
-#: of measured positions (:mod:`vspeed_ros.core.live_speed`).
+#: of measured positions (:mod:`vspeed_ros.core.tracking.live_speed`).
 VEHICLE_DTYPE = np.dtype([
     ('x', np.float32), ('y', np.float32), ('z', np.float32),
     ('vx', np.float32), ('vy', np.float32),

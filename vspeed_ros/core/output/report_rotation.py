@@ -1,7 +1,7 @@
 """
 A report file that rotates: the JSON rewritten per vehicle, closed every N vehicles, CSV appended.
 
-A long run writes its per-vehicle report (:mod:`vspeed_ros.core.report`) as
+A long run writes its per-vehicle report (:mod:`vspeed_ros.core.output.report`) as
 a sequence of parts: ``report.json`` holds the vehicles of the current part
 and is rewritten whenever vehicles finish; when it holds ``max_vehicles`` it
 is saved as ``report-0001.json`` (then ``-0002``...) and a new, empty
@@ -17,8 +17,8 @@ a function that builds the complete report of a part from its vehicles
 from pathlib import Path
 from typing import Any, Callable
 
-from vspeed_ros.core.output_files import check_writable
-from vspeed_ros.core.report import vehicles_csv_text, write_report_json, write_vehicles_csv
+from vspeed_ros.core.output.output_files import check_writable
+from vspeed_ros.core.output.report import vehicles_csv_text, write_report_json, write_vehicles_csv
 
 #: Builds the report of a part from its vehicles (entries of ``vehicle_record``).
 ReportBuilder = Callable[[list[dict[str, Any]]], dict[str, Any]]
@@ -37,7 +37,7 @@ class RotatingReport:
         Vehicles per part (at least 1).
     build : callable
         ``build(vehicles)`` returns the report of a part holding those
-        vehicles (see :func:`vspeed_ros.core.report.build_report`).
+        vehicles (see :func:`vspeed_ros.core.output.report.build_report`).
     csv : bool
         Also write the per-vehicle CSV beside the JSON.
     overwrite : bool

@@ -10,7 +10,7 @@ the mean flow inside each region is a weighted ``bincount`` over the labels.
 import cv2
 import numpy as np
 
-from vspeed_ros.core.tables import BLOB_DTYPE, empty_blobs
+from vspeed_ros.core.formats.tables import BLOB_DTYPE, empty_blobs
 
 
 def _check_mask(mask: np.ndarray) -> np.ndarray:
@@ -53,7 +53,7 @@ def find_blobs(mask: np.ndarray, flow: np.ndarray | None, *, min_area: int = 1,
     Returns
     -------
     numpy.ndarray
-        Structured array of :data:`vspeed_ros.core.tables.BLOB_DTYPE`, one
+        Structured array of :data:`vspeed_ros.core.formats.tables.BLOB_DTYPE`, one
         row per blob, in the label order of Grana's algorithm on the whole
         frame (by the 2x2 block holding a blob's first pixel, top to bottom
         and left to right). ``u, v`` is the centroid of the blob's

@@ -33,7 +33,7 @@ only a fragment that wanders over the vehicle. Hysteresis
 region above a lower threshold wherever it holds a pixel above ``T_k``.
 
 With a calibration the threshold is in road units instead
-(:class:`vspeed_ros.core.road_scale.RoadScale`): every pixel's image motion
+(:class:`vspeed_ros.core.camera.road_scale.RoadScale`): every pixel's image motion
 ``V`` is turned into its road speed ``S = |J V| / dt`` (``J`` the
 image-to-road Jacobian, ``dt`` the frame interval) and::
 

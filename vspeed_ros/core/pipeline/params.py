@@ -19,8 +19,8 @@ from vspeed_ros.core.flow.estimator import FLOW_METHODS
 from vspeed_ros.core.flow.horn_schunck import HornSchunck, HornSchunckPyramid
 from vspeed_ros.core.flow.lucas_kanade import LucasKanade, LucasKanadePyramid
 from vspeed_ros.core.flow.opencv_methods import Dis, Farneback
-from vspeed_ros.core.text_files import load_yaml_file
-from vspeed_ros.core.tracking import DEFAULT_ACCEL_NOISE_FOOTPRINTS, \
+from vspeed_ros.core.formats.text_files import load_yaml_file
+from vspeed_ros.core.tracking.tracking import DEFAULT_ACCEL_NOISE_FOOTPRINTS, \
     DEFAULT_GATE_FOOTPRINTS, DEFAULT_MEAS_NOISE_FOOTPRINTS, DEFAULT_POINT_HEIGHT_FOOTPRINTS, \
     DEFAULT_STABLE_SIGMA
 
@@ -176,7 +176,7 @@ PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('segmentation.noise_step', 0.02,
               'Step per frame of the per-pixel running median of |V|^2, in (px/frame)^2.',
               min=1e-6, max=1e3),
-    # Motion evidence (the default mode; docs/motion.md, core/motion_evidence.py).
+    # Motion evidence (the default mode; docs/motion.md, core/motion/motion_evidence.py).
     ParamSpec('segmentation.mode', 'evidence',
               'Motion mask from flow: evidence (the default: camera-motion compensation, '
               'per-pixel noise, background-model shapes confirmed by flow; it holds on '
