@@ -3,11 +3,13 @@
 import os
 import subprocess
 
+import numpy as np
 import pytest
 import rclpy
 from rclpy.context import Context
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data, ReliabilityPolicy
+from std_msgs.msg import Header
 
 from vspeed_ros.core.pipeline.params import PARAMS_BY_NAME
 from vspeed_ros.ros import blob_node, flow_node, pipeline, speed_node
@@ -182,3 +184,33 @@ def test_bad_parameter_exits_1_with_one_line():
     assert 'Traceback' not in proc.stderr
     lines = [line for line in proc.stderr.splitlines() if line.startswith('blob_node:')]
     assert len(lines) == 1 and 'blobs.min_area' in lines[0]
+
+
+def _header(index: int) -> Header:
+    """Return the header of frame ``index`` of a 25 frames/s camera."""
+    header = Header(frame_id='camera')
+    header.stamp.sec, header.stamp.nanosec = divmod(index * 40_000_000, 1_000_000_000)
+    return header
+
+
+@pytest.mark.parametrize('depth, lag, without', [(40, 82, 0), (5, 40, 10)])
+def test_blob_node_keeps_the_frames_a_lagging_flow_needs(context, depth, lag, without):
+    # Evidence mode pairs each flow with its image_raw frame by stamp. With
+    # qos.depth 40 a flow may arrive 2 * 40 + 2 = 82 frames after its image
+    # (a reliable replay on a loaded machine): every flow finds its frame. At
+    # the default depth 5 the buffer is image_buffer = 30 frames, so of 40
+    # images received before their flows the first 10 are gone.
+    node = BlobNode(context=context, parameter_overrides=[Parameter('qos.depth', value=depth)])
+    try:
+        assert node.wants_images
+        assert node.image_capacity == max(30, 2 * depth + 2)
+        image = np.zeros((48, 64, 3), np.uint8)
+        flow = np.zeros((48, 64, 2), np.float32)
+        for index in range(lag):
+            node.remember_image(image, _header(index))
+        for index in range(lag):
+            node.process_flow(flow, _header(index))
+        assert node.flows_without_image == without
+        assert not node._images
+    finally:
+        node.destroy_node()

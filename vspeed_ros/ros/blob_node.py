@@ -37,8 +37,10 @@ from vspeed_ros.ros.node_specs import CHAIN_SPECS, core_specs, DIAGNOSTICS_SPECS
 
 BLOB_NODE_SPECS = (
     ParamSpec('image_buffer', 30,
-              'image_raw frames kept to pair each flow with its frame by stamp (motion '
-              'evidence).', min=1, max=1000, read_only=True),
+              'image_raw frames kept at least to pair each flow with its frame by stamp '
+              '(motion evidence); raised to 2 * qos.depth + 2, the most frames a flow can '
+              'lag its image behind the two queues before it.', min=1, max=1000,
+              read_only=True),
 )
 LOCAL_SPECS = BLOB_NODE_SPECS + INPUT_SPECS + QOS_SPECS + DIAGNOSTICS_SPECS + CHAIN_SPECS
 CORE_SPECS = core_specs(('segmentation', 'blobs'))
@@ -94,6 +96,27 @@ class BlobNode(Node):
                                         self.diagnostics.drops))
 
     @property
+    def image_capacity(self) -> int:
+        """
+        Return how many image_raw frames are kept for their flows.
+
+        A flow reaches this node after its frame: behind flow_node's image_raw
+        queue and this node's flow queue, ``qos.depth`` each, and one message
+        in each callback. So a flow lags its image by at most
+        ``2 * qos.depth + 2`` frames (a file replayed with reliable QoS on a
+        loaded machine reaches that), and a smaller buffer would drop the image
+        a flow still needs. Memory follows the lag: each image leaves with its
+        flow.
+
+        Returns
+        -------
+        int
+            ``max(image_buffer, 2 * qos.depth + 2)``.
+
+        """
+        return max(int(self.local['image_buffer']), 2 * int(self.local['qos.depth']) + 2)
+
+    @property
     def wants_images(self) -> bool:
         """
         Tell whether the segmentation uses the frames (evidence mode).
@@ -146,7 +169,7 @@ class BlobNode(Node):
 
         """
         self._images[stamp_key(header.stamp)] = image
-        while len(self._images) > self.local['image_buffer']:
+        while len(self._images) > self.image_capacity:
             self._images.popitem(last=False)
 
     def _configure(self, values: dict[str, Any]) -> None:
