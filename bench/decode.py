@@ -4,30 +4,34 @@ Benchmark of video decoding: the contained decoder against ``cv2.VideoCapture``.
 
 Not a test. Writes a 640x480 H.264 clip (PyAV's libx264, or mpeg4 when this
 PyAV has no H.264 encoder: the table says which) of textured moving content
-into a temporary folder, then decodes it to BGR frames, in the same run and
-interleaved (``--repeats`` rounds, medians reported):
+into a temporary folder, then decodes it to BGR frames in these ways:
 
 - ``cv2.VideoCapture`` in this process (the baseline);
 - :class:`vspeed_ros.core.sources.VideoFileSource` with ``decoder='pyav'``
-  (PyAV in a child process, frames over shared memory and lent to the
-  reader as views of their ring slot: what estimate and intake_node use);
-- the same with ``decoder='opencv'``;
-- PyAV in this process (what the child does, without the hand-over).
+  (PyAV in a child process, I420 frames over shared memory converted to BGR
+  here: what estimate and intake_node use);
+- the same with ``decoder='opencv'`` (BGR frames over shared memory);
+- PyAV in this process (decoding and swscale's BGR, without a child).
 
-Per way: wall ms/frame after the first frame, the wall time of the whole
-pass with its start-up (the child process is a fresh Python interpreter
-importing numpy and PyAV), and the CPU time of the pass (this process's
-threads plus the decoder child's, from ``getrusage``), with the CPU time of
-a child that starts, probes the file and stops counted apart
-("start-up CPU") so that the per-frame CPU cost is the decoding and the
-hand-over. CPU time is the cost that load on a shared machine disturbs
-least; wall times there are noisy. Prints a table and the ratios to the
-baseline; ``--json`` writes them.
+Every round times one pass of each way, in an order that rotates from round
+to round, and each way's ratio to the baseline is taken within the round, so
+that load which comes and goes on a shared machine touches both sides of a
+ratio alike; the tables give the median over ``--repeats`` rounds and the
+spread (lowest to highest). What is measured, per pass:
 
-A second table times the same ways with a consumer that works on each frame
-(``--work-ms``, about that many ms of OpenCV filtering per frame, as the
-pipeline's flow step would): in-process decoding adds its time to the work,
-while the child decodes the next frames during it.
+- steady state, wall: ms per frame from the first frame to the last (the
+  start-up excluded);
+- steady state, CPU: this process's CPU time and the decoder child's
+  (``getrusage``) per frame, less the CPU of a child that only starts,
+  probes the file and stops (measured in the same round);
+- whole pass, wall: from creating the reader to its last frame, start-up
+  (a fresh Python importing PyAV, opening the file, the first frame)
+  included.
+
+A second table (``--work-ms``) times the same ways with a consumer that
+works on each frame (that many ms of OpenCV filtering, as the pipeline's
+flow step would): in-process decoding adds its time to the work, while the
+child decodes the next frames during it. ``--json`` writes every number.
 """
 
 import argparse
@@ -168,31 +172,143 @@ def make_work(ms: float) -> Callable[[np.ndarray], None]:
 
 
 def time_pass(reader: Callable[[Path], Iterator[np.ndarray]], path: Path,
-              work: Callable[[np.ndarray], None] | None = None) -> tuple:
+              work: Callable[[np.ndarray], None] | None = None) -> dict:
     """
     Decode the clip once.
 
     Returns
     -------
-    tuple
-        ``(frames, total s, s after the first frame, checksum of frame 10,
-        CPU s)``.
+    dict
+        ``frames``, ``pass_s`` (whole pass), ``steady_s`` (first frame to
+        last), ``cpu_s`` (the pass, the child's included) and ``frame10``
+        (a copy of frame 10).
 
     """
     cpu0 = cpu_seconds()
     start = time.perf_counter()
     first = None
-    count, check = 0, 0
+    count, frame10 = 0, None
     for image in reader(path):
         if first is None:
             first = time.perf_counter()
         if count == 10:
-            check = int(image.astype(np.int64).sum())
+            frame10 = image.copy()
         if work is not None:
             work(image)
         count += 1
     end = time.perf_counter()
-    return count, end - start, end - first, check, cpu_seconds() - cpu0
+    return {'frames': count, 'pass_s': end - start, 'steady_s': end - first,
+            'cpu_s': cpu_seconds() - cpu0, 'frame10': frame10}
+
+
+def run_rounds(clip: Path, repeats: int,
+               work: Callable[[np.ndarray], None] | None = None) -> dict[str, list[dict]]:
+    """
+    Time ``repeats`` rounds of every way, the order rotated each round.
+
+    Returns
+    -------
+    dict
+        Per way, its passes (see :func:`time_pass`) in round order, each
+        with ``startup_cpu_s`` (0 for in-process ways) when ``work`` is None.
+
+    """
+    names = list(WAYS)
+    passes: dict[str, list[dict]] = {name: [] for name in names}
+    for r in range(repeats):
+        for name in names[r % len(names):] + names[:r % len(names)]:
+            result = time_pass(WAYS[name], clip, work)
+            result['startup_cpu_s'] = 0.0
+            for decoder in ('pyav', 'opencv'):
+                if work is None and f'VideoFileSource {decoder}' in name:
+                    result['startup_cpu_s'] = startup_cpu(clip, decoder)
+            passes[name].append(result)
+    return passes
+
+
+def summary(values: list[float]) -> dict:
+    """Return the median, lowest and highest of ``values``."""
+    return {'median': statistics.median(values), 'min': min(values), 'max': max(values)}
+
+
+def spread(stats: dict, digits: int = 2) -> str:
+    """Format a :func:`summary` as ``median [min-max]``."""
+    return (f'{stats["median"]:.{digits}f} [{stats["min"]:.{digits}f}-'
+            f'{stats["max"]:.{digits}f}]')
+
+
+BASE = 'cv2.VideoCapture (in-process)'
+CONTAINED = 'VideoFileSource pyav (child)'
+
+
+def bare_table(passes: dict[str, list[dict]]) -> dict[str, dict]:
+    """
+    Print the bare read loop's table; return its numbers.
+
+    Returns
+    -------
+    dict
+        Per way: per-frame and per-pass summaries and their ratios to the
+        baseline, taken within each round.
+
+    """
+    results = {}
+    base = passes[BASE]
+    for name, runs in passes.items():
+        steady = [p['steady_s'] / (p['frames'] - 1) * 1000.0 for p in runs]
+        cpu = [(p['cpu_s'] - p['startup_cpu_s']) / p['frames'] * 1000.0 for p in runs]
+        base_steady = [p['steady_s'] / (p['frames'] - 1) * 1000.0 for p in base]
+        base_cpu = [p['cpu_s'] / p['frames'] * 1000.0 for p in base]
+        results[name] = {
+            'frames': runs[0]['frames'],
+            'wall_ms_per_frame': summary(steady),
+            'wall_ratio': summary([a / b for a, b in zip(steady, base_steady)]),
+            'cpu_ms_per_frame': summary(cpu),
+            'cpu_ratio': summary([a / b for a, b in zip(cpu, base_cpu)]),
+            'pass_s': summary([p['pass_s'] for p in runs]),
+            'pass_ratio': summary([p['pass_s'] / b['pass_s'] for p, b in zip(runs, base)]),
+            'startup_cpu_s': summary([p['startup_cpu_s'] for p in runs]),
+        }
+        frame, reference = runs[0]['frame10'], base[0]['frame10']
+        diff = np.abs(frame.astype(np.int16) - reference.astype(np.int16))
+        results[name]['frame10_vs_baseline'] = {'max': int(diff.max()),
+                                                'mean': float(diff.mean())}
+    print(f'{"way":31s} {"wall ms/f":>18s} {"ratio":>16s} {"CPU ms/f":>18s} '
+          f'{"ratio":>16s} {"pass s":>16s} {"ratio":>16s} {"start-up CPU s":>16s} '
+          f'{"frame 10 vs base":>16s}')
+    for name, r in results.items():
+        check = r['frame10_vs_baseline']
+        same = f'max {check["max"]} mean {check["mean"]:.2f}'
+        print(f'{name:31s} {spread(r["wall_ms_per_frame"]):>18s} '
+              f'{spread(r["wall_ratio"]):>16s} {spread(r["cpu_ms_per_frame"]):>18s} '
+              f'{spread(r["cpu_ratio"]):>16s} {spread(r["pass_s"]):>16s} '
+              f'{spread(r["pass_ratio"]):>16s} {spread(r["startup_cpu_s"]):>16s} '
+              f'{same:>16s}')
+    contained = results[CONTAINED]
+    for what, key in (('steady state, wall per frame', 'wall_ratio'),
+                      ('steady state, CPU per frame', 'cpu_ratio'),
+                      ('whole pass with start-up, wall', 'pass_ratio')):
+        stats = contained[key]
+        verdict = 'met' if stats['median'] <= TARGET_RATIO else 'not met'
+        if stats['median'] <= TARGET_RATIO < stats['max']:
+            verdict += ' (median; not in every round)'
+        print(f'target <= {TARGET_RATIO}x cv2.VideoCapture, {what}: {spread(stats)}x, '
+              f'{verdict}')
+    return results
+
+
+def work_table(passes: dict[str, list[dict]]) -> dict[str, dict]:
+    """Print the table with per-frame work (steady-state wall); return its numbers."""
+    results = {}
+    base = [p['steady_s'] / (p['frames'] - 1) * 1000.0 for p in passes[BASE]]
+    print(f'{"way":31s} {"wall ms/f":>18s} {"ratio":>16s}')
+    for name, runs in passes.items():
+        steady = [p['steady_s'] / (p['frames'] - 1) * 1000.0 for p in runs]
+        results[name] = {'wall_ms_per_frame': summary(steady),
+                         'wall_ratio': summary([a / b for a, b in zip(steady, base)])}
+        print(f'{name:31s} {spread(results[name]["wall_ms_per_frame"]):>18s} '
+              f'{spread(results[name]["wall_ratio"]):>16s}')
+    return results
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -211,77 +327,38 @@ def main(argv: list[str] | None = None) -> int:
 
     """
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--frames', type=int, default=300, help='clip length (default 300)')
-    parser.add_argument('--repeats', type=int, default=5,
-                        help='interleaved rounds; medians reported (default 5)')
-    parser.add_argument('--work-ms', type=float, default=10.0,
-                        help='per-frame work of the second table, ms (default 10; 0: none)')
+    parser.add_argument('--frames', type=int, default=600, help='clip length (default 600)')
+    parser.add_argument('--repeats', type=int, default=9,
+                        help='rounds of the bare read loop (default 9)')
+    parser.add_argument('--work-ms', type=float, default=5.0,
+                        help='per-frame work of the second table, ms (default 5; 0: none)')
+    parser.add_argument('--work-repeats', type=int, default=3,
+                        help='rounds of the second table (default 3)')
     parser.add_argument('--json', metavar='OUT.json', help='write the results')
     args = parser.parse_args(argv)
+    # One thread for OpenCV's own functions (the parent's I420 -> BGR conversion
+    # included): the comparison is of decoders, not of thread pools.
     cv2.setNumThreads(1)
     with tempfile.TemporaryDirectory() as folder:
         clip = Path(folder) / 'clip.mp4'
         codec = write_clip(clip, args.frames)
-        runs: dict[str, list[tuple]] = {name: [] for name in WAYS}
-        worked: dict[str, list[tuple]] = {name: [] for name in WAYS}
-        startups: dict[str, list[float]] = {'pyav': [], 'opencv': []}
-        work = make_work(args.work_ms) if args.work_ms > 0 else None
-        for _ in range(args.repeats):
-            for name, reader in WAYS.items():
-                runs[name].append(time_pass(reader, clip))
-            for decoder, values in startups.items():
-                values.append(startup_cpu(clip, decoder))
-            if work is not None:
-                for name, reader in WAYS.items():
-                    worked[name].append(time_pass(reader, clip, work))
-    base = 'cv2.VideoCapture (in-process)'
-    results = {}
-    for name, passes in runs.items():
-        count = passes[0][0]
-        steady = statistics.median(p[2] for p in passes) / max(count - 1, 1) * 1000.0
-        total = statistics.median(p[1] for p in passes)
-        startup = 0.0
-        for decoder in startups:
-            if f'VideoFileSource {decoder}' in name:
-                startup = statistics.median(startups[decoder])
-        cpu = statistics.median(p[4] for p in passes)
-        results[name] = {'frames': count, 'ms_per_frame': steady, 'total_s': total,
-                         'cpu_s': cpu, 'startup_cpu_s': startup,
-                         'cpu_ms_per_frame': (cpu - startup) / count * 1000.0,
-                         'checksum_frame10': passes[0][3]}
-    print(f'decode: {args.frames} frames {WIDTH}x{HEIGHT} {codec}, median of '
-          f'{args.repeats} interleaved rounds')
-    print(f'{"way":31s} {"frames":>6s} {"wall ms/f":>9s} {"ratio":>5s} {"pass s":>6s} '
-          f'{"ratio":>5s} {"start-up CPU s":>14s} {"CPU ms/f":>8s} {"ratio":>5s}')
-    for name, r in results.items():
-        r['ratio_ms_per_frame'] = r['ms_per_frame'] / results[base]['ms_per_frame']
-        r['ratio_total'] = r['total_s'] / results[base]['total_s']
-        r['ratio_cpu_per_frame'] = r['cpu_ms_per_frame'] / results[base]['cpu_ms_per_frame']
-        print(f'{name:31s} {r["frames"]:6d} {r["ms_per_frame"]:9.2f} '
-              f'{r["ratio_ms_per_frame"]:5.2f} {r["total_s"]:6.2f} {r["ratio_total"]:5.2f} '
-              f'{r["startup_cpu_s"]:14.2f} {r["cpu_ms_per_frame"]:8.2f} '
-              f'{r["ratio_cpu_per_frame"]:5.2f}')
-    checks = {r['checksum_frame10'] for r in results.values()}
-    print(f'frame 10 identical in every way: {len(checks) == 1}')
-    contained = results['VideoFileSource pyav (child)']
-    for what, key in (('wall per frame', 'ratio_ms_per_frame'),
-                      ('CPU per frame', 'ratio_cpu_per_frame'),
-                      ('whole pass with start-up', 'ratio_total')):
-        verdict = 'met' if contained[key] <= TARGET_RATIO else 'not met'
-        print(f'target <= {TARGET_RATIO}x cv2.VideoCapture, {what}: {contained[key]:.2f}x, '
-              f'{verdict}')
+        bare = run_rounds(clip, args.repeats)
+        worked = {}
+        if args.work_ms > 0 and args.work_repeats > 0:
+            worked = run_rounds(clip, args.work_repeats, make_work(args.work_ms))
+    print(f'decode: {args.frames} frames {WIDTH}x{HEIGHT} {codec}; bare read loop, '
+          f'{args.repeats} rounds, median [lowest-highest]; ratios to cv2.VideoCapture '
+          f'within each round')
+    results = bare_table(bare)
     with_work = {}
-    if work is not None:
-        print(f'\nwith {args.work_ms:g} ms of work per frame (wall, after the first frame)')
-        print(f'{"way":31s} {"ms/frame":>9s} {"ratio":>5s}')
-        base_ms = statistics.median(p[2] for p in worked[base]) / (args.frames - 1) * 1000
-        for name, passes in worked.items():
-            ms = statistics.median(p[2] for p in passes) / (passes[0][0] - 1) * 1000.0
-            with_work[name] = {'ms_per_frame': ms, 'ratio': ms / base_ms}
-            print(f'{name:31s} {ms:9.2f} {ms / base_ms:5.2f}')
+    if worked:
+        print(f'\nwith {args.work_ms:g} ms of work per frame: steady-state wall, '
+              f'{args.work_repeats} rounds')
+        with_work = work_table(worked)
     if args.json:
         Path(args.json).write_text(json.dumps({'codec': codec, 'frames': args.frames,
-                                               'results': results, 'work_ms': args.work_ms,
+                                               'repeats': args.repeats, 'results': results,
+                                               'work_ms': args.work_ms,
                                                'with_work': with_work}, indent=2))
     return 0
 

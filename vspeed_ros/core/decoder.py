@@ -17,7 +17,9 @@ child is decoding):
 
 - child -> parent, each message a list of items: ``('open', info)`` or
   ``('error', message)`` first; then ``('frame', generation, slot, shape,
-  index, time)``, ``('drop', index, message)``, ``('ring', nbytes)`` (a
+  index, time)`` (``shape`` that of the slot's array: ``(height, width,
+  3)`` BGR, or ``(height * 3 // 2, width)`` I420, which the parent converts
+  to BGR with OpenCV), ``('drop', index, message)``, ``('ring', nbytes)`` (a
   frame does not fit the slots: make a bigger ring) and finally ``('end',
   message)``;
 - parent -> child: the configuration, ``('ring', generation, name,
@@ -39,6 +41,7 @@ from the stream's time base, RTSP transport and open/read timeouts) and
 """
 
 from collections import deque
+import math
 import mmap
 from multiprocessing.connection import Connection
 from multiprocessing.shared_memory import SharedMemory
@@ -53,6 +56,7 @@ import tempfile
 from typing import Any
 import weakref
 
+import cv2
 import numpy as np
 
 from vspeed_ros.core.decoder_child import HEADER_BYTES
@@ -408,11 +412,13 @@ class DecoderProcess:
             presentation time in seconds (None when unknown). None at the
             end of the input (:attr:`end_message` says why it ended).
 
-            The image is the caller's: while fewer than half the slots are
-            lent out it is a view of its ring slot (no copy; the slot goes
-            back to the child when the array and every view of it are
-            garbage), else a copy, so a caller that keeps frames never stalls
-            the child. A kept view keeps the ring's memory mapped.
+            The image is the caller's. A frame the child sent as I420 is
+            converted to BGR into a new array (OpenCV) and its slot given
+            back. One sent as BGR is, while fewer than half the slots are
+            lent out, a view of its ring slot (no copy; the slot goes back
+            to the child when the array and every view of it are garbage),
+            else a copy, so a caller that keeps frames never stalls the
+            child. A kept view keeps the ring's memory mapped.
 
         Raises
         ------
@@ -427,13 +433,16 @@ class DecoderProcess:
             kind = message[0]
             if kind == 'frame':
                 _, generation, slot, shape, index, time_s = message
-                nbytes = shape[0] * shape[1] * shape[2]
+                nbytes = math.prod(shape)
                 start = HEADER_BYTES + slot * self._slot_bytes
-                # Copy out at once and give the slot back (with the batch): the
-                # child decodes the next frames meanwhile.
                 image = np.frombuffer(self._map, np.uint8, nbytes, start).reshape(shape)
                 self._collect()
-                if self._lent < self._ring_slots // 2:
+                if len(shape) == 2:
+                    # I420: converted into an array of the caller's; the slot goes
+                    # back (with the batch) while the child decodes the next frames.
+                    image = cv2.cvtColor(image, cv2.COLOR_YUV2BGR_I420)
+                    self._frees.append(slot)
+                elif self._lent < self._ring_slots // 2:
                     self._lent += 1
                     weakref.finalize(image, self._released.append, (generation, slot))
                 else:

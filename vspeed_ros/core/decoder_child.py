@@ -6,7 +6,9 @@ Run as ``python -m vspeed_ros.core.decoder_child FD`` by
 interpreter, so what this module imports is paid at every start: it imports
 the standard library and PyAV (or OpenCV and numpy for the ``'opencv'``
 backend, on demand), never numpy for PyAV and never rclpy. Frames go into
-the parent's shared-memory ring as bytes (a PyAV plane is a buffer).
+the parent's shared-memory ring as bytes (a PyAV plane is a buffer): I420
+planes as decoded where the parent's OpenCV converts them as swscale would
+(see :func:`ring_planes`), else BGR converted here.
 
 The protocol (see :mod:`vspeed_ros.core.decoder`): every child -> parent
 message is a list of items, so that a file's frames are announced
@@ -50,13 +52,31 @@ def _reason(err: BaseException) -> str:
     return text[0] if text else type(err).__name__
 
 
-def bgr_plane(frame: Any) -> tuple[tuple[int, int, int], memoryview, int]:
-    """
-    Return a PyAV frame converted to BGR as a buffer, without a copy.
+#: PyAV colorspaces whose matrix is BT.601 (unspecified, BT470BG, SMPTE170M): swscale
+#: converts them with the matrix of OpenCV's ``COLOR_YUV2BGR_I420``.
+_BT601_SPACES = frozenset({2, 5, 6})
+#: PyAV color ranges of limited-range ("MPEG", 16-235) video: unspecified and MPEG.
+_LIMITED_RANGES = frozenset({0, 1})
 
-    The conversion is FFmpeg's swscale (what ``cv2.VideoCapture`` uses too,
-    so the pixels are the same with either backend); the plane is handed to
-    the ring as it is (``VideoFrame.to_ndarray`` would copy it once more).
+
+def _plane(plane: Any, row: int, rows: int) -> tuple[memoryview, int, int, int]:
+    """Return a PyAV plane as ``(bytes, line size, row bytes, rows)``, without a copy."""
+    # The view keeps the plane's frame (its owner) alive until it is copied.
+    return memoryview(plane).cast('B'), plane.line_size, row, rows
+
+
+def ring_planes(frame: Any) -> tuple[tuple[int, ...], list[tuple[memoryview, int, int, int]]]:
+    """
+    Return a PyAV frame as the planes to copy into a ring slot, without a copy.
+
+    A ``yuv420p`` frame of even size in limited-range BT.601 (what H.264,
+    MPEG-4 and most camera streams carry) goes as it is, I420: 1.5 bytes a
+    pixel, which the parent converts to BGR with OpenCV's
+    ``COLOR_YUV2BGR_I420`` (the BT.601 matrix that swscale applies to it,
+    within 3 levels of rounding). Any other frame is converted here to BGR
+    by FFmpeg's swscale (which honours its colorspace and range tags) and
+    goes as 3 bytes a pixel; ``VideoFrame.to_ndarray`` would copy it once
+    more.
 
     Parameters
     ----------
@@ -66,15 +86,23 @@ def bgr_plane(frame: Any) -> tuple[tuple[int, int, int], memoryview, int]:
     Returns
     -------
     tuple
-        ``(shape, plane, line_size)``: ``(height, width, 3)``, the plane's
-        bytes (rows ``line_size`` bytes apart) and ``line_size`` (negative
-        for a bottom-up picture: the buffer holds the last row first).
+        ``(shape, planes)``: the shape of the slot's array, ``(height *
+        3 // 2, width)`` for I420 or ``(height, width, 3)`` for BGR, and per
+        plane ``(bytes, line_size, row_bytes, rows)``: the plane's rows are
+        ``line_size`` bytes apart in ``bytes`` (negative for a bottom-up
+        picture: the buffer holds the last row first), ``row_bytes`` of each
+        go into the slot.
 
     """
+    width, height = frame.width, frame.height
+    if (frame.format.name == 'yuv420p' and width % 2 == 0 and height % 2 == 0
+            and frame.colorspace in _BT601_SPACES and frame.color_range in _LIMITED_RANGES):
+        y, u, v = frame.planes
+        half_w, half_h = width // 2, height // 2
+        return (height * 3 // 2, width), [_plane(y, width, height), _plane(u, half_w, half_h),
+                                          _plane(v, half_w, half_h)]
     bgr = frame if frame.format.name == 'bgr24' else frame.reformat(format='bgr24')
-    plane = bgr.planes[0]
-    # The view keeps the converted frame (its owner) alive until it is copied.
-    return (bgr.height, bgr.width, 3), memoryview(plane).cast('B'), plane.line_size
+    return (bgr.height, bgr.width, 3), [_plane(bgr.planes[0], 3 * bgr.width, bgr.height)]
 
 
 def pyav_frames(config: dict[str, Any], info: dict[str, Any],
@@ -95,7 +123,8 @@ def pyav_frames(config: dict[str, Any], info: dict[str, Any],
     Returns
     -------
     Iterator[tuple]
-        ``('frame', index, time, (shape, buffer, line_size))``, ``('drop',
+        ``('frame', index, time, (shape, planes))`` (see
+        :func:`ring_planes`), ``('drop',
         index, message)`` or ``('end', message)``; the first item is
         ``('open',)``.
 
@@ -168,7 +197,7 @@ def pyav_frames(config: dict[str, Any], info: dict[str, Any],
                 if ticks is None:
                     ticks = frame.pts if use_dts else frame.dts
                 time_s = None if ticks is None else float(ticks * frame.time_base)
-                yield ('frame', index, time_s, bgr_plane(frame))
+                yield ('frame', index, time_s, ring_planes(frame))
                 index += 1
     finally:
         container.close()
@@ -232,8 +261,9 @@ def opencv_frames(config: dict[str, Any], info: dict[str, Any],
                     image = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
                 image = np.ascontiguousarray(image)
                 time_s = msec / 1000.0 if np.isfinite(msec) and msec >= 0 else None
+                row = image.shape[1] * 3
                 yield ('frame', index, time_s,
-                       (image.shape, memoryview(image).cast('B'), image.shape[1] * 3))
+                       (image.shape, [(memoryview(image).cast('B'), row, row, image.shape[0])]))
             index += 1
     finally:
         capture.release()
@@ -308,19 +338,19 @@ class ChildRing:
         if self.memory is not None:
             struct.pack_into('<q', self.memory.buf, 0, index)
 
-    def put(self, shape: tuple[int, int, int], data: memoryview, line_size: int) -> int:
+    def put(self, shape: tuple[int, ...], planes: list[tuple[memoryview, int, int, int]]) -> int:
         """
         Copy a frame into a free slot (a bigger ring first if needed).
 
         Parameters
         ----------
         shape : tuple of int
-            ``(height, width, channels)``.
-        data : memoryview
-            The frame's bytes, rows ``line_size`` bytes apart.
-        line_size : int
-            Bytes from one row to the next in ``data`` (negative: ``data``
-            holds the rows bottom-up).
+            The shape of the slot's array (its bytes: the product).
+        planes : list of tuple
+            Per plane ``(bytes, line_size, row_bytes, rows)``, copied one
+            after the other: ``rows`` rows of ``row_bytes``, ``line_size``
+            bytes apart in ``bytes`` (negative: ``bytes`` holds the rows
+            bottom-up).
 
         Returns
         -------
@@ -328,8 +358,9 @@ class ChildRing:
             The slot.
 
         """
-        row = shape[1] * shape[2]
-        nbytes = shape[0] * row
+        nbytes = 1
+        for size in shape:
+            nbytes *= size
         if self.memory is None or nbytes > self.slot_bytes:
             wanted = self.generation + 1
             self.pending.append(('ring', nbytes))
@@ -343,15 +374,18 @@ class ChildRing:
         slot = self.free.pop()
         start = HEADER_BYTES + slot * self.slot_bytes
         target = self.memory.buf
-        if line_size == row:
-            target[start:start + nbytes] = data[:nbytes]
-            return slot
-        # Padded rows, or a bottom-up picture (an uncompressed AVI: negative line
-        # size, the buffer holding the last row first): row by row, top row first.
-        height, step = shape[0], abs(line_size)
-        for r in range(height):
-            source = (height - 1 - r) * step if line_size < 0 else r * step
-            target[start + r * row:start + (r + 1) * row] = data[source:source + row]
+        for data, line_size, row, rows in planes:
+            size = row * rows
+            if line_size == row:
+                target[start:start + size] = data[:size]
+            else:
+                # Padded rows, or a bottom-up picture (an uncompressed AVI: negative
+                # line size, the buffer holding the last row first): row by row, top first.
+                step = abs(line_size)
+                for r in range(rows):
+                    source = (rows - 1 - r) * step if line_size < 0 else r * step
+                    target[start + r * row:start + (r + 1) * row] = data[source:source + row]
+            start += size
         return slot
 
     def poll(self) -> None:
@@ -404,8 +438,8 @@ def child_main(fd: int) -> int:
             if item[0] == 'open':
                 conn.send([('open', info)])
             elif item[0] == 'frame':
-                _, index, time_s, (shape, data, line_size) = item
-                slot = ring.put(shape, data, line_size)
+                _, index, time_s, (shape, planes) = item
+                slot = ring.put(shape, planes)
                 ring.send(('frame', ring.generation, slot, shape, index, time_s))
             elif item[0] == 'drop':
                 ring.send(item)
