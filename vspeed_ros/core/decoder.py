@@ -12,8 +12,8 @@ never rclpy; numpy only for OpenCV) that inherits the environment as it is
 (:class:`multiprocessing.connection.Connection`, small pickled messages)
 and the pixels travel through a ring of ``slots`` frame buffers in one
 :class:`multiprocessing.shared_memory.SharedMemory` block that the parent
-creates, owns and unlinks (its first 8 bytes: the index of the frame the
-child is decoding):
+creates, owns and unlinks (and the index of the frame the child is
+decoding in a block of 8 bytes of its own):
 
 - child -> parent, each message a list of items: ``('open', info)`` or
   ``('error', message)`` first; then ``('frame', generation, slot, shape,
@@ -58,8 +58,6 @@ import weakref
 
 import cv2
 import numpy as np
-
-from vspeed_ros.core.decoder_child import HEADER_BYTES
 
 #: Decoders a file or stream can be read with.
 BACKENDS = ('pyav', 'opencv')
@@ -176,12 +174,20 @@ class DecoderProcess:
         self._batch = 1 if live else max(1, self._slots // 2)
         self._items: deque = deque()
         self._frees: list[int] = []
+        # The index of the frame being decoded, in a block of its own that the child
+        # maps before it decodes anything: a decoder that writes into memory it
+        # freed (OpenCV's FFmpeg on the fault clip) can hit a ring mapped later at
+        # that address, never this block.
+        self._index: SharedMemory | None = SharedMemory(create=True, size=8)
+        struct.pack_into('<q', self._index.buf, 0, -1)
         parent_sock, child_sock = socket.socketpair()
         env = dict(os.environ)
-        # The child finds this package where the parent found it.
+        # The child runs without the site module (-S: the .pth files' imports, the
+        # ROS wheels' bootstrap included, took 20 ms of every start) and finds this
+        # package, PyAV and OpenCV where the parent found them: on its import path.
         package_root = str(Path(__file__).resolve().parents[2])
-        env['PYTHONPATH'] = os.pathsep.join(filter(None, [package_root,
-                                                          env.get('PYTHONPATH', '')]))
+        path = [package_root] + [os.path.abspath(entry) for entry in sys.path if entry]
+        env['PYTHONPATH'] = os.pathsep.join(dict.fromkeys(path))
         # FFmpeg's messages are the frames' drop reasons already (PyAV keeps
         # FFmpeg quiet; OpenCV is told to). What the child still prints, glibc's
         # last words included (to stderr, not the terminal), goes to a file read
@@ -192,9 +198,12 @@ class DecoderProcess:
         fd = child_sock.fileno()
         try:
             self._proc = subprocess.Popen(
-                [sys.executable, '-m', 'vspeed_ros.core.decoder_child', str(fd)],
+                [sys.executable, '-S', '-m', 'vspeed_ros.core.decoder_child', str(fd)],
                 pass_fds=(fd,), env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                 stderr=self._stderr)
+        except BaseException:
+            self._drop_index()
+            raise
         finally:
             child_sock.close()
         self._conn = Connection(parent_sock.detach())
@@ -204,6 +213,7 @@ class DecoderProcess:
                                'read_timeout_s': float(read_timeout_s),
                                'rtsp_transport': rtsp_transport,
                                'max_pixels': int(max_pixels), 'batch': self._batch,
+                               'index_name': self._index.name,
                                'threads': int(threads)}))
 
     @property
@@ -245,18 +255,18 @@ class DecoderProcess:
         """
         Return the index of the frame the child is (or was last) decoding.
 
-        The child writes it into the ring's header before each frame, so it
-        is right also for frames decoded but not yet announced.
+        The child writes it into a shared block of 8 bytes before each
+        frame, so it is right also for frames decoded but not yet announced.
 
         Returns
         -------
         int
-            That index; :attr:`next_index` before the ring exists.
+            That index (at least :attr:`next_index`).
 
         """
         index = self.next_index
-        if self._map is not None:
-            index = max(index, struct.unpack_from('<q', self._map, 0)[0])
+        if self._index is not None:
+            index = max(index, struct.unpack_from('<q', self._index.buf, 0)[0])
         return index
 
     def child_stderr(self) -> str:
@@ -340,7 +350,7 @@ class DecoderProcess:
         slots = min(self._slots, max(2, RING_BYTES // max(1, nbytes)))
         try:
             stat = os.statvfs('/dev/shm')
-            room = stat.f_bavail * stat.f_frsize - HEADER_BYTES
+            room = stat.f_bavail * stat.f_frsize
             slots = min(slots, int(room // max(1, nbytes)))
         except OSError:
             pass  # no /dev/shm to ask: take the slots asked for
@@ -348,13 +358,12 @@ class DecoderProcess:
             self.close()
             raise DecoderError(f'source {self.spec}: no room in /dev/shm for one frame of '
                                f'{nbytes} bytes')
-        self._ring = SharedMemory(create=True, size=HEADER_BYTES + self._slot_bytes * slots)
+        self._ring = SharedMemory(create=True, size=self._slot_bytes * slots)
         self._ring_slots = slots
         # A mapping of our own, which no close() unmaps while a frame lent out
         # views it; the SharedMemory object is kept only to unlink the name.
         self._map = mmap.mmap(self._ring._fd, self._ring.size)
         self._ring.close()
-        struct.pack_into('<q', self._map, 0, -1)
         self._send(('ring', self._generation, self._ring.name, self._slot_bytes, slots))
 
     def _drop_ring(self) -> None:
@@ -434,7 +443,7 @@ class DecoderProcess:
             if kind == 'frame':
                 _, generation, slot, shape, index, time_s = message
                 nbytes = math.prod(shape)
-                start = HEADER_BYTES + slot * self._slot_bytes
+                start = slot * self._slot_bytes
                 image = np.frombuffer(self._map, np.uint8, nbytes, start).reshape(shape)
                 self._collect()
                 if len(shape) == 2:
@@ -483,7 +492,18 @@ class DecoderProcess:
         self._conn.close()
         self._stderr.close()
         self._drop_ring()
+        self._drop_index()
         self._ended = True
+
+    def _drop_index(self) -> None:
+        """Unmap and unlink the decoding-index block."""
+        if self._index is not None:
+            self._index.close()
+            try:
+                self._index.unlink()
+            except FileNotFoundError:
+                pass
+            self._index = None
 
     def __enter__(self) -> 'DecoderProcess':
         """Return self (``with`` closes it)."""

@@ -15,14 +15,15 @@ message is a list of items, so that a file's frames are announced
 ``batch`` at a time (one wake-up of the parent per batch, not per frame);
 the parent gives slots back in batches too. Either side sends what it holds
 back before it blocks, so neither waits for the other's unsent message.
-The first 8 bytes of the ring hold the index of the frame being decoded, so
+A block of 8 bytes of its own holds the index of the frame being decoded, so
 the parent names the right frame when this process dies between batches.
 """
 
-from multiprocessing import resource_tracker
-from multiprocessing.connection import Connection
-from multiprocessing.shared_memory import SharedMemory
+import _posixshmem
+import mmap
 import os
+import pickle
+import select
 import signal
 import struct
 import sys
@@ -31,10 +32,91 @@ from typing import Any, Iterator
 #: Container formats that store no presentation times (frames in
 #: presentation order at the header's rate): their decode times are used.
 _DTS_FORMATS = frozenset({'avi'})
-#: Bytes at the start of the ring before the first slot (the decoding index).
-HEADER_BYTES = 64
 #: PyAV ``thread_type`` values by the ``threads`` setting (0: FFmpeg's choice).
 _THREAD_TYPES = {0: 'AUTO', 1: 'NONE'}
+
+
+class Channel:
+    """
+    The child's end of the parent's :class:`multiprocessing.connection.Connection`.
+
+    The same wire format (a 4-byte big-endian length, then the pickle; the
+    length -1 and 8 bytes for messages over 2 GiB) over the socket's file
+    descriptor, without importing :mod:`multiprocessing` (tens of ms of
+    start-up that every decoder child would pay).
+
+    Parameters
+    ----------
+    fd : int
+        The child's end of the socket pair.
+
+    """
+
+    def __init__(self, fd: int) -> None:
+        self.fd = fd
+
+    def send(self, message: Any) -> None:
+        """Send a picklable message."""
+        data = pickle.dumps(message, protocol=pickle.HIGHEST_PROTOCOL)
+        size = len(data)
+        header = struct.pack('!i', size) if size <= 0x7fffffff else \
+            struct.pack('!iQ', -1, size)
+        view = memoryview(header + data)
+        while view:
+            view = view[os.write(self.fd, view):]
+
+    def _read(self, size: int) -> bytes:
+        """Read exactly ``size`` bytes (EOFError when the parent is gone)."""
+        chunks, left = [], size
+        while left:
+            chunk = os.read(self.fd, left)
+            if not chunk:
+                raise EOFError
+            chunks.append(chunk)
+            left -= len(chunk)
+        return b''.join(chunks)
+
+    def recv(self) -> Any:
+        """Return the next message (blocks)."""
+        size, = struct.unpack('!i', self._read(4))
+        if size == -1:
+            size, = struct.unpack('!Q', self._read(8))
+        return pickle.loads(self._read(size))
+
+    def poll(self, timeout: float = 0.0) -> bool:
+        """Tell whether a message (or the end) waits to be read."""
+        return bool(select.select([self.fd], [], [], timeout)[0])
+
+
+class SharedRing:
+    """
+    The child's mapping of the parent's ring (a POSIX shared-memory block).
+
+    What :class:`multiprocessing.shared_memory.SharedMemory` does for an
+    existing block, without importing :mod:`multiprocessing` and without
+    registering the block with a resource tracker (the parent owns it and
+    unlinks it).
+
+    Parameters
+    ----------
+    name : str
+        The block's name (``SharedMemory.name``).
+
+    """
+
+    def __init__(self, name: str) -> None:
+        fd = _posixshmem.shm_open('/' + name, os.O_RDWR, mode=0o600)
+        try:
+            self._map = mmap.mmap(fd, os.fstat(fd).st_size)
+        finally:
+            os.close(fd)
+        #: The block's bytes.
+        self.buf = memoryview(self._map)
+
+    def close(self) -> None:
+        """Unmap the block."""
+        self.buf.release()
+        self._map.close()
 
 
 class ChildRefusal(Exception):
@@ -275,19 +357,22 @@ class ChildRing:
 
     Parameters
     ----------
-    conn : multiprocessing.connection.Connection
+    conn : Channel
         The child's end of the socket pair.
     batch : int
         Frames announced per message (1: each at once, for live sources).
+    index : SharedRing
+        The parent's block of the index of the frame being decoded.
 
     """
 
-    def __init__(self, conn: Connection, batch: int) -> None:
+    def __init__(self, conn: Channel, batch: int, index: SharedRing) -> None:
         self.conn = conn
+        self.index = index
         self.batch = max(1, int(batch))
         self.generation = 0
         self.slot_bytes = 0
-        self.memory: SharedMemory | None = None
+        self.memory: SharedRing | None = None
         self.free: list[int] = []
         self.pending: list[tuple] = []
         self.announced = 0
@@ -303,10 +388,7 @@ class ChildRing:
             if self.memory is not None:
                 self.memory.close()
             _, self.generation, name, self.slot_bytes, slots = message
-            self.memory = SharedMemory(name=name)
-            # The parent owns the block: this process's resource tracker must not
-            # unlink it when the child exits.
-            resource_tracker.unregister(self.memory._name, 'shared_memory')
+            self.memory = SharedRing(name)
             self.free = list(range(slots))
 
     def receive(self) -> None:
@@ -335,8 +417,7 @@ class ChildRing:
 
     def mark(self, index: int) -> None:
         """Record the index of the frame about to be decoded (for a crash message)."""
-        if self.memory is not None:
-            struct.pack_into('<q', self.memory.buf, 0, index)
+        struct.pack_into('<q', self.index.buf, 0, index)
 
     def put(self, shape: tuple[int, ...], planes: list[tuple[memoryview, int, int, int]]) -> int:
         """
@@ -372,7 +453,7 @@ class ChildRing:
             while not self.free:
                 self.receive()
         slot = self.free.pop()
-        start = HEADER_BYTES + slot * self.slot_bytes
+        start = slot * self.slot_bytes
         target = self.memory.buf
         for data, line_size, row, rows in planes:
             size = row * rows
@@ -397,10 +478,11 @@ class ChildRing:
             raise _Stop from None
 
     def close(self) -> None:
-        """Detach from the ring."""
+        """Detach from the ring and the index block."""
         if self.memory is not None:
             self.memory.close()
             self.memory = None
+        self.index.close()
 
 
 def child_main(fd: int) -> int:
@@ -425,12 +507,13 @@ def child_main(fd: int) -> int:
     # instead of faulting their pages in again (see vspeed_ros.core.allocator).
     from vspeed_ros.core.allocator import keep_freed_memory
     keep_freed_memory()
-    conn = Connection(fd)
+    conn = Channel(fd)
     try:
         _, config = conn.recv()
     except (EOFError, OSError):
         return 0
-    ring = ChildRing(conn, config.get('batch', 1))
+    # Mapped before anything is decoded (see DecoderProcess).
+    ring = ChildRing(conn, config.get('batch', 1), SharedRing(config['index_name']))
     info: dict[str, Any] = {}
     reader = pyav_frames if config['backend'] == 'pyav' else opencv_frames
     try:
