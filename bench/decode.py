@@ -111,10 +111,10 @@ def opencv_frames(path: Path) -> Iterator[np.ndarray]:
 
 
 def pyav_frames(path: Path) -> Iterator[np.ndarray]:
-    """Yield the BGR frames of PyAV in this process (threads as in the child)."""
+    """Yield the BGR frames of PyAV in this process (one thread, as in the child)."""
     with av.open(str(path)) as container:
         stream = container.streams.video[0]
-        stream.thread_type = 'AUTO'
+        stream.thread_type = 'NONE'
         for frame in container.decode(stream):
             yield frame.to_ndarray(format='bgr24')
 

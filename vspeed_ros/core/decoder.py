@@ -134,16 +134,18 @@ class DecoderProcess:
         take more than :data:`RING_BYTES`). Default: 8 for a file (decoding
         runs ahead of a consumer whose time per frame varies), 4 for a stream.
     threads : int, optional
-        Decoder threads (PyAV): 0 lets FFmpeg choose (frame and slice
-        threads, one per core), 1 decodes in the child's own thread, more
-        sets that many frame/slice threads.
+        Decoder threads (PyAV): 1 (the default) decodes in the child's own
+        thread, which already runs beside the reader's; 0 lets FFmpeg choose
+        (frame and slice threads, one per core: at 640x480 H.264 0.15 to
+        0.2 ms more CPU a frame and no faster on 2 shared cores, and frames
+        of latency for a stream); more sets that many frame/slice threads.
 
     """
 
     def __init__(self, spec: str, *, backend: str = 'pyav', live: bool = False,
                  start_frame: int = 0, open_timeout_s: float = 5.0,
                  read_timeout_s: float = 5.0, rtsp_transport: str = 'tcp',
-                 max_pixels: int = 50_000_000, slots: int = 0, threads: int = 0) -> None:
+                 max_pixels: int = 50_000_000, slots: int = 0, threads: int = 1) -> None:
         if backend not in BACKENDS:
             raise DecoderError(f'source {spec}: decoder must be one of {", ".join(BACKENDS)}, '
                                f'got {backend!r}')

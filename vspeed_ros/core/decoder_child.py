@@ -226,7 +226,7 @@ def pyav_frames(config: dict[str, Any], info: dict[str, Any],
         if not container.streams.video:
             raise ChildRefusal(f'source {spec}: has no video stream')
         stream = container.streams.video[0]
-        threads = int(config.get('threads', 0))
+        threads = int(config.get('threads', 1))
         stream.thread_type = _THREAD_TYPES.get(threads, 'AUTO')
         if threads > 1:
             stream.codec_context.thread_count = threads
