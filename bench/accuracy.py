@@ -3,7 +3,7 @@ Benchmark: speed accuracy of ``estimate`` on the simulate presets.
 
     python bench/accuracy.py [--out DIR] [--frames N] [--variants ...] [--reuse]
                              [--set NAME=VALUE ...] [--roi] [--suite issue|robust]
-                             [PRESET ...]
+                             [--calibration-only] [PRESET ...]
 
 For every preset (default: all the issue's scenes) and calibration variant
 (default: ``extrinsics`` and ``points``), renders the scene with ``simulate``,
@@ -39,6 +39,13 @@ toy-scale parameter file, only ``--set`` / ``--roi`` if given), against the
 robustness targets: recall >= 95 %, false tracks <= 5 %, mean |error| <=
 2 km/h, none over 5 km/h; the replicas every vehicle found and mean <= 1 %.
 A summary table of every run closes the output.
+
+The ``auto`` variant runs ``calibrate auto VIDEO --lane-width W`` (the
+scene's lane width) first and compares the camera it finds with the scene's
+(focal length, pitch below the horizon, height; and the wall time of the
+command); a table of these closes the output and goes to
+``DIR/calibration_auto.json``. ``--calibration-only`` stops there (no
+``estimate`` runs).
 """
 
 import argparse
@@ -47,11 +54,13 @@ import os
 from pathlib import Path
 import subprocess
 import sys
+import time
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 from vspeed_ros.cli.simulate import ROI_HEIGHT_M, ROI_MARGIN_M, simulate
 from vspeed_ros.core.camera.calibration import load_calibration
+from vspeed_ros.core.camera.self_calibration import camera_geometry
 from vspeed_ros.core.pipeline.params import default_params, load_params_yaml, validate_params
 from vspeed_ros.core.render import load_preset
 from vspeed_ros.core.render.presets import ROBUST_PRESETS
@@ -476,6 +485,75 @@ def run_auto_calibration(video: Path, lane_width: float, out: Path) -> dict:
     return yaml.safe_load(out.read_text())['self_calibration']
 
 
+def compare_auto_calibration(name: str, scene, video: Path, out: Path) -> dict:
+    """
+    Run ``calibrate auto`` on a rendered scene and compare its camera with the scene's.
+
+    Parameters
+    ----------
+    name : str
+        Preset name.
+    scene : vspeed_ros.core.render.scene.Scene
+        The rendered scene (its camera is the truth; its lane width the cue).
+    video : pathlib.Path
+        Rendered video.
+    out : pathlib.Path
+        Calibration file to write.
+
+    Returns
+    -------
+    dict
+        ``scene``, ``frames``, ``f``, ``pitch``, ``height`` (each ``[found,
+        true]``), ``f_error_pct``, ``pitch_error_deg``, ``height_error_pct``,
+        ``distortion_k1`` and ``seconds`` (wall time of the command).
+
+    Raises
+    ------
+    RuntimeError
+        If ``calibrate auto`` fails.
+
+    """
+    start = time.monotonic()
+    block = run_auto_calibration(video, scene.road.lane_width, out)
+    seconds = time.monotonic() - start
+    camera = scene_camera(scene)
+    truth = camera_geometry(camera.K, camera.R, camera.t)
+    f_true = float(camera.K[0, 0])
+    return {'scene': name, 'frames': scene.frames,
+            'f': [block['focal_px'], f_true], 'pitch': [block['pitch_deg'], truth.pitch_deg],
+            'height': [block['height_m'], truth.height_m],
+            'f_error_pct': (block['focal_px'] / f_true - 1.0) * 100.0,
+            'pitch_error_deg': block['pitch_deg'] - truth.pitch_deg,
+            'height_error_pct': (block['height_m'] / truth.height_m - 1.0) * 100.0,
+            'distortion_k1': block.get('distortion', {}).get('k1', 0.0),
+            'seconds': seconds}
+
+
+def print_calibration_table(rows: list) -> None:
+    """
+    Print the ``calibrate auto`` comparison table.
+
+    Parameters
+    ----------
+    rows : list of dict
+        :func:`compare_auto_calibration` results.
+
+    """
+    if not rows:
+        return
+    print('\ncalibrate auto --lane-width (scene lane width) vs the scene camera; targets '
+          'f within 5 %, pitch within 1 deg')
+    print(f'{"scene":<16} {"frames":>6} {"f found/true px":>22} {"pitch found/true":>22} '
+          f'{"height found/true m":>24} {"k1":>7} {"time s":>7} target')
+    for r in rows:
+        ok = abs(r['f_error_pct']) <= 5.0 and abs(r['pitch_error_deg']) <= 1.0
+        print(f'{r["scene"]:<16} {r["frames"]:>6} '
+              f'{r["f"][0]:7.1f}/{r["f"][1]:6.1f} ({r["f_error_pct"]:+5.1f}%) '
+              f'{r["pitch"][0]:6.2f}/{r["pitch"][1]:6.2f} ({r["pitch_error_deg"]:+5.2f}) '
+              f'{r["height"][0]:6.2f}/{r["height"][1]:6.2f} ({r["height_error_pct"]:+6.1f}%) '
+              f'{r["distortion_k1"]:7.3f} {r["seconds"]:7.1f} {"met" if ok else "MISSED"}')
+
+
 def to_truth_frame(report: dict, found: Path, true: Path) -> dict:
     """
     Move a report's road positions from an auto calibration's frame into the scene's.
@@ -539,7 +617,8 @@ def main() -> int:
     parser.add_argument('--out', type=Path, default=Path('out/accuracy'),
                         help='work directory (default out/accuracy)')
     parser.add_argument('--frames', type=int, default=None,
-                        help='render only the first N frames of each preset')
+                        help="render N frames of each preset (more than the preset's: the "
+                             'road goes on after its traffic)')
     parser.add_argument('--variants', nargs='+', default=['extrinsics', 'points'],
                         choices=['extrinsics', 'points', 'homography', 'auto'],
                         help='calibrations to run; auto: calibrate auto on the video with '
@@ -552,6 +631,9 @@ def main() -> int:
                         help='keep a scene already rendered in the work directory')
     parser.add_argument('--roi', action='store_true',
                         help='set blobs.roi to the road region of each scene (roi.yaml)')
+    parser.add_argument('--calibration-only', action='store_true',
+                        help='with --variants auto: only compare the calibrate auto camera '
+                             "with the scene's, no estimate runs")
     args = parser.parse_args()
     extra = dict(args.overrides)
     try:
@@ -560,11 +642,11 @@ def main() -> int:
         parser.error(f'--set: {err}')
     robust = args.suite == 'robust'
     presets = args.presets or SUITES[args.suite]
-    results, failures = [], 0
+    results, calibrations, failures = [], [], 0
     for name in presets:
         scene = load_preset(name)
         if args.frames is not None:
-            scene = scene.with_overrides(frames=min(args.frames, scene.frames))
+            scene = scene.with_overrides(frames=args.frames)
         directory = args.out / name
         if args.reuse and (directory / 'truth.json').is_file() and \
                 (directory / 'video.avi').is_file():
@@ -580,15 +662,20 @@ def main() -> int:
         params = add_params(scale, scene_extra, directory / 'params_set.yaml')
         for variant in args.variants:
             report_path = directory / f'report_{variant}.json'
-            print(f'accuracy: estimate {name} with {variant} calibration', file=sys.stderr)
+            if not args.calibration_only:
+                print(f'accuracy: estimate {name} with {variant} calibration',
+                      file=sys.stderr)
             try:
                 if variant == 'auto':
-                    block = run_auto_calibration(directory / 'video.avi',
-                                                 scene.road.lane_width,
-                                                 directory / 'calibration_auto.yaml')
-                    print(f'accuracy: auto {name}: f {block["focal_px"]:.1f} px (true '
-                          f'{scene.camera.focal_px:g}), pitch {block["pitch_deg"]:.2f} deg, '
-                          f'height {block["height_m"]:.2f} m', file=sys.stderr)
+                    row = compare_auto_calibration(name, scene, directory / 'video.avi',
+                                                   directory / 'calibration_auto.yaml')
+                    calibrations.append(row)
+                    print(f'accuracy: auto {name}: f {row["f"][0]:.1f} px (true '
+                          f'{row["f"][1]:g}), pitch {row["pitch"][0]:.2f} deg (true '
+                          f'{row["pitch"][1]:.2f}), height {row["height"][0]:.2f} m (true '
+                          f'{row["height"][1]:.2f}), {row["seconds"]:.1f} s', file=sys.stderr)
+                if args.calibration_only:
+                    continue
                 run_estimate(directory / 'video.avi', directory / f'calibration_{variant}.yaml',
                              report_path, params)
             except RuntimeError as err:
@@ -603,8 +690,11 @@ def main() -> int:
             print_table(result)
             results.append(result)
     print_summary(results)
+    print_calibration_table(calibrations)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / 'accuracy.json').write_text(json.dumps(results, indent=1))
+    if calibrations:
+        (args.out / 'calibration_auto.json').write_text(json.dumps(calibrations, indent=1))
     return 1 if failures else 0
 
 

@@ -320,6 +320,27 @@ def test_calibrate_auto_vehicle_length_cue(rendered, capsys):
     assert cal.camera.camera_center[2] == pytest.approx(11.0, rel=0.03)
 
 
+def test_calibrate_auto_distortion_off(tmp_path, capsys):
+    # The short highway through a barrel-distorting lens: by default the
+    # distortion is estimated and written; --distortion off writes none and says so.
+    d = short_highway()
+    d.update(frames=150, supersample=1)
+    d['camera']['dist_coeffs'] = [-0.3, 0.0, 0.0, 0.0, 0.0]
+    simulate(scene_from_dict(d), tmp_path, progress=False)
+    video = tmp_path / 'video.avi'
+    cal, stdout = calibrate_auto(video, ['--lane-width', '3.5'], tmp_path / 'auto.yaml', capsys)
+    assert cal.self_calibration['distortion']['applied']
+    assert cal.self_calibration['distortion']['estimate'] == 'auto'
+    assert cal.camera.dist[0] < 0.0 and 'radial distortion k1' in stdout
+    cal, stdout = calibrate_auto(video, ['--lane-width', '3.5', '--distortion', 'off'],
+                                 tmp_path / 'off.yaml', capsys)
+    block = cal.self_calibration['distortion']
+    assert block == {'estimate': 'off', 'k1': 0.0, 'residual_ratio': 1.0, 'applied': False}
+    assert not np.any(cal.camera.dist)
+    assert 'radial distortion not estimated (--distortion off)' in stdout
+    assert 'radial distortion k1' not in stdout
+
+
 def test_calibrate_auto_refuses_a_clip_without_traffic(tmp_path, capsys):
     d = short_highway()
     d.update(frames=40, vehicles=[])

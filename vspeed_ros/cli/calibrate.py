@@ -454,7 +454,8 @@ def cmd_auto(args: argparse.Namespace) -> int:
     try:
         obs = observe_traffic(_video_frames(args.video, capture), fps,
                               max_seconds=args.seconds, progress=_progress)
-        found = calibrate_from_traffic(obs, cue, progress=_progress)
+        found = calibrate_from_traffic(obs, cue, progress=_progress,
+                                       correct_distortion=args.distortion == 'auto')
     except AutoCalibrationError as err:
         raise ValueError(f'{args.video}: {err}') from err
     finally:
@@ -476,7 +477,8 @@ def cmd_auto(args: argparse.Namespace) -> int:
                                                    ('vertical', found.vp3))},
              'residuals': {'motion_tracks_rms_deg': round(found.vp1_rms_deg, 6),
                            'edges_rms_deg': round(found.edges_rms_deg, 6)},
-             'distortion': {'k1': round(found.distortion.get('k1', 0.0), 6),
+             'distortion': {'estimate': args.distortion,
+                            'k1': round(found.distortion.get('k1', 0.0), 6),
                             'residual_ratio': round(found.distortion.get('residual_ratio',
                                                                          1.0), 4),
                             'applied': bool(found.distortion.get('applied', False))},
@@ -506,7 +508,10 @@ def cmd_auto(args: argparse.Namespace) -> int:
           f'point at the image centre, square pixels; +- from the two halves of the footage '
           f'solved apart)')
     dist_found = found.distortion
-    if dist_found.get('applied'):
+    if args.distortion == 'off':
+        print('radial distortion not estimated (--distortion off): the camera is written '
+              'without lens distortion')
+    elif dist_found.get('applied'):
         print(f'radial distortion k1 {dist_found["k1"]:.4f} (plumb_bob, from the tracks\' '
               f'curvature: their residual to straight lines {dist_found["residual_ratio"]:.2f}'
               f' of that without)')
@@ -639,6 +644,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--seconds', type=float, default=60.0,
                    help='longest stretch of footage used, from the start (default 60)')
     p.add_argument('--fps', type=float, help='frame rate, when the video has none')
+    p.add_argument('--distortion', choices=['auto', 'off'], default='auto',
+                   help='radial lens distortion: auto (default) estimates one coefficient '
+                   "from the tracks' curvature and keeps it when it straightens them; off "
+                   'writes a camera without distortion (for a lens known to be '
+                   'distortion-free, or when a curved road would be taken for distortion)')
     p.add_argument('--check', help='check picture (default: the output with .png)')
     p.add_argument('--spacing', type=float,
                    help='grid spacing of the check picture, metres (default: the lane width, '
