@@ -8,8 +8,8 @@ into a temporary folder, then decodes it to BGR frames in these ways:
 
 - ``cv2.VideoCapture`` in this process (the baseline);
 - :class:`vspeed_ros.core.intake.sources.VideoFileSource` with ``decoder='pyav'``
-  (PyAV in a child process, I420 frames over shared memory converted to BGR
-  here: what estimate and intake_node use);
+  (PyAV in a child process, swscale's BGR frames over shared memory: what
+  estimate and intake_node use);
 - the same with ``decoder='opencv'`` (BGR frames over shared memory);
 - PyAV in this process (decoding and swscale's BGR, without a child).
 
@@ -336,8 +336,8 @@ def main(argv: list[str] | None = None) -> int:
                         help='rounds of the second table (default 3)')
     parser.add_argument('--json', metavar='OUT.json', help='write the results')
     args = parser.parse_args(argv)
-    # One thread for OpenCV's own functions (the parent's I420 -> BGR conversion
-    # included): the comparison is of decoders, not of thread pools.
+    # One thread for OpenCV's own functions: the comparison is of decoders, not
+    # of thread pools.
     cv2.setNumThreads(1)
     with tempfile.TemporaryDirectory() as folder:
         clip = Path(folder) / 'clip.mp4'

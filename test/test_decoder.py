@@ -1,4 +1,4 @@
-"""Tests of the contained decoder's hand-over: frames lent as views, I420, bottom-up pictures."""
+"""Tests of the contained decoder: frames lent as views, swscale's BGR, bottom-up pictures."""
 
 import av
 import cv2
@@ -83,31 +83,15 @@ def _pyav_frames(path, fmt):
         return [f.to_ndarray(format=fmt) for f in container.decode(video=0)]
 
 
-def test_i420_frames_are_converted_as_swscale_would(tmp_path):
-    # H.264 4:2:0 in BT.601 (untagged) crosses the ring as I420 and the parent
-    # converts it with OpenCV: exactly cv2.cvtColor of PyAV's own I420 planes,
-    # and within 3 levels of swscale's BGR (PyAV's and cv2.VideoCapture's), at a
-    # size whose rows FFmpeg pads (100 px: line sizes 128 and 64) and one it does not.
-    for size in ((100, 60), (64, 48)):
-        clip = _textured_clip(tmp_path / f'noise{size[0]}.mp4', size)
-        frames = [frame.image for frame in VideoFileSource(clip)]
-        i420 = _pyav_frames(clip, 'yuv420p')
-        bgr = _pyav_frames(clip, 'bgr24')
-        assert len(frames) == len(i420) == 6
-        for image, planes, reference in zip(frames, i420, bgr):
-            assert image.shape == (size[1], size[0], 3) and image.dtype == np.uint8
-            np.testing.assert_array_equal(image, cv2.cvtColor(planes, cv2.COLOR_YUV2BGR_I420))
-            diff = np.abs(image.astype(int) - reference.astype(int))
-            assert diff.max() <= 3 and diff.mean() < 1.5
-            # Not a flat picture: a wrong plane order or offset would show.
-            assert reference.std() > 10
-
-
-def test_frames_in_other_colorspaces_are_converted_by_swscale(tmp_path):
-    # BT.709-tagged 4:2:0 (which COLOR_YUV2BGR_I420's BT.601 matrix would get
-    # wrong by up to 30 levels) and full-range MJPEG are converted in the child
-    # by swscale, which honours the tags: exactly PyAV's own BGR.
-    clips = [_textured_clip(tmp_path / 'bt709.mp4', (100, 60), colorspace=1),
+def test_frames_are_swscale_bgr_in_every_colorspace(tmp_path):
+    # Untagged (BT.601) 4:2:0 H.264 at a size whose rows FFmpeg pads (100 px:
+    # line sizes 128 and 64) and one it does not, BT.709-tagged 4:2:0 (which
+    # OpenCV's COLOR_YUV2BGR_I420 would get wrong by up to 30 levels) and
+    # full-range MJPEG are converted in the child by swscale, which honours the
+    # tags: exactly PyAV's own BGR, the pixels every score was measured on.
+    clips = [_textured_clip(tmp_path / 'noise100.mp4', (100, 60)),
+             _textured_clip(tmp_path / 'noise64.mp4', (64, 48)),
+             _textured_clip(tmp_path / 'bt709.mp4', (100, 60), colorspace=1),
              fault_videos.mjpg_avi(tmp_path / 'mjpg.avi')]
     for clip in clips:
         frames = [frame.image for frame in VideoFileSource(clip)]

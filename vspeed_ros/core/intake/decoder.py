@@ -18,8 +18,7 @@ decoding in a block of 8 bytes of its own):
 - child -> parent, each message a list of items: ``('open', info)`` or
   ``('error', message)`` first; then ``('frame', generation, slot, shape,
   index, time)`` (``shape`` that of the slot's array: ``(height, width,
-  3)`` BGR, or ``(height * 3 // 2, width)`` I420, which the parent converts
-  to BGR with OpenCV), ``('drop', index, message)``, ``('ring', nbytes)`` (a
+  3)`` BGR), ``('drop', index, message)``, ``('ring', nbytes)`` (a
   frame does not fit the slots: make a bigger ring) and finally ``('end',
   message)``;
 - parent -> child: the configuration, ``('ring', generation, name,
@@ -56,7 +55,6 @@ import tempfile
 from typing import Any
 import weakref
 
-import cv2
 import numpy as np
 
 #: Decoders a file or stream can be read with.
@@ -423,9 +421,7 @@ class DecoderProcess:
             presentation time in seconds (None when unknown). None at the
             end of the input (:attr:`end_message` says why it ended).
 
-            The image is the caller's. A frame the child sent as I420 is
-            converted to BGR into a new array (OpenCV) and its slot given
-            back. One sent as BGR is, while fewer than half the slots are
+            The image is the caller's: while fewer than half the slots are
             lent out, a view of its ring slot (no copy; the slot goes back
             to the child when the array and every view of it are garbage),
             else a copy, so a caller that keeps frames never stalls the
@@ -448,12 +444,7 @@ class DecoderProcess:
                 start = slot * self._slot_bytes
                 image = np.frombuffer(self._map, np.uint8, nbytes, start).reshape(shape)
                 self._collect()
-                if len(shape) == 2:
-                    # I420: converted into an array of the caller's; the slot goes
-                    # back (with the batch) while the child decodes the next frames.
-                    image = cv2.cvtColor(image, cv2.COLOR_YUV2BGR_I420)
-                    self._frees.append(slot)
-                elif self._lent < self._ring_slots // 2:
+                if self._lent < self._ring_slots // 2:
                     self._lent += 1
                     weakref.finalize(image, self._released.append, (generation, slot))
                 else:

@@ -6,9 +6,8 @@ Run as ``python -m vspeed_ros.core.intake.decoder_child FD`` by
 interpreter, so what this module imports is paid at every start: it imports
 the standard library and PyAV (or OpenCV and numpy for the ``'opencv'``
 backend, on demand), never numpy for PyAV and never rclpy. Frames go into
-the parent's shared-memory ring as bytes (a PyAV plane is a buffer): I420
-planes as decoded where the parent's OpenCV converts them as swscale would
-(see :func:`ring_planes`), else BGR converted here.
+the parent's shared-memory ring as bytes (a PyAV plane is a buffer): BGR,
+converted here by FFmpeg's swscale (see :func:`ring_planes`).
 
 The protocol (see :mod:`vspeed_ros.core.intake.decoder`): every child -> parent
 message is a list of items, so that a file's frames are announced
@@ -134,13 +133,6 @@ def _reason(err: BaseException) -> str:
     return text[0] if text else type(err).__name__
 
 
-#: PyAV colorspaces whose matrix is BT.601 (unspecified, BT470BG, SMPTE170M): swscale
-#: converts them with the matrix of OpenCV's ``COLOR_YUV2BGR_I420``.
-_BT601_SPACES = frozenset({2, 5, 6})
-#: PyAV color ranges of limited-range ("MPEG", 16-235) video: unspecified and MPEG.
-_LIMITED_RANGES = frozenset({0, 1})
-
-
 def _plane(plane: Any, row: int, rows: int) -> tuple[memoryview, int, int, int]:
     """Return a PyAV plane as ``(bytes, line size, row bytes, rows)``, without a copy."""
     # The view keeps the plane's frame (its owner) alive until it is copied.
@@ -149,16 +141,16 @@ def _plane(plane: Any, row: int, rows: int) -> tuple[memoryview, int, int, int]:
 
 def ring_planes(frame: Any) -> tuple[tuple[int, ...], list[tuple[memoryview, int, int, int]]]:
     """
-    Return a PyAV frame as the planes to copy into a ring slot, without a copy.
+    Return a PyAV frame as the BGR plane to copy into a ring slot, without a copy.
 
-    A ``yuv420p`` frame of even size in limited-range BT.601 (what H.264,
-    MPEG-4 and most camera streams carry) goes as it is, I420: 1.5 bytes a
-    pixel, which the parent converts to BGR with OpenCV's
-    ``COLOR_YUV2BGR_I420`` (the BT.601 matrix that swscale applies to it,
-    within 3 levels of rounding). Any other frame is converted here to BGR
-    by FFmpeg's swscale (which honours its colorspace and range tags) and
-    goes as 3 bytes a pixel; ``VideoFrame.to_ndarray`` would copy it once
-    more.
+    The frame is converted to BGR by FFmpeg's swscale, which honours its
+    colorspace and range tags (``VideoFrame.to_ndarray`` would copy it once
+    more). Sending yuv420p as I420 and converting it in the parent with
+    OpenCV's ``COLOR_YUV2BGR_I420`` halves the bytes and was cheaper, but
+    OpenCV's rounding reads every pixel 0 to 2 levels brighter than swscale
+    (up to 9 at colour edges) and the real clips' scores moved with it
+    (highway_oncoming: 92.2 -> 78.1 % of its boxes found): the pixels are
+    swscale's.
 
     Parameters
     ----------
@@ -168,21 +160,13 @@ def ring_planes(frame: Any) -> tuple[tuple[int, ...], list[tuple[memoryview, int
     Returns
     -------
     tuple
-        ``(shape, planes)``: the shape of the slot's array, ``(height *
-        3 // 2, width)`` for I420 or ``(height, width, 3)`` for BGR, and per
-        plane ``(bytes, line_size, row_bytes, rows)``: the plane's rows are
-        ``line_size`` bytes apart in ``bytes`` (negative for a bottom-up
-        picture: the buffer holds the last row first), ``row_bytes`` of each
-        go into the slot.
+        ``(shape, planes)``: the shape of the slot's array, ``(height, width,
+        3)``, and the one plane as ``(bytes, line_size, row_bytes, rows)``: its
+        rows are ``line_size`` bytes apart in ``bytes`` (negative for a
+        bottom-up picture: the buffer holds the last row first), ``row_bytes``
+        of each go into the slot.
 
     """
-    width, height = frame.width, frame.height
-    if (frame.format.name == 'yuv420p' and width % 2 == 0 and height % 2 == 0
-            and frame.colorspace in _BT601_SPACES and frame.color_range in _LIMITED_RANGES):
-        y, u, v = frame.planes
-        half_w, half_h = width // 2, height // 2
-        return (height * 3 // 2, width), [_plane(y, width, height), _plane(u, half_w, half_h),
-                                          _plane(v, half_w, half_h)]
     bgr = frame if frame.format.name == 'bgr24' else frame.reformat(format='bgr24')
     return (bgr.height, bgr.width, 3), [_plane(bgr.planes[0], 3 * bgr.width, bgr.height)]
 
