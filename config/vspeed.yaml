@@ -379,8 +379,9 @@
       # image border or the region of interest: a vehicle only ever seen partly is not measured.
       confirm_whole: true
       # A track gets its id only once it is this many footprints (its running footprint size)
-      # from where it started: ghosts, flicker and the edge of a parked car do not travel. 0:
-      # off. Range [0, 100].
+      # from where it started (with confirm_whole: from where its blob was first whole, since a
+      # cut blob moves as its cut does): ghosts, flicker and the edge of a parked car do not
+      # travel. 0: off. Range [0, 100].
       confirm_travel: 0.5
       # A stamp this many seconds before the last one is a jump back (a bag restarted): every track
       # is ended and tracking restarts. Smaller backward steps and duplicates are dropped and

@@ -66,3 +66,30 @@ def test_a_far_vehicle_whose_blob_flickers_keeps_its_start():
     # Frame 39 has no blob: the history ends at frame 38, where it was last seen.
     assert vehicle.frame[0] == 0 and vehicle.frame[-1] == 38 and len(vehicle) == 39
     assert [vehicle.measured[k] for k in (3, 7, 11)] == [False] * 3
+
+
+def test_travel_counts_from_the_first_whole_blob():
+    # The parking clip's false tracks: noise along the top border makes a
+    # clipped band that grows from the corner (its centroid runs 3 px/frame
+    # as it grows, though nothing travels), then leaves a small still piece
+    # just clear of the border, whole. Measured from the band's first
+    # centroid the piece is 27 px away, over half its 10 px footprint; from
+    # where it was first whole it never moves: no id.
+    band = [[blob(0, 0, 20 + 6 * i, 8, clipped=True)] for i in range(8)]
+    piece = [[blob(30, 10, 10, 10)] for _ in range(22)]
+    ids, histories = run(band + piece, confirm_whole=True, confirm_travel=0.5)
+    assert all(not frame_ids for frame_ids in ids) and not histories
+
+
+def test_an_entering_vehicle_travels_from_where_it_is_first_whole():
+    # Clipped for 4 frames as it enters from the left, then whole, 20 px,
+    # 3 px/frame: first whole at frame 4 (u = 9.5), half its footprint
+    # (10 px) from there at frame 8 (u = 21.5; frame 7 is 9 px). From its
+    # first clipped centroid (u = 3.5) it would be frame 6.
+    frames = [[blob(0 if i < 4 else 3 * i - 12, 60, 20 if i >= 4 else 8 + 3 * i, 20,
+                    clipped=i < 4)] for i in range(30)]
+    ids, histories = run(frames, confirm_whole=True, confirm_travel=0.5)
+    assert not any(ids[:8]) and all(frame_ids == [1] for frame_ids in ids[8:])
+    (entering,) = histories
+    # The id covers the frames before it, the clipped ones too.
+    assert entering.frame[0] == 0 and len(entering) == 30

@@ -314,8 +314,10 @@ PARAMS: tuple[ParamSpec, ...] = (
               'ever seen partly is not measured.'),
     ParamSpec('tracking.confirm_travel', 0.5,
               'A track gets its id only once it is this many footprints (its running '
-              'footprint size) from where it started: ghosts, flicker and the edge of a '
-              'parked car do not travel. 0: off.', min=0.0, max=100.0),
+              'footprint size) from where it started (with confirm_whole: from where its '
+              'blob was first whole, since a cut blob moves as its cut does): ghosts, '
+              'flicker and the edge of a parked car do not travel. 0: off.',
+              min=0.0, max=100.0),
     ParamSpec('tracking.backward_reset_s', 1.0,
               'A stamp this many seconds before the last one is a jump back (a bag '
               'restarted): every track is ended and tracking restarts. Smaller '

@@ -25,7 +25,11 @@ Each frame:
    ``min_hits`` consecutive frames, once one of their blobs was whole (not
    cut by the border: ``confirm_whole``) and they moved ``confirm_travel``
    footprints from where they started (a compression ghost, a flickering
-   sign, a parked car's edge do not travel; a vehicle does);
+   sign, a parked car's edge do not travel; a vehicle does); with
+   ``confirm_whole``, from where their blob was first whole: a blob cut by
+   the border has its centroid on the part in view, which moves as the cut
+   grows or shrinks (a band of noise along the border, a vehicle entering)
+   whether or not anything travels;
 5. a clipped blob after :data:`_LEAVING_AFTER` measured frames means the
    vehicle is leaving the view: no later frame is measured (the part left
    inside the image no longer moves with the vehicle). A track born clipped
@@ -232,7 +236,8 @@ class _Track:
         self.last_stamp = stamp             # stamp of the last update
         self.seen_stamp = stamp             # last update or merged blob holding it
         self.birth_stamp = stamp
-        self.birth_z = np.asarray(z, np.float64).copy()   # first measured road position
+        # First measured road position (confirm_whole: of the first whole blob).
+        self.birth_z = np.asarray(z, np.float64).copy()
         self.stamp = stamp                  # stamp of the current state
         self.last_z = np.asarray(z, np.float64)
         self.distance = 0.0
@@ -268,13 +273,16 @@ class _Track:
         # Running median of the last _FOOTPRINT_FRAMES blob footprints.
         return float(np.median(self.footprints[-_FOOTPRINT_FRAMES:]))
 
-    def add_footprint(self, size: float, clipped: bool) -> None:
+    def add_footprint(self, size: float, clipped: bool) -> bool:
         # A clipped blob's footprint counts only until a whole one is seen.
+        # True when this is the first whole one.
         if not math.isfinite(size) or size <= 0.0 or (clipped and self.whole_footprints):
-            return
-        if not clipped and not self.whole_footprints:
+            return False
+        first_whole = not clipped and not self.whole_footprints
+        if first_whole:
             self.footprints, self.whole_footprints = [], True
         self.footprints.append(float(size))
+        return first_whole
 
     def predict(self, stamp: float, accel_noise: float, lateral_noise: float) -> None:
         # Constant velocity: x' = x + vx dt. White acceleration of spectral
@@ -570,7 +578,8 @@ class Tracker:
         A track gets its id only once one of its blobs was whole (step 4).
     confirm_travel : float
         ...and once its measured position is this many footprints from its
-        first one; 0 turns it off.
+        first one (with ``confirm_whole``, from the first whole blob's); 0
+        turns it off.
 
     """
 
@@ -722,7 +731,7 @@ class Tracker:
             trk = self._tracks[ti]
             assigned_blobs.add(bi)
             clipped = bool(blobs['clipped'][bi])
-            trk.add_footprint(foot[bi], clipped)
+            first_whole = trk.add_footprint(foot[bi], clipped)
             # The measurement on the plane of the track's own height (not the blob's).
             one = slice(bi, bi + 1)
             size = np.array([trk.footprint])
@@ -735,6 +744,9 @@ class Tracker:
             cov = self._meas_cov(blobs[one], u[one], v[one], on_road[one], size,
                                  track_height)[0]
             trk.update(z, np.array([u[bi], v[bi]]), box, stamp, cov)
+            if first_whole and self.confirm_whole:
+                # Travel counts from the first whole blob (step 4).
+                trk.birth_z = z.copy()
             # A continuation of a lost vehicle needs no travel of its own (step 6).
             if (not trk.confirmed and self._eligible(trk)
                     and not self._stitch(trk) and self._travelled(trk, z)):
@@ -814,6 +826,9 @@ class Tracker:
     def _travelled(self, trk: _Track, z: np.ndarray) -> bool:
         """
         Tell whether a track moved ``|z - z_0| >= confirm_travel * footprint`` (step 4).
+
+        ``z_0`` is the track's first position, or with ``confirm_whole`` its
+        first whole blob's.
 
         Parameters
         ----------
