@@ -75,7 +75,7 @@ import cv2
 import numpy as np
 
 from vspeed_ros.core.motion.segmentation import check_filter_sizes, hysteresis_mask, \
-    refine_half_max, structuring_element
+    nonzero_box, refine_half_max, structuring_element
 
 # No camera motion, [A | b] = [I | 0] (read-only).
 _IDENTITY = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
@@ -250,13 +250,20 @@ def hulls_by_region(points: np.ndarray, regions: np.ndarray) -> np.ndarray:
 
     """
     out = np.zeros_like(regions)
-    count, labels = cv2.connectedComponents(regions, connectivity=8, ltype=cv2.CV_32S)
-    vs, us = np.nonzero(points)
+    box = nonzero_box(regions)
+    if box is None:
+        return out
+    # Marks outside the box of the regions are in none; within it the marks
+    # keep their raster order (so each region's hull gets the same points).
+    count, labels = cv2.connectedComponents(np.ascontiguousarray(regions[box]),
+                                            connectivity=8, ltype=cv2.CV_32S)
+    vs, us = np.nonzero(points[box])
     if count <= 1 or len(vs) == 0:
         return out
     label_of = labels[vs, us]
     order = np.argsort(label_of, kind='stable')
-    label_of, coords = label_of[order], np.stack([us, vs], axis=1)[order].astype(np.int32)
+    coords = np.stack([us + box[1].start, vs + box[0].start], axis=1)
+    label_of, coords = label_of[order], coords[order].astype(np.int32)
     starts = np.flatnonzero(np.r_[True, label_of[1:] != label_of[:-1]])
     for start, end in zip(starts, np.r_[starts[1:], len(label_of)]):
         if label_of[start] == 0:
@@ -295,13 +302,19 @@ def split_by_direction(mask: np.ndarray, flow: np.ndarray, *, share: float = 0.2
         ``(H, W)`` uint8 mask, the regions that hold two directions cut.
 
     """
-    count, labels = cv2.connectedComponents(mask, connectivity=8, ltype=cv2.CV_32S)
+    box = nonzero_box(mask)
+    if box is None:
+        return mask
+    # The regions lie in the box of the mask; their pixels keep their raster
+    # order there, so every sum below is the whole frame's.
+    count, labels = cv2.connectedComponents(np.ascontiguousarray(mask[box]), connectivity=8,
+                                            ltype=cv2.CV_32S)
     if count <= 1:
         return mask
     inside = labels > 0
     label_of = labels[inside]
-    u = flow[:, :, 0][inside].astype(np.float64)
-    v = flow[:, :, 1][inside].astype(np.float64)
+    u = flow[box][:, :, 0][inside].astype(np.float64)
+    v = flow[box][:, :, 1][inside].astype(np.float64)
     s_uu = np.bincount(label_of, u * u, count)
     s_uv = np.bincount(label_of, u * v, count)
     s_vv = np.bincount(label_of, v * v, count)
@@ -316,13 +329,16 @@ def split_by_direction(mask: np.ndarray, flow: np.ndarray, *, share: float = 0.2
     cut[0] = False
     if not cut.any():
         return mask
-    sign = np.zeros(mask.shape, np.int8)
+    sign = np.zeros(labels.shape, np.int8)
     sign[inside] = np.where(cut[label_of] & clear, np.sign(s), 0).astype(np.int8)
     positive = (sign > 0).view(np.uint8) * np.uint8(255)
     negative = (sign < 0).view(np.uint8) * np.uint8(255)
-    out = np.where(cut[labels], cv2.bitwise_or(positive, negative), mask)
-    # The two sides must not touch: positive pixels beside a negative one go.
-    out[cv2.bitwise_and(positive, cv2.dilate(negative, np.ones((3, 3), np.uint8))) > 0] = 0
+    out = mask.copy()
+    inner = out[box]
+    inner[...] = np.where(cut[labels], cv2.bitwise_or(positive, negative), mask[box])
+    # The two sides must not touch: positive pixels beside a negative one go
+    # (outside the box there are neither).
+    inner[cv2.bitwise_and(positive, cv2.dilate(negative, np.ones((3, 3), np.uint8))) > 0] = 0
     return out
 
 

@@ -61,6 +61,9 @@ than half the time do not move::
 import cv2
 import numpy as np
 
+# hysteresis_mask fills at most this many seeded regions one box at a time.
+_REGION_LOOP = 64
+
 
 class MotionSegmenter:
     """
@@ -393,12 +396,57 @@ def hysteresis_mask(strong: np.ndarray, weak: np.ndarray) -> np.ndarray:
                          f'(H, W) of one size')
     # A strong pixel outside the weak mask (T_low > T_high) still counts.
     weak = cv2.bitwise_or(weak, strong)
-    count, labels = cv2.connectedComponents(weak, connectivity=8, ltype=cv2.CV_32S)
-    if count <= 1:
+    box = nonzero_box(weak)
+    if box is None:
         return weak
-    seeded = np.bincount(labels[strong > 0], minlength=count) > 0
+    # Every region lies inside the box of the weak pixels: label only that
+    # (the regions, and so the result, are those of the whole frame).
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(
+        np.ascontiguousarray(weak[box]), connectivity=8, ltype=cv2.CV_32S)
+    points = cv2.findNonZero(strong[box])
+    out = np.zeros_like(weak)
+    if count <= 1 or points is None:
+        return out
+    seeded = np.zeros(count, bool)
+    points = points.reshape(-1, 2)
+    seeded[labels[points[:, 1], points[:, 0]]] = True
     seeded[0] = False
-    return np.where(seeded[labels], np.uint8(255), np.uint8(0))
+    kept = np.flatnonzero(seeded)
+    inner = out[box]
+    boxes = stats[kept, :4]
+    if len(kept) <= _REGION_LOOP and np.sum(boxes[:, 2] * boxes[:, 3]) < labels.size // 2:
+        # Few seeded regions: fill each inside its own box.
+        for label, (left, top, width, height) in zip(kept, boxes):
+            rows, cols = slice(top, top + height), slice(left, left + width)
+            inner[rows, cols][labels[rows, cols] == label] = 255
+    else:
+        inner[...] = np.where(seeded[labels], np.uint8(255), np.uint8(0))
+    return out
+
+
+def nonzero_box(mask: np.ndarray, margin: int = 0) -> tuple[slice, slice] | None:
+    """
+    Return the bounding box of a mask's non-zero pixels, grown by a margin.
+
+    Parameters
+    ----------
+    mask : numpy.ndarray
+        ``(H, W)`` uint8 mask.
+    margin : int
+        Pixels added on every side (clipped to the image).
+
+    Returns
+    -------
+    tuple of slice or None
+        ``(rows, cols)`` of the box, None for a mask without a non-zero pixel.
+
+    """
+    left, top, width, height = cv2.boundingRect(mask)
+    if width == 0 or height == 0:
+        return None
+    rows = slice(max(0, top - margin), min(mask.shape[0], top + height + margin))
+    cols = slice(max(0, left - margin), min(mask.shape[1], left + width + margin))
+    return rows, cols
 
 
 def refine_half_max(mask: np.ndarray, magnitude: np.ndarray, *, fraction: float = 0.5,
@@ -437,12 +485,17 @@ def refine_half_max(mask: np.ndarray, magnitude: np.ndarray, *, fraction: float 
     if not 0.0 < fraction < 1.0 or not 0.0 < percentile <= 100.0:
         raise ValueError(f'refine_half_max: need 0 < fraction < 1 and 0 < percentile <= 100, '
                          f'got {fraction}, {percentile}')
-    count, labels = cv2.connectedComponents(mask, connectivity=8, ltype=cv2.CV_32S)
+    box = nonzero_box(mask)
+    if box is None:
+        return mask
+    # Only the box of the mask holds regions (pixels keep their raster order).
+    count, labels = cv2.connectedComponents(np.ascontiguousarray(mask[box]), connectivity=8,
+                                            ltype=cv2.CV_32S)
     if count <= 1:
         return mask
     inside = labels > 0
     label_of = labels[inside]
-    values = np.nan_to_num(magnitude[inside], nan=0.0)
+    values = np.nan_to_num(magnitude[box][inside], nan=0.0)
     # Per-region percentile of |V|^2 (= the percentile of |V| squared, the
     # map being monotone): sort by region, then by value, and index each
     # region's run at q (n - 1).
@@ -456,5 +509,5 @@ def refine_half_max(mask: np.ndarray, magnitude: np.ndarray, *, fraction: float 
     # Keep |V| >= fraction * P, i.e. |V|^2 >= fraction^2 * P^2.
     keep = values >= (fraction * fraction) * peak[label_of]
     out = np.zeros_like(mask)
-    out[inside] = np.where(keep, np.uint8(255), np.uint8(0))
+    out[box][inside] = np.where(keep, np.uint8(255), np.uint8(0))
     return out
