@@ -158,9 +158,10 @@ def camera_flow(transform: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     u = np.arange(width, dtype=np.float32)
     v = np.arange(height, dtype=np.float32)
     out = np.empty((height, width, 2), np.float32)
-    # V_cam(u, v) = (a00 - 1) u + a01 v + b0, a10 u + (a11 - 1) v + b1: separable sums.
-    out[:, :, 0] = ((a[0, 0] - 1.0) * u)[None, :] + (a[0, 1] * v + a[0, 2])[:, None]
-    out[:, :, 1] = (a[1, 0] * u)[None, :] + ((a[1, 1] - 1.0) * v + a[1, 2])[:, None]
+    # V_cam(u, v) = (a00 - 1) u + a01 v + b0, a10 u + (a11 - 1) v + b1: separable
+    # sums, in float64 and rounded once into the output (no (H, W) float64 array).
+    np.add(((a[0, 0] - 1.0) * u)[None, :], (a[0, 1] * v + a[0, 2])[:, None], out=out[:, :, 0])
+    np.add((a[1, 0] * u)[None, :], ((a[1, 1] - 1.0) * v + a[1, 2])[:, None], out=out[:, :, 1])
     return out
 
 
@@ -605,14 +606,18 @@ class MotionEvidence:
         # while the history is short, then 2 / noise_frames.
         eta = 2.0 / min(self._frames, self.noise_frames)
         up, down = np.float32(np.exp(0.5 * eta)), np.float32(np.exp(-0.5 * eta))
-        step = np.where(r >= self._level, up, down)
         # Vehicles and the flow Horn-Schunck spreads around them are not noise:
         # on a busy lane they would otherwise be half of every pixel's history.
         width = mask.shape[1]
         near = cv2.dilate(mask, structuring_element(max(5, width // 32) | 1))
-        step[near > 0] = 1.0
-        self._level *= step
-        np.maximum(self._level, np.float32(1e-3 * self.floor), out=self._level)
+        # The step by a lookup: code 0 (r < B) down, 1 (r >= B) up, 255 (near
+        # the mask) 1; numpy's where() over the frame costs 8x more.
+        code = cv2.min(cv2.compare(r, self._level, cv2.CMP_GE), 1)
+        cv2.bitwise_or(code, cv2.compare(near, 0, cv2.CMP_GT), dst=code)
+        steps = np.ones(256, np.float32)
+        steps[0], steps[1] = down, up
+        self._level *= cv2.LUT(code, steps)
+        cv2.max(self._level, float(np.float32(1e-3 * self.floor)), dst=self._level)
 
     def confident(self, gray: np.ndarray) -> np.ndarray:
         """
@@ -714,7 +719,7 @@ class MotionEvidence:
         self._prev_gray = gray
         r = residual[:, :, 0] * residual[:, :, 0] + residual[:, :, 1] * residual[:, :, 1]
         threshold = self._noise_threshold(r) if self.noise_k > 0 else np.float32(self.floor)
-        moving = (r >= threshold).view(np.uint8) * np.uint8(255)
+        moving = cv2.compare(r, threshold, cv2.CMP_GE)
         objects = None
         if self.background and image is not None:
             # The shape is the foreground's, the motion the flow's: keep each
