@@ -718,7 +718,10 @@ class MotionEvidence:
         # Without this frame the next fit would span two frames: start again.
         self._prev_gray = gray
         r = residual[:, :, 0] * residual[:, :, 0] + residual[:, :, 1] * residual[:, :, 1]
-        threshold = self._noise_threshold(r) if self.noise_k > 0 else np.float32(self.floor)
+        # (cv2.compare takes a float32 image or a float: the scalar is rounded
+        # to float32 as numpy's comparison with np.float32(floor) does.)
+        threshold = (self._noise_threshold(r) if self.noise_k > 0
+                     else float(np.float32(self.floor)))
         moving = cv2.compare(r, threshold, cv2.CMP_GE)
         objects = None
         if self.background and image is not None:
