@@ -75,7 +75,7 @@ import cv2
 import numpy as np
 
 from vspeed_ros.core.motion.segmentation import check_filter_sizes, hysteresis_mask, \
-    nonzero_box, refine_half_max, structuring_element
+    in_nonzero_box, nonzero_box, refine_half_max, structuring_element
 
 # No camera motion, [A | b] = [I | 0] (read-only).
 _IDENTITY = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
@@ -544,8 +544,9 @@ class MotionEvidence:
         (``np.bincount``, exact: integer levels) over ``n``, rounded to
         float32 as the float32 mean is.
         """
-        small = cv2.resize(gray, (max(1, gray.shape[1] // 4), max(1, gray.shape[0] // 4)),
-                           interpolation=cv2.INTER_AREA).astype(np.float32)
+        small8 = cv2.resize(gray, (max(1, gray.shape[1] // 4), max(1, gray.shape[0] // 4)),
+                            interpolation=cv2.INTER_AREA)
+        small = small8.astype(np.float32)
         if self._reference is None or self._reference.shape != small.shape:
             self._reference = small
             return None
@@ -558,7 +559,8 @@ class MotionEvidence:
             # a minority of their bins, which the medians pass by.
             still = np.ones(small.shape, bool)
         level, target = small[still], self._reference[still]
-        bins = (level // _TONE_BIN).astype(np.intp)
+        # Integer grey levels: their bins by integer division (float // costs 10x).
+        bins = (small8[still] // np.uint8(_TONE_BIN)).astype(np.intp)
         counts = np.bincount(bins)
         full = counts >= _TONE_MIN_COUNT
         if full.sum() < 3:
@@ -728,8 +730,12 @@ class MotionEvidence:
             # The shape is the foreground's, the motion the flow's: keep each
             # foreground region that holds moving pixels.
             foreground = self._foreground(image, gray)
-            if self.median_size > 1:
-                foreground = cv2.medianBlur(foreground, self.median_size)
+            size = self.median_size
+            if size > 1:
+                # Filters of the mask work on the box of its pixels (exact:
+                # in_nonzero_box).
+                foreground = in_nonzero_box(foreground, size,
+                                            lambda m: cv2.medianBlur(m, size))
             mask = hysteresis_mask(cv2.bitwise_and(moving, foreground), foreground)
             # Whole foreground regions that move: what the background model
             # must not learn on the next frame (a uniform vehicle entering the
@@ -742,20 +748,24 @@ class MotionEvidence:
                 # uniform vehicle whose flow is strong only at its front and back
                 # edges stays whole.
                 refined = refine_half_max(mask, r, fraction=self.refine_fraction)
-                if self.median_size > 1:
-                    refined = cv2.medianBlur(refined, self.median_size)
+                if size > 1:
+                    refined = in_nonzero_box(refined, size, lambda m: cv2.medianBlur(m, size))
                 # Pieces of one vehicle (windows, wheels and dark sides are often
                 # background or shadow to MOG2) join across gaps of W / 48.
                 join = structuring_element(max(5, shape[1] // 48) | 1)
-                mask = hulls_by_region(refined, cv2.morphologyEx(mask, cv2.MORPH_CLOSE, join))
+                mask = hulls_by_region(refined, in_nonzero_box(
+                    mask, join.shape[0], lambda m: cv2.morphologyEx(m, cv2.MORPH_CLOSE, join)))
         else:
             if gray is not None and self.confidence > 0.0:
                 moving = cv2.bitwise_and(moving, self.confident(gray))
             mask = cv2.medianBlur(moving, self.median_size) if self.median_size > 1 else moving
-        if self._close is not None:
-            mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, self._close)
-        if self._open is not None:
-            mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, self._open)
+        close, opening = self._close, self._open
+        if close is not None:
+            mask = in_nonzero_box(mask, close.shape[0],
+                                  lambda m: cv2.morphologyEx(m, cv2.MORPH_CLOSE, close))
+        if opening is not None:
+            mask = in_nonzero_box(mask, opening.shape[0],
+                                  lambda m: cv2.morphologyEx(m, cv2.MORPH_OPEN, opening))
         # Last, so no closing joins them again: vehicles passing each other.
         mask = split_by_direction(mask, residual)
         if self.noise_k > 0:

@@ -58,6 +58,8 @@ than half the time do not move::
     mask &= |V|^2 >= noise_factor * B        (noise_factor 0: off)
 """
 
+from typing import Callable
+
 import cv2
 import numpy as np
 
@@ -447,6 +449,41 @@ def nonzero_box(mask: np.ndarray, margin: int = 0) -> tuple[slice, slice] | None
     rows = slice(max(0, top - margin), min(mask.shape[0], top + height + margin))
     cols = slice(max(0, left - margin), min(mask.shape[1], left + width + margin))
     return rows, cols
+
+
+def in_nonzero_box(mask: np.ndarray, margin: int,
+                   operation: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
+    """
+    Apply a mask filter only to the bounding box of the mask's pixels.
+
+    Exact (the whole frame's result) for a filter whose output is zero
+    wherever its input is zero within ``margin`` pixels, and which reads at
+    most ``margin`` pixels away from an output pixel as far as those pixels
+    matter: a median filter or an opening of side ``k`` with ``margin >= k // 2
+    + 1``, a closing of side ``k`` with ``margin >= k`` (its erosion reads the
+    dilation's zeros beyond the box). The box meets the image border where the
+    image's does, so the filter's border rule applies there as on the frame.
+
+    Parameters
+    ----------
+    mask : numpy.ndarray
+        ``(H, W)`` uint8 mask.
+    margin : int
+        Pixels around the mask's bounding box that the filter may set or read.
+    operation : callable
+        The filter, ``(h, w)`` uint8 to ``(h, w)`` uint8.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(H, W)`` uint8, the filter's output in the grown box, 0 elsewhere.
+
+    """
+    out = np.zeros_like(mask)
+    box = nonzero_box(mask, margin)
+    if box is not None:
+        out[box] = operation(np.ascontiguousarray(mask[box]))
+    return out
 
 
 def refine_half_max(mask: np.ndarray, magnitude: np.ndarray, *, fraction: float = 0.5,
