@@ -536,13 +536,21 @@ def refine_half_max(mask: np.ndarray, magnitude: np.ndarray, *, fraction: float 
     # Per-region percentile of |V|^2 (= the percentile of |V| squared, the
     # map being monotone): sort by region, then by value, and index each
     # region's run at q (n - 1).
-    order = np.lexsort((values, label_of))
+    if values.dtype != np.float32 or np.signbit(values).any():
+        ordered = values[np.lexsort((values, label_of))]
+    else:
+        # Non-negative float32 values order as their bit patterns: one sort of
+        # the 64-bit keys (region << 32 | bits) orders them as the lexsort
+        # does, 10x faster.
+        key = (label_of.astype(np.uint64) << np.uint64(32)) | values.view(np.uint32)
+        key.sort()
+        ordered = key.astype(np.uint32).view(np.float32)
     n = np.bincount(label_of, minlength=count)
     start = np.concatenate(([0], np.cumsum(n)[:-1]))
     q = np.floor(percentile / 100.0 * np.maximum(n - 1, 0)).astype(np.int64)
     peak = np.zeros(count, np.float64)
     has = n > 0
-    peak[has] = values[order][start[has] + q[has]]
+    peak[has] = ordered[start[has] + q[has]]
     # Keep |V| >= fraction * P, i.e. |V|^2 >= fraction^2 * P^2.
     keep = values >= (fraction * fraction) * peak[label_of]
     out = np.zeros_like(mask)
