@@ -262,7 +262,10 @@ def hulls_by_region(points: np.ndarray, regions: np.ndarray) -> np.ndarray:
     if count <= 1 or len(vs) == 0:
         return out
     label_of = labels[vs, us]
-    order = np.argsort(label_of, kind='stable')
+    # A stable sort keeps each region's marks in raster order; on 16-bit
+    # labels numpy's stable sort is a radix sort (3x faster, same order).
+    keys = label_of.astype(np.uint16) if count <= 1 << 16 else label_of
+    order = np.argsort(keys, kind='stable')
     coords = np.stack([us + box[1].start, vs + box[0].start], axis=1)
     label_of, coords = label_of[order], coords[order].astype(np.int32)
     starts = np.flatnonzero(np.r_[True, label_of[1:] != label_of[:-1]])
