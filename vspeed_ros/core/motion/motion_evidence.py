@@ -75,7 +75,7 @@ import cv2
 import numpy as np
 
 from vspeed_ros.core.motion.segmentation import check_filter_sizes, hysteresis_mask, \
-    refine_half_max, structuring_element
+    in_nonzero_box, nonzero_box, refine_half_max, structuring_element
 
 # No camera motion, [A | b] = [I | 0] (read-only).
 _IDENTITY = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
@@ -158,9 +158,10 @@ def camera_flow(transform: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     u = np.arange(width, dtype=np.float32)
     v = np.arange(height, dtype=np.float32)
     out = np.empty((height, width, 2), np.float32)
-    # V_cam(u, v) = (a00 - 1) u + a01 v + b0, a10 u + (a11 - 1) v + b1: separable sums.
-    out[:, :, 0] = ((a[0, 0] - 1.0) * u)[None, :] + (a[0, 1] * v + a[0, 2])[:, None]
-    out[:, :, 1] = (a[1, 0] * u)[None, :] + ((a[1, 1] - 1.0) * v + a[1, 2])[:, None]
+    # V_cam(u, v) = (a00 - 1) u + a01 v + b0, a10 u + (a11 - 1) v + b1: separable
+    # sums, in float64 and rounded once into the output (no (H, W) float64 array).
+    np.add(((a[0, 0] - 1.0) * u)[None, :], (a[0, 1] * v + a[0, 2])[:, None], out=out[:, :, 0])
+    np.add((a[1, 0] * u)[None, :], ((a[1, 1] - 1.0) * v + a[1, 2])[:, None], out=out[:, :, 1])
     return out
 
 
@@ -250,13 +251,23 @@ def hulls_by_region(points: np.ndarray, regions: np.ndarray) -> np.ndarray:
 
     """
     out = np.zeros_like(regions)
-    count, labels = cv2.connectedComponents(regions, connectivity=8, ltype=cv2.CV_32S)
-    vs, us = np.nonzero(points)
+    box = nonzero_box(regions)
+    if box is None:
+        return out
+    # Marks outside the box of the regions are in none; within it the marks
+    # keep their raster order (so each region's hull gets the same points).
+    count, labels = cv2.connectedComponents(np.ascontiguousarray(regions[box]),
+                                            connectivity=8, ltype=cv2.CV_32S)
+    vs, us = np.nonzero(points[box])
     if count <= 1 or len(vs) == 0:
         return out
     label_of = labels[vs, us]
-    order = np.argsort(label_of, kind='stable')
-    label_of, coords = label_of[order], np.stack([us, vs], axis=1)[order].astype(np.int32)
+    # A stable sort keeps each region's marks in raster order; on 16-bit
+    # labels numpy's stable sort is a radix sort (3x faster, same order).
+    keys = label_of.astype(np.uint16) if count <= 1 << 16 else label_of
+    order = np.argsort(keys, kind='stable')
+    coords = np.stack([us + box[1].start, vs + box[0].start], axis=1)
+    label_of, coords = label_of[order], coords[order].astype(np.int32)
     starts = np.flatnonzero(np.r_[True, label_of[1:] != label_of[:-1]])
     for start, end in zip(starts, np.r_[starts[1:], len(label_of)]):
         if label_of[start] == 0:
@@ -295,13 +306,19 @@ def split_by_direction(mask: np.ndarray, flow: np.ndarray, *, share: float = 0.2
         ``(H, W)`` uint8 mask, the regions that hold two directions cut.
 
     """
-    count, labels = cv2.connectedComponents(mask, connectivity=8, ltype=cv2.CV_32S)
+    box = nonzero_box(mask)
+    if box is None:
+        return mask
+    # The regions lie in the box of the mask; their pixels keep their raster
+    # order there, so every sum below is the whole frame's.
+    count, labels = cv2.connectedComponents(np.ascontiguousarray(mask[box]), connectivity=8,
+                                            ltype=cv2.CV_32S)
     if count <= 1:
         return mask
     inside = labels > 0
     label_of = labels[inside]
-    u = flow[:, :, 0][inside].astype(np.float64)
-    v = flow[:, :, 1][inside].astype(np.float64)
+    u = flow[box][:, :, 0][inside].astype(np.float64)
+    v = flow[box][:, :, 1][inside].astype(np.float64)
     s_uu = np.bincount(label_of, u * u, count)
     s_uv = np.bincount(label_of, u * v, count)
     s_vv = np.bincount(label_of, v * v, count)
@@ -316,13 +333,16 @@ def split_by_direction(mask: np.ndarray, flow: np.ndarray, *, share: float = 0.2
     cut[0] = False
     if not cut.any():
         return mask
-    sign = np.zeros(mask.shape, np.int8)
+    sign = np.zeros(labels.shape, np.int8)
     sign[inside] = np.where(cut[label_of] & clear, np.sign(s), 0).astype(np.int8)
     positive = (sign > 0).view(np.uint8) * np.uint8(255)
     negative = (sign < 0).view(np.uint8) * np.uint8(255)
-    out = np.where(cut[labels], cv2.bitwise_or(positive, negative), mask)
-    # The two sides must not touch: positive pixels beside a negative one go.
-    out[cv2.bitwise_and(positive, cv2.dilate(negative, np.ones((3, 3), np.uint8))) > 0] = 0
+    out = mask.copy()
+    inner = out[box]
+    inner[...] = np.where(cut[labels], cv2.bitwise_or(positive, negative), mask[box])
+    # The two sides must not touch: positive pixels beside a negative one go
+    # (outside the box there are neither).
+    inner[cv2.bitwise_and(positive, cv2.dilate(negative, np.ones((3, 3), np.uint8))) > 0] = 0
     return out
 
 
@@ -527,8 +547,9 @@ class MotionEvidence:
         (``np.bincount``, exact: integer levels) over ``n``, rounded to
         float32 as the float32 mean is.
         """
-        small = cv2.resize(gray, (max(1, gray.shape[1] // 4), max(1, gray.shape[0] // 4)),
-                           interpolation=cv2.INTER_AREA).astype(np.float32)
+        small8 = cv2.resize(gray, (max(1, gray.shape[1] // 4), max(1, gray.shape[0] // 4)),
+                            interpolation=cv2.INTER_AREA)
+        small = small8.astype(np.float32)
         if self._reference is None or self._reference.shape != small.shape:
             self._reference = small
             return None
@@ -541,7 +562,8 @@ class MotionEvidence:
             # a minority of their bins, which the medians pass by.
             still = np.ones(small.shape, bool)
         level, target = small[still], self._reference[still]
-        bins = (level // _TONE_BIN).astype(np.intp)
+        # Integer grey levels: their bins by integer division (float // costs 10x).
+        bins = (small8[still] // np.uint8(_TONE_BIN)).astype(np.intp)
         counts = np.bincount(bins)
         full = counts >= _TONE_MIN_COUNT
         if full.sum() < 3:
@@ -589,14 +611,18 @@ class MotionEvidence:
         # while the history is short, then 2 / noise_frames.
         eta = 2.0 / min(self._frames, self.noise_frames)
         up, down = np.float32(np.exp(0.5 * eta)), np.float32(np.exp(-0.5 * eta))
-        step = np.where(r >= self._level, up, down)
         # Vehicles and the flow Horn-Schunck spreads around them are not noise:
         # on a busy lane they would otherwise be half of every pixel's history.
         width = mask.shape[1]
         near = cv2.dilate(mask, structuring_element(max(5, width // 32) | 1))
-        step[near > 0] = 1.0
-        self._level *= step
-        np.maximum(self._level, np.float32(1e-3 * self.floor), out=self._level)
+        # The step by a lookup: code 0 (r < B) down, 1 (r >= B) up, 255 (near
+        # the mask) 1; numpy's where() over the frame costs 8x more.
+        code = cv2.min(cv2.compare(r, self._level, cv2.CMP_GE), 1)
+        cv2.bitwise_or(code, cv2.compare(near, 0, cv2.CMP_GT), dst=code)
+        steps = np.ones(256, np.float32)
+        steps[0], steps[1] = down, up
+        self._level *= cv2.LUT(code, steps)
+        cv2.max(self._level, float(np.float32(1e-3 * self.floor)), dst=self._level)
 
     def confident(self, gray: np.ndarray) -> np.ndarray:
         """
@@ -697,15 +723,22 @@ class MotionEvidence:
         # Without this frame the next fit would span two frames: start again.
         self._prev_gray = gray
         r = residual[:, :, 0] * residual[:, :, 0] + residual[:, :, 1] * residual[:, :, 1]
-        threshold = self._noise_threshold(r) if self.noise_k > 0 else np.float32(self.floor)
-        moving = (r >= threshold).view(np.uint8) * np.uint8(255)
+        # (cv2.compare takes a float32 image or a float: the scalar is rounded
+        # to float32 as numpy's comparison with np.float32(floor) does.)
+        threshold = (self._noise_threshold(r) if self.noise_k > 0
+                     else float(np.float32(self.floor)))
+        moving = cv2.compare(r, threshold, cv2.CMP_GE)
         objects = None
         if self.background and image is not None:
             # The shape is the foreground's, the motion the flow's: keep each
             # foreground region that holds moving pixels.
             foreground = self._foreground(image, gray)
-            if self.median_size > 1:
-                foreground = cv2.medianBlur(foreground, self.median_size)
+            size = self.median_size
+            if size > 1:
+                # Filters of the mask work on the box of its pixels (exact:
+                # in_nonzero_box).
+                foreground = in_nonzero_box(foreground, size,
+                                            lambda m: cv2.medianBlur(m, size))
             mask = hysteresis_mask(cv2.bitwise_and(moving, foreground), foreground)
             # Whole foreground regions that move: what the background model
             # must not learn on the next frame (a uniform vehicle entering the
@@ -718,20 +751,24 @@ class MotionEvidence:
                 # uniform vehicle whose flow is strong only at its front and back
                 # edges stays whole.
                 refined = refine_half_max(mask, r, fraction=self.refine_fraction)
-                if self.median_size > 1:
-                    refined = cv2.medianBlur(refined, self.median_size)
+                if size > 1:
+                    refined = in_nonzero_box(refined, size, lambda m: cv2.medianBlur(m, size))
                 # Pieces of one vehicle (windows, wheels and dark sides are often
                 # background or shadow to MOG2) join across gaps of W / 48.
                 join = structuring_element(max(5, shape[1] // 48) | 1)
-                mask = hulls_by_region(refined, cv2.morphologyEx(mask, cv2.MORPH_CLOSE, join))
+                mask = hulls_by_region(refined, in_nonzero_box(
+                    mask, join.shape[0], lambda m: cv2.morphologyEx(m, cv2.MORPH_CLOSE, join)))
         else:
             if gray is not None and self.confidence > 0.0:
                 moving = cv2.bitwise_and(moving, self.confident(gray))
             mask = cv2.medianBlur(moving, self.median_size) if self.median_size > 1 else moving
-        if self._close is not None:
-            mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, self._close)
-        if self._open is not None:
-            mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, self._open)
+        close, opening = self._close, self._open
+        if close is not None:
+            mask = in_nonzero_box(mask, close.shape[0],
+                                  lambda m: cv2.morphologyEx(m, cv2.MORPH_CLOSE, close))
+        if opening is not None:
+            mask = in_nonzero_box(mask, opening.shape[0],
+                                  lambda m: cv2.morphologyEx(m, cv2.MORPH_OPEN, opening))
         # Last, so no closing joins them again: vehicles passing each other.
         mask = split_by_direction(mask, residual)
         if self.noise_k > 0:

@@ -58,6 +58,8 @@ than half the time do not move::
     mask &= |V|^2 >= noise_factor * B        (noise_factor 0: off)
 """
 
+from typing import Callable
+
 import cv2
 import numpy as np
 
@@ -393,12 +395,85 @@ def hysteresis_mask(strong: np.ndarray, weak: np.ndarray) -> np.ndarray:
                          f'(H, W) of one size')
     # A strong pixel outside the weak mask (T_low > T_high) still counts.
     weak = cv2.bitwise_or(weak, strong)
-    count, labels = cv2.connectedComponents(weak, connectivity=8, ltype=cv2.CV_32S)
-    if count <= 1:
+    box = nonzero_box(weak)
+    if box is None:
         return weak
-    seeded = np.bincount(labels[strong > 0], minlength=count) > 0
-    seeded[0] = False
-    return np.where(seeded[labels], np.uint8(255), np.uint8(0))
+    # Every region lies inside the box of the weak pixels: label only that
+    # (the regions, and so the result, are those of the whole frame).
+    count, labels = cv2.connectedComponents(np.ascontiguousarray(weak[box]), connectivity=8,
+                                            ltype=cv2.CV_32S)
+    points = cv2.findNonZero(strong[box])
+    out = np.zeros_like(weak)
+    if count <= 1 or points is None:
+        return out
+    points = points.reshape(-1, 2)
+    # 255 for each region that holds a strong pixel, read per pixel by np.take
+    # (a uint8 table: 3x faster than a boolean one and np.where).
+    seeded = np.zeros(count, np.uint8)
+    seeded[labels[points[:, 1], points[:, 0]]] = 255
+    seeded[0] = 0
+    out[box] = np.take(seeded, labels)
+    return out
+
+
+def nonzero_box(mask: np.ndarray, margin: int = 0) -> tuple[slice, slice] | None:
+    """
+    Return the bounding box of a mask's non-zero pixels, grown by a margin.
+
+    Parameters
+    ----------
+    mask : numpy.ndarray
+        ``(H, W)`` uint8 mask.
+    margin : int
+        Pixels added on every side (clipped to the image).
+
+    Returns
+    -------
+    tuple of slice or None
+        ``(rows, cols)`` of the box, None for a mask without a non-zero pixel.
+
+    """
+    left, top, width, height = cv2.boundingRect(mask)
+    if width == 0 or height == 0:
+        return None
+    rows = slice(max(0, top - margin), min(mask.shape[0], top + height + margin))
+    cols = slice(max(0, left - margin), min(mask.shape[1], left + width + margin))
+    return rows, cols
+
+
+def in_nonzero_box(mask: np.ndarray, margin: int,
+                   operation: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
+    """
+    Apply a mask filter only to the bounding box of the mask's pixels.
+
+    Exact (the whole frame's result) for a filter whose output is zero
+    wherever its input is zero within ``margin`` pixels, and which reads at
+    most ``margin`` pixels away from an output pixel as far as those pixels
+    matter: a median filter or an opening of side ``k`` with ``margin >= k // 2
+    + 1``, a closing of side ``k`` with ``margin >= k`` (its erosion reads the
+    dilation's zeros beyond the box). The box meets the image border where the
+    image's does, so the filter's border rule applies there as on the frame.
+
+    Parameters
+    ----------
+    mask : numpy.ndarray
+        ``(H, W)`` uint8 mask.
+    margin : int
+        Pixels around the mask's bounding box that the filter may set or read.
+    operation : callable
+        The filter, ``(h, w)`` uint8 to ``(h, w)`` uint8.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(H, W)`` uint8, the filter's output in the grown box, 0 elsewhere.
+
+    """
+    out = np.zeros_like(mask)
+    box = nonzero_box(mask, margin)
+    if box is not None:
+        out[box] = operation(np.ascontiguousarray(mask[box]))
+    return out
 
 
 def refine_half_max(mask: np.ndarray, magnitude: np.ndarray, *, fraction: float = 0.5,
@@ -437,24 +512,37 @@ def refine_half_max(mask: np.ndarray, magnitude: np.ndarray, *, fraction: float 
     if not 0.0 < fraction < 1.0 or not 0.0 < percentile <= 100.0:
         raise ValueError(f'refine_half_max: need 0 < fraction < 1 and 0 < percentile <= 100, '
                          f'got {fraction}, {percentile}')
-    count, labels = cv2.connectedComponents(mask, connectivity=8, ltype=cv2.CV_32S)
+    box = nonzero_box(mask)
+    if box is None:
+        return mask
+    # Only the box of the mask holds regions (pixels keep their raster order).
+    count, labels = cv2.connectedComponents(np.ascontiguousarray(mask[box]), connectivity=8,
+                                            ltype=cv2.CV_32S)
     if count <= 1:
         return mask
     inside = labels > 0
     label_of = labels[inside]
-    values = np.nan_to_num(magnitude[inside], nan=0.0)
+    values = np.nan_to_num(magnitude[box][inside], nan=0.0)
     # Per-region percentile of |V|^2 (= the percentile of |V| squared, the
     # map being monotone): sort by region, then by value, and index each
     # region's run at q (n - 1).
-    order = np.lexsort((values, label_of))
+    if values.dtype != np.float32 or np.signbit(values).any():
+        ordered = values[np.lexsort((values, label_of))]
+    else:
+        # Non-negative float32 values order as their bit patterns: one sort of
+        # the 64-bit keys (region << 32 | bits) orders them as the lexsort
+        # does, 10x faster.
+        key = (label_of.astype(np.uint64) << np.uint64(32)) | values.view(np.uint32)
+        key.sort()
+        ordered = key.astype(np.uint32).view(np.float32)
     n = np.bincount(label_of, minlength=count)
     start = np.concatenate(([0], np.cumsum(n)[:-1]))
     q = np.floor(percentile / 100.0 * np.maximum(n - 1, 0)).astype(np.int64)
     peak = np.zeros(count, np.float64)
     has = n > 0
-    peak[has] = values[order][start[has] + q[has]]
+    peak[has] = ordered[start[has] + q[has]]
     # Keep |V| >= fraction * P, i.e. |V|^2 >= fraction^2 * P^2.
     keep = values >= (fraction * fraction) * peak[label_of]
     out = np.zeros_like(mask)
-    out[inside] = np.where(keep, np.uint8(255), np.uint8(0))
+    out[box][inside] = np.where(keep, np.uint8(255), np.uint8(0))
     return out
