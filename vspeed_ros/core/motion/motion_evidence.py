@@ -74,8 +74,8 @@ and a cut of every region whose flow runs both ways
 import cv2
 import numpy as np
 
-from vspeed_ros.core.motion.segmentation import check_filter_sizes, hysteresis_mask, \
-    in_nonzero_box, nonzero_box, refine_half_max, structuring_element
+from vspeed_ros.core.motion.segmentation import box_regions, check_filter_sizes, \
+    hysteresis_mask, in_nonzero_box, nonzero_box, refine_half_max, structuring_element
 
 # No camera motion, [A | b] = [I | 0] (read-only).
 _IDENTITY = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
@@ -306,17 +306,12 @@ def split_by_direction(mask: np.ndarray, flow: np.ndarray, *, share: float = 0.2
         ``(H, W)`` uint8 mask, the regions that hold two directions cut.
 
     """
-    box = nonzero_box(mask)
-    if box is None:
+    # The regions lie in the box of the mask, in raster order: every sum below
+    # is the whole frame's.
+    regions = box_regions(mask)
+    if regions is None:
         return mask
-    # The regions lie in the box of the mask; their pixels keep their raster
-    # order there, so every sum below is the whole frame's.
-    count, labels = cv2.connectedComponents(np.ascontiguousarray(mask[box]), connectivity=8,
-                                            ltype=cv2.CV_32S)
-    if count <= 1:
-        return mask
-    inside = labels > 0
-    label_of = labels[inside]
+    box, labels, count, inside, label_of = regions
     u = flow[box][:, :, 0][inside].astype(np.float64)
     v = flow[box][:, :, 1][inside].astype(np.float64)
     s_uu = np.bincount(label_of, u * u, count)

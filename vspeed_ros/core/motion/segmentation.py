@@ -441,6 +441,43 @@ def nonzero_box(mask: np.ndarray, margin: int = 0) -> tuple[slice, slice] | None
     return rows, cols
 
 
+#: What :func:`box_regions` returns: box, labels, count, inside, label_of.
+BoxRegions = tuple[tuple[slice, slice], np.ndarray, int, np.ndarray, np.ndarray]
+
+
+def box_regions(mask: np.ndarray) -> BoxRegions | None:
+    """
+    Label a mask's 8-connected regions inside the bounding box of its pixels.
+
+    The regions lie in the box, and their pixels keep their raster order
+    there, so a sum or a sort over them is the whole frame's.
+
+    Parameters
+    ----------
+    mask : numpy.ndarray
+        ``(H, W)`` uint8 mask.
+
+    Returns
+    -------
+    tuple or None
+        ``(box, labels, count, inside, label_of)``: the box (``(rows,
+        cols)``), the int32 labels of the box (0 off the mask), the number
+        of labels (background included), the boolean mask of the box's
+        region pixels and their labels in raster order; None when the mask
+        holds no region.
+
+    """
+    box = nonzero_box(mask)
+    if box is None:
+        return None
+    count, labels = cv2.connectedComponents(np.ascontiguousarray(mask[box]), connectivity=8,
+                                            ltype=cv2.CV_32S)
+    if count <= 1:
+        return None
+    inside = labels > 0
+    return box, labels, count, inside, labels[inside]
+
+
 def in_nonzero_box(mask: np.ndarray, margin: int,
                    operation: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
     """
@@ -512,16 +549,10 @@ def refine_half_max(mask: np.ndarray, magnitude: np.ndarray, *, fraction: float 
     if not 0.0 < fraction < 1.0 or not 0.0 < percentile <= 100.0:
         raise ValueError(f'refine_half_max: need 0 < fraction < 1 and 0 < percentile <= 100, '
                          f'got {fraction}, {percentile}')
-    box = nonzero_box(mask)
-    if box is None:
+    regions = box_regions(mask)
+    if regions is None:
         return mask
-    # Only the box of the mask holds regions (pixels keep their raster order).
-    count, labels = cv2.connectedComponents(np.ascontiguousarray(mask[box]), connectivity=8,
-                                            ltype=cv2.CV_32S)
-    if count <= 1:
-        return mask
-    inside = labels > 0
-    label_of = labels[inside]
+    box, labels, count, inside, label_of = regions
     values = np.nan_to_num(magnitude[box][inside], nan=0.0)
     # Per-region percentile of |V|^2 (= the percentile of |V| squared, the
     # map being monotone): sort by region, then by value, and index each
