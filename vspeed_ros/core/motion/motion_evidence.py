@@ -74,8 +74,8 @@ and a cut of every region whose flow runs both ways
 import cv2
 import numpy as np
 
-from vspeed_ros.core.motion.segmentation import box_regions, check_filter_sizes, \
-    hysteresis_mask, in_nonzero_box, nonzero_box, refine_half_max, structuring_element
+from vspeed_ros.core.motion.segmentation import box_labels, check_filter_sizes, \
+    hysteresis_mask, in_nonzero_box, refine_half_max, structuring_element
 
 # No camera motion, [A | b] = [I | 0] (read-only).
 _IDENTITY = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
@@ -251,15 +251,14 @@ def hulls_by_region(points: np.ndarray, regions: np.ndarray) -> np.ndarray:
 
     """
     out = np.zeros_like(regions)
-    box = nonzero_box(regions)
-    if box is None:
-        return out
     # Marks outside the box of the regions are in none; within it the marks
     # keep their raster order (so each region's hull gets the same points).
-    count, labels = cv2.connectedComponents(np.ascontiguousarray(regions[box]),
-                                            connectivity=8, ltype=cv2.CV_32S)
+    labelled = box_labels(regions)
+    if labelled is None:
+        return out
+    box, labels, count = labelled
     vs, us = np.nonzero(points[box])
-    if count <= 1 or len(vs) == 0:
+    if len(vs) == 0:
         return out
     label_of = labels[vs, us]
     # A stable sort keeps each region's marks in raster order; on 16-bit
@@ -308,10 +307,12 @@ def split_by_direction(mask: np.ndarray, flow: np.ndarray, *, share: float = 0.2
     """
     # The regions lie in the box of the mask, in raster order: every sum below
     # is the whole frame's.
-    regions = box_regions(mask)
+    regions = box_labels(mask)
     if regions is None:
         return mask
-    box, labels, count, inside, label_of = regions
+    box, labels, count = regions
+    inside = labels > 0
+    label_of = labels[inside]
     u = flow[box][:, :, 0][inside].astype(np.float64)
     v = flow[box][:, :, 1][inside].astype(np.float64)
     s_uu = np.bincount(label_of, u * u, count)

@@ -395,16 +395,15 @@ def hysteresis_mask(strong: np.ndarray, weak: np.ndarray) -> np.ndarray:
                          f'(H, W) of one size')
     # A strong pixel outside the weak mask (T_low > T_high) still counts.
     weak = cv2.bitwise_or(weak, strong)
-    box = nonzero_box(weak)
-    if box is None:
-        return weak
+    out = np.zeros_like(weak)
     # Every region lies inside the box of the weak pixels: label only that
     # (the regions, and so the result, are those of the whole frame).
-    count, labels = cv2.connectedComponents(np.ascontiguousarray(weak[box]), connectivity=8,
-                                            ltype=cv2.CV_32S)
+    regions = box_labels(weak)
+    if regions is None:
+        return out
+    box, labels, count = regions
     points = cv2.findNonZero(strong[box])
-    out = np.zeros_like(weak)
-    if count <= 1 or points is None:
+    if points is None:
         return out
     points = points.reshape(-1, 2)
     # 255 for each region that holds a strong pixel, read per pixel by np.take
@@ -441,16 +440,12 @@ def nonzero_box(mask: np.ndarray, margin: int = 0) -> tuple[slice, slice] | None
     return rows, cols
 
 
-#: What :func:`box_regions` returns: box, labels, count, inside, label_of.
-BoxRegions = tuple[tuple[slice, slice], np.ndarray, int, np.ndarray, np.ndarray]
-
-
-def box_regions(mask: np.ndarray) -> BoxRegions | None:
+def box_labels(mask: np.ndarray) -> tuple[tuple[slice, slice], np.ndarray, int] | None:
     """
     Label a mask's 8-connected regions inside the bounding box of its pixels.
 
     The regions lie in the box, and their pixels keep their raster order
-    there, so a sum or a sort over them is the whole frame's.
+    there, so a sum, a sort or a table over them is the whole frame's.
 
     Parameters
     ----------
@@ -460,11 +455,9 @@ def box_regions(mask: np.ndarray) -> BoxRegions | None:
     Returns
     -------
     tuple or None
-        ``(box, labels, count, inside, label_of)``: the box (``(rows,
-        cols)``), the int32 labels of the box (0 off the mask), the number
-        of labels (background included), the boolean mask of the box's
-        region pixels and their labels in raster order; None when the mask
-        holds no region.
+        ``(box, labels, count)``: the box (``(rows, cols)``), the int32
+        labels of the box (0 off the mask) and the number of labels
+        (background included); None when the mask holds no region.
 
     """
     box = nonzero_box(mask)
@@ -472,10 +465,7 @@ def box_regions(mask: np.ndarray) -> BoxRegions | None:
         return None
     count, labels = cv2.connectedComponents(np.ascontiguousarray(mask[box]), connectivity=8,
                                             ltype=cv2.CV_32S)
-    if count <= 1:
-        return None
-    inside = labels > 0
-    return box, labels, count, inside, labels[inside]
+    return None if count <= 1 else (box, labels, count)
 
 
 def in_nonzero_box(mask: np.ndarray, margin: int,
@@ -549,10 +539,12 @@ def refine_half_max(mask: np.ndarray, magnitude: np.ndarray, *, fraction: float 
     if not 0.0 < fraction < 1.0 or not 0.0 < percentile <= 100.0:
         raise ValueError(f'refine_half_max: need 0 < fraction < 1 and 0 < percentile <= 100, '
                          f'got {fraction}, {percentile}')
-    regions = box_regions(mask)
+    regions = box_labels(mask)
     if regions is None:
         return mask
-    box, labels, count, inside, label_of = regions
+    box, labels, count = regions
+    inside = labels > 0
+    label_of = labels[inside]
     values = np.nan_to_num(magnitude[box][inside], nan=0.0)
     # Per-region percentile of |V|^2 (= the percentile of |V| squared, the
     # map being monotone): sort by region, then by value, and index each
