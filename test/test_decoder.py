@@ -1,11 +1,16 @@
 """Tests of the contained decoder: frames lent as views, swscale's BGR, bottom-up pictures."""
 
+import os
+import signal
+import time
+
 import av
 import cv2
 import fault_videos
 import numpy as np
+import pytest
 
-from vspeed_ros.core.intake.decoder import DecoderProcess
+from vspeed_ros.core.intake.decoder import DecoderCrash, DecoderProcess
 from vspeed_ros.core.intake.sources import VideoFileSource
 
 
@@ -40,6 +45,38 @@ def test_frames_dropped_by_the_reader_give_their_slots_back(tmp_path):
         while (item := process.read()) is not None:
             levels.append(int(item[0][40, 60, 0]))
     assert levels == [20 * (k % 12) for k in range(60)]
+
+
+def test_frames_decoded_before_a_crash_are_not_lost_with_it(tmp_path):
+    # The child is stopped at varying moments of a batch, then killed: every frame it
+    # decoded before the one it was on comes out intact (sent, or read back from the
+    # journal block), in order, and then the crash naming that frame.
+    size, frames = (320, 240), 140
+    clip = fault_videos.pyav_clip(tmp_path / 'raw.avi', 'rawvideo', pix_fmt='bgr24',
+                                  size=size, frames=frames)
+    from_journal = 0
+    for attempt in range(40):
+        process = DecoderProcess(str(clip), slots=16)
+        with process:
+            process.wait_open()
+            items = [process.read()]
+            time.sleep(0.0005 * attempt)
+            os.kill(process.pid, signal.SIGSTOP)
+            decoding, journaled = process.decoding_index(), process.journaled()
+            os.kill(process.pid, signal.SIGKILL)
+            with pytest.raises(DecoderCrash, match=rf'killed by signal 9 \(SIGKILL\) '
+                                                   rf'at frame {decoding}'):
+                while (item := process.read()) is not None:
+                    items.append(item)
+        indices = [index for _, index, _ in items]
+        # The frame it was on may have been journaled already (stopped before the next mark).
+        assert indices in (list(range(decoding)), list(range(decoding + 1)))
+        for image, index, _ in items:
+            np.testing.assert_array_equal(image, fault_videos.level_frame(index, *size))
+        from_journal = max(from_journal, journaled)
+        if from_journal and decoding < frames - 1:
+            break
+    assert from_journal > 0
 
 
 def test_bottom_up_avi_frames_come_out_upright(shared_data):

@@ -251,9 +251,15 @@ def test_fault_clip_decoded_by_pyav_and_a_crash_of_opencv_contained(shared_data)
     assert len(frames) == 51 and frames[0].image.shape == (48, 48, 3)
     np.testing.assert_allclose([f.stamp for f in frames], np.arange(51) / 15.0, atol=1e-9)
     # OpenCV's bundled FFmpeg corrupts the heap on this file: its child dies, we do not.
+    # Where it dies depends on the allocator (frame 0 here, after the last frame on the CI
+    # machine), so the message must name the frame after the last one we were given.
+    got = []
     with pytest.raises(DecoderCrash, match=r'bgslibrary_demo_48x48.avi: opencv decoder '
-                                           r'killed by signal \d+ \(SIG\w+\) at frame 0'):
-        list(VideoFileSource(clip, decoder='opencv'))
+                                           r'killed by signal \d+ \(SIG\w+\) at frame \d+') as crash:
+        for frame in VideoFileSource(clip, decoder='opencv'):
+            got.append(frame)
+    assert f'at frame {len(got)}' in str(crash.value) and len(got) <= 51
+    assert all(f.image.shape == (48, 48, 3) for f in got)
 
 
 def test_stream_decoder_crash_reconnects_with_backoff():

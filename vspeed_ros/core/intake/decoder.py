@@ -57,6 +57,8 @@ import weakref
 
 import numpy as np
 
+from vspeed_ros.core.intake.decoder_child import JOURNAL_HEADER, JOURNAL_RECORD, journal_bytes
+
 #: Decoders a file or stream can be read with.
 BACKENDS = ('pyav', 'opencv')
 #: RTSP transports (``'auto'``: FFmpeg's default, UDP then TCP).
@@ -178,8 +180,13 @@ class DecoderProcess:
         # maps before it decodes anything: a decoder that writes into memory it
         # freed (OpenCV's FFmpeg on the fault clip) can hit a ring mapped later at
         # that address, never this block.
-        self._index: SharedMemory | None = SharedMemory(create=True, size=8)
-        struct.pack_into('<q', self._index.buf, 0, -1)
+        # It also journals the frames decoded but not yet announced (see
+        # decoder_child.JOURNAL_HEADER), which a crash does not take with it.
+        self._index: SharedMemory | None = SharedMemory(
+            create=True, size=journal_bytes(self._batch))
+        JOURNAL_HEADER.pack_into(self._index.buf, 0, -1, 0)
+        #: The crash to raise once the frames recovered from the journal are read.
+        self._crashed: DecoderCrash | None = None
         parent_sock, child_sock = socket.socketpair()
         env = dict(os.environ)
         # The child runs without the site module (-S: the .pth files' imports, the
@@ -269,6 +276,23 @@ class DecoderProcess:
             index = max(index, struct.unpack_from('<q', self._index.buf, 0)[0])
         return index
 
+    def journaled(self) -> int:
+        """
+        Return how many decoded frames (and drops) the child holds unannounced.
+
+        They are in the journal block, from which :meth:`read` still returns
+        them when the child dies before it sends them.
+
+        Returns
+        -------
+        int
+            The number of journaled items (0 once the block is gone).
+
+        """
+        if self._index is None:
+            return 0
+        return JOURNAL_HEADER.unpack_from(self._index.buf, 0)[1]
+
     def child_stderr(self) -> str:
         """
         Return the end of what the child wrote on stderr (at most 4 kB).
@@ -297,15 +321,58 @@ class DecoderProcess:
             killed then).
 
         """
+        if self._crashed is not None:
+            crash, self._crashed = self._crashed, None
+            raise crash
         self._flush_frees()
         try:
             if not self._conn.poll(self._watchdog_s):
                 self._proc.kill()
                 crash = self._crash()
-                raise DecoderCrash(f'{crash}; it hung for {self._watchdog_s:.0f} s')
-            return self._conn.recv()
+                self._crashed = DecoderCrash(f'{crash}; it hung for {self._watchdog_s:.0f} s')
+            else:
+                return self._conn.recv()
         except (EOFError, OSError):
-            raise self._crash() from None
+            self._crashed = self._crash()
+        # The frames the child decoded before it died, then the crash.
+        recovered = self._recover()
+        if recovered:
+            return recovered
+        crash, self._crashed = self._crashed, None
+        raise crash
+
+    def _recover(self) -> list:
+        """
+        Return the journaled items of a dead child that were never announced.
+
+        Returns
+        -------
+        list
+            ``frame`` and ``drop`` items past :attr:`next_index` (and past
+            the items already received), in their order.
+
+        """
+        if self._index is None or self._map is None:
+            return []
+        _, count = JOURNAL_HEADER.unpack_from(self._index.buf, 0)
+        # Called with every received item read: those up to next_index - 1.
+        last = self.next_index - 1
+        items = []
+        for k in range(min(max(count, 0), self._batch + 1)):
+            kind, generation, slot, height, width, channels, index, timed, time_s = \
+                JOURNAL_RECORD.unpack_from(self._index.buf,
+                                           JOURNAL_HEADER.size + JOURNAL_RECORD.size * k)
+            if index <= last:
+                continue
+            if kind == 1 and generation == self._generation and 0 <= slot < self._ring_slots \
+                    and height * width * channels <= self._slot_bytes:
+                items.append(('frame', generation, slot, (height, width, channels), index,
+                              time_s if timed else None))
+            elif kind == 2:
+                items.append(('drop', index, f'source {self.spec}: frame {index} dropped '
+                              '(its reason was lost when the decoder died)'))
+            last = index
+        return items
 
     def _collect(self) -> None:
         """Move the slots of lent frames that are garbage now to the slots to give back."""
@@ -433,7 +500,7 @@ class DecoderProcess:
             The child died (a signal, an exit) or hung.
 
         """
-        if self._ended:
+        if self._ended and self._crashed is None:
             return None
         while True:
             message = self._next_item()

@@ -14,8 +14,10 @@ message is a list of items, so that a file's frames are announced
 ``batch`` at a time (one wake-up of the parent per batch, not per frame);
 the parent gives slots back in batches too. Either side sends what it holds
 back before it blocks, so neither waits for the other's unsent message.
-A block of 8 bytes of its own holds the index of the frame being decoded, so
-the parent names the right frame when this process dies between batches.
+A block of its own (:data:`JOURNAL`) holds the index of the frame being
+decoded and the items queued for the next batch, so that when this process
+dies between batches the parent names the right frame and still gets the
+frames decoded before it.
 """
 
 import _posixshmem
@@ -33,6 +35,32 @@ from typing import Any, Iterator
 _DTS_FORMATS = frozenset({'avi'})
 #: PyAV ``thread_type`` values by the ``threads`` setting (0: FFmpeg's choice).
 _THREAD_TYPES = {0: 'AUTO', 1: 'NONE'}
+
+#: The journal block: the index of the frame being decoded and the number of
+#: queued items (``<qq``), then one record per queued frame or drop:
+#: ``kind`` (1 frame, 2 drop), ring generation, slot, height, width,
+#: channels, frame index, has-time, time (``<8qd``). The parent reads it
+#: only after this process died.
+JOURNAL_HEADER = struct.Struct('<qq')
+JOURNAL_RECORD = struct.Struct('<8qd')
+
+
+def journal_bytes(batch: int) -> int:
+    """
+    Return the size of the journal block for a batch size.
+
+    Parameters
+    ----------
+    batch : int
+        Items announced per message (the queue holds at most that many).
+
+    Returns
+    -------
+    int
+        Bytes: the header and ``batch + 1`` records.
+
+    """
+    return JOURNAL_HEADER.size + JOURNAL_RECORD.size * (max(1, int(batch)) + 1)
 
 
 class Channel:
@@ -346,7 +374,7 @@ class ChildRing:
     batch : int
         Frames announced per message (1: each at once, for live sources).
     index : SharedRing
-        The parent's block of the index of the frame being decoded.
+        The parent's journal block (see :data:`JOURNAL_HEADER`).
 
     """
 
@@ -354,6 +382,7 @@ class ChildRing:
         self.conn = conn
         self.index = index
         self.batch = max(1, int(batch))
+        self.journaled = 0
         self.generation = 0
         self.slot_bytes = 0
         self.memory: SharedRing | None = None
@@ -384,8 +413,9 @@ class ChildRing:
             raise _Stop from None
 
     def send(self, item: tuple) -> None:
-        """Queue an item; send the queue when it holds a batch of them."""
+        """Queue an item (journaled); send the queue when it holds a batch of them."""
         self.pending.append(item)
+        self.journal(item)
         # The first frame goes at once (the parent's probe waits for it).
         if len(self.pending) >= self.batch or self.announced == 0:
             self.flush()
@@ -398,6 +428,24 @@ class ChildRing:
             self.conn.send(self.pending)
             self.announced += len(self.pending)
             self.pending = []
+            # Cleared after the send: dying in between, the parent has the items
+            # twice and keeps those past the last one it read.
+            self.journaled = 0
+            struct.pack_into('<q', self.index.buf, 8, 0)
+
+    def journal(self, item: tuple) -> None:
+        """Write a queued frame or drop into the journal block, then count it."""
+        if item[0] == 'frame' and self.journaled <= self.batch:
+            _, generation, slot, shape, index, time_s = item
+            record = (1, generation, slot, *shape, index, time_s is not None, time_s or 0.0)
+        elif item[0] == 'drop' and self.journaled <= self.batch:
+            record = (2, 0, 0, 0, 0, 0, item[1], False, 0.0)
+        else:
+            return
+        JOURNAL_RECORD.pack_into(self.index.buf, JOURNAL_HEADER.size
+                                 + JOURNAL_RECORD.size * self.journaled, *record)
+        self.journaled += 1
+        struct.pack_into('<q', self.index.buf, 8, self.journaled)
 
     def mark(self, index: int) -> None:
         """Record the index of the frame about to be decoded (for a crash message)."""
