@@ -62,15 +62,18 @@ def test_frames_decoded_before_a_crash_are_not_lost_with_it(tmp_path):
             items = [process.read()]
             time.sleep(0.0005 * attempt)
             os.kill(process.pid, signal.SIGSTOP)
+            # The signal is asynchronous: read the journal once the child has stopped.
+            assert os.WIFSTOPPED(os.waitpid(process.pid, os.WUNTRACED)[1])
             decoding, journaled = process.decoding_index(), process.journaled()
             os.kill(process.pid, signal.SIGKILL)
-            with pytest.raises(DecoderCrash, match=rf'killed by signal 9 \(SIGKILL\) '
-                                                   rf'at frame {decoding}'):
+            with pytest.raises(DecoderCrash) as crash:
                 while (item := process.read()) is not None:
                     items.append(item)
         indices = [index for _, index, _ in items]
-        # The frame it was on may have been journaled already (stopped before the next mark).
+        # The frame it was on may have been journaled already (stopped before the next
+        # mark): then the crash names the one after it.
         assert indices in (list(range(decoding)), list(range(decoding + 1)))
+        assert f'killed by signal 9 (SIGKILL) at frame {len(indices)}' in str(crash.value)
         for image, index, _ in items:
             np.testing.assert_array_equal(image, fault_videos.level_frame(index, *size))
         from_journal = max(from_journal, journaled)

@@ -254,8 +254,8 @@ def test_fault_clip_decoded_by_pyav_and_a_crash_of_opencv_contained(shared_data)
     # Where it dies depends on the allocator (frame 0 here, after the last frame on the CI
     # machine), so the message must name the frame after the last one we were given.
     got = []
-    with pytest.raises(DecoderCrash, match=r'bgslibrary_demo_48x48.avi: opencv decoder '
-                                           r'killed by signal \d+ \(SIG\w+\) at frame \d+') as crash:
+    crashed = r'bgslibrary_demo_48x48.avi: opencv decoder killed by signal \d+ \(SIG\w+\)'
+    with pytest.raises(DecoderCrash, match=crashed + r' at frame \d+') as crash:
         for frame in VideoFileSource(clip, decoder='opencv'):
             got.append(frame)
     assert f'at frame {len(got)}' in str(crash.value) and len(got) <= 51

@@ -57,7 +57,7 @@ import weakref
 
 import numpy as np
 
-from vspeed_ros.core.intake.decoder_child import JOURNAL_HEADER, JOURNAL_RECORD, journal_bytes
+from vspeed_ros.core.intake.decoder_child import journal_bytes, JOURNAL_HEADER, JOURNAL_RECORD
 
 #: Decoders a file or stream can be read with.
 BACKENDS = ('pyav', 'opencv')
