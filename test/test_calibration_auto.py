@@ -228,6 +228,29 @@ def test_lane_spacing_of_painted_lines():
     assert lanes['count'] >= 3
 
 
+def test_lane_spacing_of_two_lanes_with_a_dashed_separator():
+    # robust_urban's street: two 3.3 m lanes between solid edge lines, the
+    # separator dashed (3 m dash, 9 m gap), seen from 6.5 m up at f = 380 px.
+    # The spacing is one lane (the window along the road holds the dashes),
+    # not the two lanes between the edge lines.
+    w, h = 640, 360
+    K = np.array([[380.0, 0.0, (w - 1) / 2.0], [0.0, 380.0, (h - 1) / 2.0], [0.0, 0.0, 1.0]])
+    # The road along +y (the frame of calibrate auto), x across.
+    position, target = np.array([-9.0, -4.0, 6.5]), np.array([0.0, 18.0, 0.0])
+    camera = CameraModel.looking_at(position, target, K, w, h)
+    background = np.full((h, w, 3), 75, np.uint8)
+    u, v = np.meshgrid(np.arange(w, dtype=float), np.arange(h, dtype=float))
+    x, y = camera.image_to_road(u.ravel(), v.ravel())
+    x, y = np.nan_to_num(x, nan=-1e3), np.nan_to_num(y, nan=1e3)
+    solid = (np.abs(np.abs(x) - 3.3) < 0.06) & (y > -5.0)
+    dashed = (np.abs(x) < 0.06) & (np.mod(y, 12.0) < 3.0) & (y > -5.0)
+    background.reshape(-1, 3)[solid | dashed] = 235
+    unit = CameraModel.looking_at(position / 6.5, target / 6.5, K, w, h)
+    lanes = lane_spacing(background, unit)
+    assert lanes['spacing'] * 6.5 == pytest.approx(3.3, rel=0.02)
+    assert len(lanes['markings']) == 3
+
+
 # ----------------------------------------------------------------- rendered scene, CLI
 def short_highway() -> dict:
     """Return the highway preset (640x480, f = 560 px), 6 s, traffic on every lane at once."""

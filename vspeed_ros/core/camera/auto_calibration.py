@@ -904,15 +904,19 @@ def lane_spacing(background: np.ndarray, camera: CameraModel,
     """
     gray = cv2.cvtColor(background, cv2.COLOR_BGR2GRAY).astype(np.float32)
     h, w = gray.shape
-    # Near road: image rows from 55 % to 98 % of the height that see the road.
-    rows = np.linspace(0.45 * h, 0.98 * (h - 1), 24)
+    # The road of the image rows from 30 % to 98 % of the height, out to the
+    # 80th percentile of its distance: long enough to hold a dash of every
+    # dashed separator (a 3 m dash every 12 m; the 60th percentile of the
+    # rows below 45 % of the height held none on robust_urban, whose lane
+    # width was then read as two lanes).
+    rows = np.linspace(0.3 * h, 0.98 * (h - 1), 24)
     us = np.linspace(0.0, w - 1.0, 48)
     uu, vv = np.meshgrid(us, rows)
     x, y = camera.image_to_road(uu.ravel(), vv.ravel())
     ok = np.isfinite(x)
     if np.count_nonzero(ok) < 20:
         raise AutoCalibrationError('lane width: the lower image does not see the road')
-    y_lo, y_hi = np.percentile(y[ok], [5, 60])
+    y_lo, y_hi = np.percentile(y[ok], [5, 80])
     x_lo, x_hi = np.percentile(x[ok], [1, 99])
     if x_range is not None:
         x_lo, x_hi = max(x_lo, x_range[0]), min(x_hi, x_range[1])
