@@ -202,6 +202,54 @@ def test_lens_distortion_from_the_tracks_curvature():
     assert not plain['applied'] and plain['k1_half_diagonal'] == 0.0
 
 
+def painted_road(camera: CameraModel) -> np.ndarray:
+    """Return the empty road along +x as the camera sees it: solid lines every 3.5 m."""
+    background = np.full((camera.height, camera.width, 3), 80, np.uint8)
+    u, v = np.meshgrid(np.arange(camera.width, dtype=float),
+                       np.arange(camera.height, dtype=float))
+    x, y = camera.image_to_road(u.ravel(), v.ravel())
+    x, y = np.nan_to_num(x, nan=-1e3), np.nan_to_num(y, nan=1e3)
+    r = (y + 7.0) % 3.5
+    on = ((r < 0.08) | (r > 3.5 - 0.08)) & (np.abs(y) <= 7.1) & (x > 0.0) & (x < 150.0)
+    background.reshape(-1, 3)[on] = 230
+    return background
+
+
+def test_lens_guard_keeps_k1_zero_when_the_road_lines_are_straight():
+    # Tracks bent as a k1 = +0.4 lens bends them (what shake and a curved
+    # road did on robust_shake and highway_cctv), but the road's lines are
+    # straight (a pinhole camera): no distortion is applied, and the report
+    # says why. Without the road lines the tracks alone are read as a lens.
+    pinhole = true_camera(600.0)
+    bent = CameraModel(pinhole.K, [0.4, 0.0, 0.0, 0.0, 0.0], pinhole.R, pinhole.t,
+                       WIDTH, HEIGHT)
+    obs = synthetic_observations(bent, np.random.default_rng(8), travel=40.0)
+    assert estimate_distortion(obs)['applied']
+    obs.background = painted_road(pinhole)
+    found = estimate_distortion(obs)
+    assert found['evidence'] == 'road lines' and found['road_lines'] >= 8
+    assert not found['applied'] and found['k1_half_diagonal'] == 0.0
+    assert found['lines_ratio'] > 0.9 and 'not taken for the lens' in found['reason']
+    cal = calibrate_from_traffic(obs, reference_cue(pinhole)[0])
+    assert cal.distortion['k1'] == 0.0 and not cal.distortion['applied']
+
+
+def test_lens_distortion_confirmed_by_the_road_lines():
+    # A k1 = -0.5 lens bends the tracks and the road lines alike: applied,
+    # the road lines give k1 (-0.5 at f = 600 px is -0.222 at half the diagonal).
+    pinhole = true_camera(600.0)
+    camera = CameraModel(pinhole.K, [-0.5, 0.0, 0.0, 0.0, 0.0], pinhole.R, pinhole.t,
+                         WIDTH, HEIGHT)
+    obs = synthetic_observations(camera, np.random.default_rng(8), travel=40.0)
+    obs.background = painted_road(camera)
+    found = estimate_distortion(obs)
+    assert found['applied'] and found['evidence'] == 'road lines'
+    assert found['k1_half_diagonal'] == pytest.approx(-0.5 / 2.25, abs=0.03)
+    assert found['lines_ratio'] < 0.5 and found['residual_ratio'] < 0.9
+    cal = calibrate_from_traffic(obs, reference_cue(camera)[0])
+    assert cal.camera.K[0, 0] == pytest.approx(600.0, rel=0.03)
+
+
 def test_no_lane_markings_is_refused():
     camera = true_camera()
     obs = synthetic_observations(camera, np.random.default_rng(5))

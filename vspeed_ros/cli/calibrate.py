@@ -481,7 +481,12 @@ def cmd_auto(args: argparse.Namespace) -> int:
                             'k1': round(found.distortion.get('k1', 0.0), 6),
                             'residual_ratio': round(found.distortion.get('residual_ratio',
                                                                          1.0), 4),
-                            'applied': bool(found.distortion.get('applied', False))},
+                            'applied': bool(found.distortion.get('applied', False)),
+                            **({'evidence': found.distortion['evidence'],
+                                'road_lines': int(found.distortion['road_lines']),
+                                'lines_ratio': round(found.distortion['lines_ratio'], 4),
+                                'reason': found.distortion['reason']}
+                               if 'reason' in found.distortion else {})},
              'tracks': found.n_tracks, 'edge_segments': found.n_segments,
              'seconds': round(found.seconds, 3)}
     dist = np.zeros(5)
@@ -512,11 +517,10 @@ def cmd_auto(args: argparse.Namespace) -> int:
         print('radial distortion not estimated (--distortion off): the camera is written '
               'without lens distortion')
     elif dist_found.get('applied'):
-        print(f'radial distortion k1 {dist_found["k1"]:.4f} (plumb_bob, from the tracks\' '
-              f'curvature: their residual to straight lines {dist_found["residual_ratio"]:.2f}'
-              f' of that without)')
+        print(f'radial distortion k1 {dist_found["k1"]:.4f} (plumb_bob, from the '
+              f'{dist_found.get("evidence", "tracks")}: {dist_found.get("reason", "")})')
     else:
-        print('no lens distortion found (the tracks are as straight without it)')
+        print(f'no lens distortion applied (k1 = 0): {dist_found.get("reason", "")}')
     c = camera.camera_center
     print(f'camera at ({c[0]:.3f}, {c[1]:.3f}, {c[2]:.3f}) m: height {g.height_m:.2f} +- '
           f'{height_sigma:.2f} m, pitch {g.pitch_deg:.2f} +- {found.pitch_sigma_deg:.2f} deg '

@@ -71,12 +71,25 @@ _BLOB_EVERY = 2
 _BLOB_MIN_SHARE = 0.03
 #: Vehicles (tracks of measured regions) needed for the vehicle-length cue.
 MIN_VEHICLES = 6
-# Radial distortion from the tracks' curvature: k1 searched on this grid (at
-# a focal length of half the image diagonal); applied when it lowers the
-# tracks' mean square pixel residual to their lines by this share or more
-# (urban, k1 -0.28: 13 %; the undistorted highway, 30 s of MJPG: 5.5 %).
+# Radial distortion: k1 searched on this grid (at a focal length of half the
+# image diagonal). The tracks bend for other reasons too (camera shake, a
+# curved road, features sliding on a vehicle's outline), so the lens guard
+# asks the road lines of the background (shake-free, straight in 3-D on a
+# straight road) first: with this many of them or more, k1 is theirs and is
+# applied only when it makes them meet in one vanishing point better by
+# _LINES_MIN_GAIN (mean square sine; robust_urban, k1 -0.2: 72 %; the
+# undistorted robust_highway, robust_shake 10 s and 30 s, highway_cctv and
+# highway_oncoming: 0 to 6 %) and the tracks do not get less straight with
+# it. Without road lines the tracks alone decide: each half of the footage
+# must fit a k1 that lowers the other half's mean square residual to straight
+# lines by _DISTORTION_MIN_GAIN (a cross-check of independent tracks).
 _DISTORTION_GRID = np.arange(-0.45, 0.1501, 0.025)
 _DISTORTION_MIN_GAIN = 0.10
+_ROAD_LINES_MIN = 8
+_LINES_MIN_GAIN = 0.25
+# Background segments within this angle of the direction to the first
+# vanishing point (of the tracks, before the lens is known) are road lines.
+_ROAD_LINE_DEG = 6.0
 
 
 class AutoCalibrationError(ValueError):
@@ -1093,35 +1106,23 @@ def track_curvature_cost(tracks: list, width: int, height: int, k1: float) -> fl
     return float(np.mean(costs))
 
 
-def estimate_distortion(obs: Observations) -> dict:
+def _grid_minimum(cost: Callable[[float], float]) -> tuple[float, float, float]:
     """
-    Find the radial distortion that makes the vehicles' tracks straightest.
-
-    Vehicles on a straight road move on straight 3-D lines, whose images
-    are straight without lens distortion. One coefficient (plumb_bob ``k1``
-    at a focal length of half the image diagonal; ``k1 (f / s)^2`` at the
-    camera's ``f``) is searched on a grid, the minimum refined by a
-    parabola.
+    Minimise a cost of ``k1`` on the distortion grid, refined by a parabola.
 
     Parameters
     ----------
-    obs : Observations
-        The clip's tracks.
+    cost : callable
+        ``k1 -> cost``.
 
     Returns
     -------
-    dict
-        ``k1_half_diagonal``, ``residual_ratio`` (cost at it over the cost
-        without distortion), ``applied`` (the ratio is below ``1 -
-        _DISTORTION_MIN_GAIN``; else ``k1_half_diagonal`` is 0).
+    tuple of float
+        ``(k1, cost(k1), cost(0))``.
 
     """
-    tracks = [p for p in obs.tracks if len(p) >= 8]
-    if len(tracks) < MIN_TRACKS:
-        return {'k1_half_diagonal': 0.0, 'residual_ratio': 1.0, 'applied': False}
     grid = _DISTORTION_GRID
-    costs = np.array([track_curvature_cost(tracks, obs.width, obs.height, float(k))
-                      for k in grid])
+    costs = np.array([cost(float(k)) for k in grid])
     best = int(np.argmin(costs))
     k = float(grid[best])
     if 0 < best < len(grid) - 1:
@@ -1129,11 +1130,214 @@ def estimate_distortion(obs: Observations) -> dict:
         denom = c0 - 2.0 * c1 + c2
         if denom > 0:
             k += 0.5 * (c0 - c2) / denom * float(grid[1] - grid[0])
-    cost0 = track_curvature_cost(tracks, obs.width, obs.height, 0.0)
-    ratio = track_curvature_cost(tracks, obs.width, obs.height, k) / max(cost0, 1e-300)
-    applied = ratio < 1.0 - _DISTORTION_MIN_GAIN
-    return {'k1_half_diagonal': k if applied else 0.0, 'residual_ratio': float(ratio),
-            'applied': bool(applied)}
+    return k, cost(k), cost(0.0)
+
+
+def road_line_segments(background: np.ndarray, vp1: np.ndarray) -> np.ndarray:
+    """
+    Return the background's long line segments that run roughly towards ``vp1``.
+
+    Parameters
+    ----------
+    background : numpy.ndarray
+        BGR median background.
+    vp1 : numpy.ndarray
+        Homogeneous first vanishing point (of the distorted image: the
+        segments are taken within :data:`_ROAD_LINE_DEG` of it).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(S, 4)`` segments ``u1, v1, u2, v2``, at least 4 % of the image
+        diagonal long.
+
+    """
+    gray = cv2.cvtColor(background, cv2.COLOR_BGR2GRAY)
+    found = cv2.createLineSegmentDetector().detect(gray)[0]
+    if found is None:
+        return np.zeros((0, 4))
+    seg = found.reshape(-1, 4).astype(np.float64)
+    vec = seg[:, 2:] - seg[:, :2]
+    length = np.linalg.norm(vec, axis=1)
+    long = length >= 0.04 * math.hypot(*gray.shape)
+    seg, vec, length = seg[long], vec[long], length[long]
+    mid, dirs = 0.5 * (seg[:, :2] + seg[:, 2:]), vec / length[:, None]
+    return seg[_sines(vp1[None, :], mid, dirs)[0] < math.sin(math.radians(_ROAD_LINE_DEG))]
+
+
+def road_line_convergence_cost(segments: np.ndarray, vp1: np.ndarray, width: int,
+                               height: int, k1: float) -> float:
+    """
+    Return how badly the road lines meet in one point once ``k1`` is undone.
+
+    Straight parallel road lines (markings, kerbs) image, without lens
+    distortion, to segments through one vanishing point. The segments are
+    undistorted, the point refined on them (:func:`refine_vanishing_point`),
+    and the cost is the mean square sine of their angles to it, weighted by
+    the square of their observed length.
+
+    Parameters
+    ----------
+    segments : numpy.ndarray
+        ``(S, 4)`` observed segments.
+    vp1 : numpy.ndarray
+        Homogeneous starting point.
+    width, height : int
+        Image size.
+    k1 : float
+        plumb_bob ``k1`` at a focal length of half the image diagonal.
+
+    Returns
+    -------
+    float
+        The weighted mean square sine.
+
+    """
+    undistort = _undistorter(width, height, k1)
+    a, b = undistort(segments[:, :2]), undistort(segments[:, 2:4])
+    vec = b - a
+    dirs = vec / np.linalg.norm(vec, axis=1, keepdims=True)
+    mid = 0.5 * (a + b)
+    weight = np.linalg.norm(segments[:, 2:4] - segments[:, :2], axis=1)
+    centre = image_centre(width, height)
+    vp = refine_vanishing_point(vp1, mid, dirs, weight, centre, 0.5 * math.hypot(width, height))
+    s = _sines(vp[None, :], mid, dirs)[0]
+    return float(np.sum((weight * s) ** 2) / np.sum(weight ** 2))
+
+
+def _rough_vp1(obs: Observations, k1: float) -> np.ndarray | None:
+    """
+    Return the motion vanishing point of the tracks undistorted by ``k1``, in observed pixels.
+
+    Parameters
+    ----------
+    obs : Observations
+        The clip's tracks.
+    k1 : float
+        plumb_bob ``k1`` at a focal length of half the image diagonal.
+
+    Returns
+    -------
+    numpy.ndarray or None
+        Homogeneous point, None with fewer than :data:`MIN_TRACKS` straight tracks.
+
+    """
+    lines = motion_lines(undistort_observations(
+        Observations(width=obs.width, height=obs.height, tracks=obs.tracks,
+                     track_times=obs.track_times), k1))
+    if len(lines.lines) < MIN_TRACKS:
+        return None
+    centre = image_centre(obs.width, obs.height)
+    vp1, _, _ = first_vanishing_point(lines, centre, 0.5 * math.hypot(obs.width, obs.height),
+                                      np.random.default_rng(14))
+    if k1 == 0.0 or abs(vp1[2]) < 1e-9:
+        return vp1
+    # Back to observed pixels: the distortion of the half-diagonal camera.
+    cam = _half_diagonal_camera(obs.width, obs.height, k1)
+    p = vp1[:2] / vp1[2]
+    if not np.all(np.abs(p - np.asarray(centre)) < 2.0 * max(obs.width, obs.height)):
+        return vp1
+    s = cam.K[0, 0]
+    x, y = (p - np.asarray(centre)) / s
+    r2 = x * x + y * y
+    q = np.asarray(centre) + s * np.array([x, y]) * (1.0 + k1 * r2)
+    return np.array([q[0], q[1], 1.0])
+
+
+def estimate_distortion(obs: Observations) -> dict:
+    """
+    Find the radial distortion of the lens, if the evidence supports one.
+
+    Vehicles on a straight road move on straight 3-D lines, and its markings
+    and kerbs are straight lines meeting in one vanishing point: without lens
+    distortion their images are straight and meet in one point. One
+    coefficient (plumb_bob ``k1`` at a focal length of half the image
+    diagonal; ``k1 (f / s)^2`` at the camera's ``f``) is searched on a grid,
+    the minimum refined by a parabola. The lens guard: the tracks bend for
+    other reasons as well (camera shake, a curved road), so with
+    :data:`_ROAD_LINES_MIN` road lines in the background or more, the road
+    lines decide (:func:`road_line_convergence_cost` must drop by
+    :data:`_LINES_MIN_GAIN`, the tracks must not get less straight); without,
+    the tracks of each half of the footage must straighten those of the other
+    half by :data:`_DISTORTION_MIN_GAIN`. Otherwise ``k1`` is 0 and
+    ``reason`` says why.
+
+    Parameters
+    ----------
+    obs : Observations
+        The clip's tracks and background.
+
+    Returns
+    -------
+    dict
+        ``k1_half_diagonal``, ``residual_ratio`` (the tracks' cost at it over
+        the cost without distortion), ``applied``, ``evidence`` (``road
+        lines`` or ``tracks``), ``road_lines`` (segments used),
+        ``lines_ratio`` (their cost at the road lines' ``k1`` over that
+        without; 1 without road lines) and ``reason`` (a sentence).
+
+    """
+    tracks = [p for p in obs.tracks if len(p) >= 8]
+    times = np.array([t for p, t in zip(obs.tracks, obs.track_times) if len(p) >= 8])
+    none = {'k1_half_diagonal': 0.0, 'residual_ratio': 1.0, 'applied': False,
+            'evidence': 'tracks', 'road_lines': 0, 'lines_ratio': 1.0}
+    if len(tracks) < MIN_TRACKS:
+        return dict(none, reason=f'too few tracks ({len(tracks)}) to tell the lens distortion')
+
+    def track_cost(group: list) -> Callable[[float], float]:
+        return lambda k: track_curvature_cost(group, obs.width, obs.height, k)
+
+    k_tracks, cost_k, cost0 = _grid_minimum(track_cost(tracks))
+    ratio = cost_k / max(cost0, 1e-300)
+    segments = np.zeros((0, 4))
+    if obs.background is not None:
+        vp1 = _rough_vp1(obs, k_tracks) if ratio < 1.0 else _rough_vp1(obs, 0.0)
+        if vp1 is None:
+            vp1 = _rough_vp1(obs, 0.0)
+        if vp1 is not None:
+            segments = road_line_segments(obs.background, vp1)
+    if len(segments) >= _ROAD_LINES_MIN:
+        k, lines_k, lines0 = _grid_minimum(
+            lambda g: road_line_convergence_cost(segments, vp1, obs.width, obs.height, g))
+        lines_ratio = lines_k / max(lines0, 1e-300)
+        ratio = track_cost(tracks)(k) / max(cost0, 1e-300)
+        out = {'evidence': 'road lines', 'road_lines': int(len(segments)),
+               'lines_ratio': float(lines_ratio), 'residual_ratio': float(ratio)}
+        if lines_ratio >= 1.0 - _LINES_MIN_GAIN:
+            return dict(out, k1_half_diagonal=0.0, applied=False, reason=(
+                f'the {len(segments)} road lines meet in one vanishing point as well without '
+                f'lens distortion (their residual {lines_ratio:.2f} of that without at best); '
+                f"the tracks' bend (best {cost_k / max(cost0, 1e-300):.2f} of that without, "
+                f'at k1 {k_tracks:.3f}) is not taken for the lens (camera shake, a curved '
+                f'road)'))
+        if ratio >= 1.0:
+            return dict(out, k1_half_diagonal=0.0, applied=False, reason=(
+                f'the road lines ask for k1 {k:.3f} but the tracks get less straight with '
+                f'it ({ratio:.2f} of their residual without)'))
+        return dict(out, k1_half_diagonal=float(k), applied=True, reason=(
+            f'the {len(segments)} road lines meet in one vanishing point {1.0 - lines_ratio:.0%}'
+            f' better and the tracks are {1.0 - ratio:.0%} closer to straight lines'))
+    # No road lines: the tracks of each half of the footage straighten the other half's.
+    t_mid = float(np.median(times))
+    first = [p for p, t in zip(tracks, times) if t < t_mid]
+    second = [p for p, t in zip(tracks, times) if t >= t_mid]
+    held_out = []
+    for fit, test in ((first, second), (second, first)):
+        if len(fit) < MIN_TRACKS // 3 or len(test) < MIN_TRACKS // 3:
+            held_out.append(1.0)
+            continue
+        k_fit = _grid_minimum(track_cost(fit))[0]
+        held_out.append(track_cost(test)(k_fit) / max(track_cost(test)(0.0), 1e-300))
+    out = dict(none, residual_ratio=float(ratio), held_out_ratios=[float(r) for r in held_out])
+    if ratio < 1.0 - _DISTORTION_MIN_GAIN and max(held_out) < 1.0 - _DISTORTION_MIN_GAIN:
+        return dict(out, k1_half_diagonal=float(k_tracks), applied=True, reason=(
+            f'no road lines to check it on; the tracks are {1.0 - ratio:.0%} closer to '
+            f"straight lines, each half of the footage straightening the other's"))
+    return dict(out, reason=(
+        f'no road lines to check it on, and the tracks do not support it: their residual at '
+        f'best {ratio:.2f} of that without, the halves of the footage on each other '
+        f'{held_out[0]:.2f} and {held_out[1]:.2f} (below {1.0 - _DISTORTION_MIN_GAIN:.2f} '
+        f'needed)'))
 
 
 def undistort_observations(obs: Observations, k1: float) -> Observations:
@@ -1263,8 +1467,8 @@ def calibrate_from_traffic(obs: Observations, cue: dict,
     k1_half = distortion['k1_half_diagonal']
     obs = undistort_observations(obs, k1_half)
     if progress is not None and distortion['applied']:
-        progress(f'radial distortion k1 {k1_half:.3f} at f = half the diagonal (tracks '
-                 f'{1.0 - distortion["residual_ratio"]:.0%} closer to straight lines)')
+        progress(f'radial distortion k1 {k1_half:.3f} at f = half the diagonal '
+                 f'({distortion["reason"]})')
     lines = motion_lines(obs)
     rate = len(lines.lines) / max(obs.seconds, 1e-9)
     need = f'about {MIN_TRACKS / rate:.0f} s of this traffic' if rate > 0 else \
