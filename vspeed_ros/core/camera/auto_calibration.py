@@ -74,19 +74,23 @@ MIN_VEHICLES = 6
 # Radial distortion: k1 searched on this grid (at a focal length of half the
 # image diagonal). The tracks bend for other reasons too (camera shake, a
 # curved road, features sliding on a vehicle's outline), so the lens guard
-# asks the road lines of the background (shake-free, straight in 3-D on a
-# straight road) first: with this many of them or more, k1 is theirs and is
-# applied only when it makes them meet in one vanishing point better by
-# _LINES_MIN_GAIN (mean square sine; robust_urban, k1 -0.2: 72 %; the
-# undistorted robust_highway, robust_shake 10 s and 30 s, highway_cctv and
-# highway_oncoming: 0 to 6 %) and the tracks do not get less straight with
-# it. Without road lines the tracks alone decide: each half of the footage
-# must fit a k1 that lowers the other half's mean square residual to straight
-# lines by _DISTORTION_MIN_GAIN (a cross-check of independent tracks).
+# asks the road lines of the background first (shake-free, straight in 3-D on
+# a straight road; _ROAD_LINES_MIN of them or more): their k1 is applied when
+# it makes them meet in one vanishing point better by _LINES_MIN_GAIN (mean
+# square sine; robust_urban, k1 -0.2: 69 %; robust_highway, robust_shake,
+# highway_oncoming, highway_cctv, urban: 0 to 6 %), and the tracks' k1 is
+# refused when it makes them meet worse by _LINES_AGAINST (robust_shake 10 s:
+# 1.28, 30 s: 1.46). Between the two (lines that barely depend on k1: urban's
+# pass near the image centre, 1.11) the tracks decide: their k1 must lower
+# their mean square residual to straight lines by _DISTORTION_MIN_GAIN (urban,
+# k1 -0.28: 13 %; robust_highway 1 %), and each half of the footage's k1 the
+# other half's by _HELD_OUT_MIN_GAIN (urban: 8 % and 19 %).
 _DISTORTION_GRID = np.arange(-0.45, 0.1501, 0.025)
 _DISTORTION_MIN_GAIN = 0.10
 _ROAD_LINES_MIN = 8
 _LINES_MIN_GAIN = 0.25
+_LINES_AGAINST = 1.25
+_HELD_OUT_MIN_GAIN = 0.05
 # Background segments within this angle of the direction to the first
 # vanishing point (of the tracks, before the lens is known) are road lines.
 _ROAD_LINE_DEG = 6.0
@@ -1256,11 +1260,15 @@ def estimate_distortion(obs: Observations) -> dict:
     the minimum refined by a parabola. The lens guard: the tracks bend for
     other reasons as well (camera shake, a curved road), so with
     :data:`_ROAD_LINES_MIN` road lines in the background or more, the road
-    lines decide (:func:`road_line_convergence_cost` must drop by
-    :data:`_LINES_MIN_GAIN`, the tracks must not get less straight); without,
-    the tracks of each half of the footage must straighten those of the other
-    half by :data:`_DISTORTION_MIN_GAIN`. Otherwise ``k1`` is 0 and
-    ``reason`` says why.
+    lines are asked first (:func:`road_line_convergence_cost`): when their own
+    ``k1`` makes them meet better by :data:`_LINES_MIN_GAIN`, it is applied
+    (unless the tracks get less straight with it); when the tracks' ``k1``
+    makes them meet worse by more than :data:`_LINES_AGAINST`, there is none.
+    Otherwise (no road lines, or lines that barely depend on ``k1``) the
+    tracks' ``k1`` is applied when it straightens them by
+    :data:`_DISTORTION_MIN_GAIN` and each half of the footage's ``k1``
+    straightens the other half's tracks by :data:`_HELD_OUT_MIN_GAIN`.
+    Otherwise ``k1`` is 0 and ``reason`` says why.
 
     Parameters
     ----------
@@ -1296,28 +1304,39 @@ def estimate_distortion(obs: Observations) -> dict:
             vp1 = _rough_vp1(obs, 0.0)
         if vp1 is not None:
             segments = road_line_segments(obs.background, vp1)
+    lines_note = 'no road lines to check it on'
+    out = dict(none, residual_ratio=float(ratio))
     if len(segments) >= _ROAD_LINES_MIN:
-        k, lines_k, lines0 = _grid_minimum(
-            lambda g: road_line_convergence_cost(segments, vp1, obs.width, obs.height, g))
+        def lines_cost(g: float) -> float:
+            return road_line_convergence_cost(segments, vp1, obs.width, obs.height, g)
+
+        k, lines_k, lines0 = _grid_minimum(lines_cost)
         lines_ratio = lines_k / max(lines0, 1e-300)
-        ratio = track_cost(tracks)(k) / max(cost0, 1e-300)
-        out = {'evidence': 'road lines', 'road_lines': int(len(segments)),
-               'lines_ratio': float(lines_ratio), 'residual_ratio': float(ratio)}
-        if lines_ratio >= 1.0 - _LINES_MIN_GAIN:
+        against = lines_cost(k_tracks) / max(lines0, 1e-300)
+        out.update(evidence='road lines', road_lines=int(len(segments)),
+                   lines_ratio=float(lines_ratio))
+        if lines_ratio < 1.0 - _LINES_MIN_GAIN:
+            ratio = track_cost(tracks)(k) / max(cost0, 1e-300)
+            out['residual_ratio'] = float(ratio)
+            if ratio >= 1.0:
+                return dict(out, k1_half_diagonal=0.0, applied=False, reason=(
+                    f'the road lines ask for k1 {k:.3f} but the tracks get less straight '
+                    f'with it ({ratio:.2f} of their residual without)'))
+            return dict(out, k1_half_diagonal=float(k), applied=True, reason=(
+                f'the {len(segments)} road lines meet in one vanishing point '
+                f'{1.0 - lines_ratio:.0%} better and the tracks are {1.0 - ratio:.0%} '
+                f'closer to straight lines'))
+        if against > _LINES_AGAINST:
             return dict(out, k1_half_diagonal=0.0, applied=False, reason=(
-                f'the {len(segments)} road lines meet in one vanishing point as well without '
-                f'lens distortion (their residual {lines_ratio:.2f} of that without at best); '
-                f"the tracks' bend (best {cost_k / max(cost0, 1e-300):.2f} of that without, "
-                f'at k1 {k_tracks:.3f}) is not taken for the lens (camera shake, a curved '
-                f'road)'))
-        if ratio >= 1.0:
-            return dict(out, k1_half_diagonal=0.0, applied=False, reason=(
-                f'the road lines ask for k1 {k:.3f} but the tracks get less straight with '
-                f'it ({ratio:.2f} of their residual without)'))
-        return dict(out, k1_half_diagonal=float(k), applied=True, reason=(
-            f'the {len(segments)} road lines meet in one vanishing point {1.0 - lines_ratio:.0%}'
-            f' better and the tracks are {1.0 - ratio:.0%} closer to straight lines'))
-    # No road lines: the tracks of each half of the footage straighten the other half's.
+                f"the tracks' bend (best {ratio:.2f} of their residual without, at k1 "
+                f'{k_tracks:.3f}) is not taken for the lens (camera shake, a curved road): '
+                f'it makes the {len(segments)} road lines meet in one vanishing point '
+                f'{against - 1.0:.0%} worse'))
+        lines_note = (f'the {len(segments)} road lines neither confirm nor contradict it '
+                      f'({against:.2f} of their residual without)')
+        out['evidence'] = 'tracks'
+    # No decisive road lines: the tracks of each half of the footage must
+    # straighten the other half's.
     t_mid = float(np.median(times))
     first = [p for p, t in zip(tracks, times) if t < t_mid]
     second = [p for p, t in zip(tracks, times) if t >= t_mid]
@@ -1328,16 +1347,17 @@ def estimate_distortion(obs: Observations) -> dict:
             continue
         k_fit = _grid_minimum(track_cost(fit))[0]
         held_out.append(track_cost(test)(k_fit) / max(track_cost(test)(0.0), 1e-300))
-    out = dict(none, residual_ratio=float(ratio), held_out_ratios=[float(r) for r in held_out])
-    if ratio < 1.0 - _DISTORTION_MIN_GAIN and max(held_out) < 1.0 - _DISTORTION_MIN_GAIN:
+    out['held_out_ratios'] = [round(float(r), 4) for r in held_out]
+    if ratio < 1.0 - _DISTORTION_MIN_GAIN and max(held_out) < 1.0 - _HELD_OUT_MIN_GAIN:
         return dict(out, k1_half_diagonal=float(k_tracks), applied=True, reason=(
-            f'no road lines to check it on; the tracks are {1.0 - ratio:.0%} closer to '
-            f"straight lines, each half of the footage straightening the other's"))
-    return dict(out, reason=(
-        f'no road lines to check it on, and the tracks do not support it: their residual at '
-        f'best {ratio:.2f} of that without, the halves of the footage on each other '
-        f'{held_out[0]:.2f} and {held_out[1]:.2f} (below {1.0 - _DISTORTION_MIN_GAIN:.2f} '
-        f'needed)'))
+            f'{lines_note}; the tracks are {1.0 - ratio:.0%} closer to straight lines, '
+            f"each half of the footage straightening the other's ({held_out[0]:.2f}, "
+            f'{held_out[1]:.2f})'))
+    return dict(out, k1_half_diagonal=0.0, applied=False, reason=(
+        f'{lines_note}, and the tracks do not support it: their residual at best '
+        f'{ratio:.2f} of that without (below {1.0 - _DISTORTION_MIN_GAIN:.2f} needed), the '
+        f'halves of the footage on each other {held_out[0]:.2f} and {held_out[1]:.2f} '
+        f'(below {1.0 - _HELD_OUT_MIN_GAIN:.2f} needed)'))
 
 
 def undistort_observations(obs: Observations, k1: float) -> Observations:
