@@ -896,6 +896,15 @@ def lane_spacing(background: np.ndarray, camera: CameraModel,
     (``x`` across, ``y`` along, on the camera's unit scale); the 85th
     percentile of each column, less a running median, peaks at the
     markings; the most frequent spacing of adjacent peaks is the lane width.
+    The near road (image rows 45-98 % of the height, to the 60th percentile
+    of its distance) is looked at first; when it shows two markings or
+    fewer, a longer stretch (rows 30-98 %, to the 80th percentile) is looked
+    at too, and the one with more markings is kept: a dashed separator (a
+    3 m dash every 12 m) may have no dash in the near road (robust_urban,
+    whose two lanes between the edge lines were then read as one), while the
+    far road of a distorting lens reads the spacing a little narrower
+    (urban: height 6.31 m for 6.50 on the longer stretch, 6.44 m on the
+    near one).
 
     Parameters
     ----------
@@ -919,21 +928,62 @@ def lane_spacing(background: np.ndarray, camera: CameraModel,
         If fewer than two lane markings are found.
 
     """
+    try:
+        near = _lane_spacing_window(background, camera, x_range, 0.45, 60.0)
+    except AutoCalibrationError as err:
+        near, failure = None, err
+    if near is not None and len(near['markings']) >= 3:
+        return near
+    try:
+        far = _lane_spacing_window(background, camera, x_range, 0.3, 80.0)
+    except AutoCalibrationError:
+        if near is None:
+            raise failure
+        return near
+    return far if near is None or len(far['markings']) > len(near['markings']) else near
+
+
+def _lane_spacing_window(background: np.ndarray, camera: CameraModel,
+                         x_range: tuple[float, float] | None, top: float,
+                         far: float) -> dict:
+    """
+    Measure the spacing of the lane markings in one stretch of road.
+
+    Parameters
+    ----------
+    background : numpy.ndarray
+        BGR median background.
+    camera : CameraModel
+        The camera at unit height.
+    x_range : tuple of float or None
+        Lateral extent of the traffic (camera units).
+    top : float
+        First image row looked at, a share of the image height.
+    far : float
+        Percentile of the road distance of those rows the stretch reaches.
+
+    Returns
+    -------
+    dict
+        As :func:`lane_spacing`.
+
+    Raises
+    ------
+    AutoCalibrationError
+        If fewer than two lane markings are found.
+
+    """
     gray = cv2.cvtColor(background, cv2.COLOR_BGR2GRAY).astype(np.float32)
     h, w = gray.shape
-    # The road of the image rows from 30 % to 98 % of the height, out to the
-    # 80th percentile of its distance: long enough to hold a dash of every
-    # dashed separator (a 3 m dash every 12 m; the 60th percentile of the
-    # rows below 45 % of the height held none on robust_urban, whose lane
-    # width was then read as two lanes).
-    rows = np.linspace(0.3 * h, 0.98 * (h - 1), 24)
+    # The road of the image rows from ``top`` to 98 % of the height.
+    rows = np.linspace(top * h, 0.98 * (h - 1), 24)
     us = np.linspace(0.0, w - 1.0, 48)
     uu, vv = np.meshgrid(us, rows)
     x, y = camera.image_to_road(uu.ravel(), vv.ravel())
     ok = np.isfinite(x)
     if np.count_nonzero(ok) < 20:
         raise AutoCalibrationError('lane width: the lower image does not see the road')
-    y_lo, y_hi = np.percentile(y[ok], [5, 80])
+    y_lo, y_hi = np.percentile(y[ok], [5, far])
     x_lo, x_hi = np.percentile(x[ok], [1, 99])
     if x_range is not None:
         x_lo, x_hi = max(x_lo, x_range[0]), min(x_hi, x_range[1])
