@@ -8,8 +8,9 @@ Each frame:
 
 1. every track predicts its road state ``s = [x, y, vx, vy]`` to the frame's
    stamp, ``s' = F s``, ``P' = F P F^T + Q`` (white-acceleration model);
-2. blobs that lie inside one track's predicted box are merged into one (a
-   vehicle's blob split in two); a blob that covers the predicted points of
+2. blobs that lie inside one track's predicted box, close to each other
+   (:func:`pieces_of_one`), are merged into one (a vehicle's blob split in
+   two); a blob that covers the predicted points of
    two or more tracks is a merge of vehicles: those tracks coast through it;
 3. the rest are assigned with :func:`scipy.optimize.linear_sum_assignment`
    on ``cost = d / gate + w (1 - IoU)`` (``d`` the road distance between
@@ -68,6 +69,9 @@ from vspeed_ros.core.tracking.measure_point import (DEFAULT_MEASURE_POINT, map_p
 _FORBIDDEN = 1e9
 # A blob belongs to a track's predicted box when this share of it lies inside.
 _INSIDE_SHARE = 0.6
+# Blobs inside one track's box are pieces of one vehicle only when their boxes
+# lie within this share of the smaller one's size (sqrt of its box area).
+_PIECE_GAP_SHARE = 0.25
 # A clipped blob's position is this many times less certain (variance).
 _CLIPPED_NOISE_FACTOR = 25.0
 # A clipped blob after this many measured frames means the vehicle is leaving.
@@ -487,6 +491,59 @@ def _intersection(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def _area(a: np.ndarray) -> np.ndarray:
     return (a[:, 2] - a[:, 0]) * (a[:, 3] - a[:, 1])
+
+
+def pieces_of_one(boxes: np.ndarray, share: float = _PIECE_GAP_SHARE) -> np.ndarray:
+    """
+    Return the largest group of blob boxes that lie close enough to be one vehicle's pieces.
+
+    A vehicle whose mask breaks (a uniform middle, a window) leaves pieces a
+    few pixels apart; two vehicles of one lane inside one track's box are
+    apart by more than a share of their size. Two boxes are linked when the
+    distance between them (0 when they overlap) is at most ``share``
+    times the size ``sqrt(w h)`` of the smaller one; the groups are the
+    connected sets of links.
+
+    Parameters
+    ----------
+    boxes : numpy.ndarray
+        ``(N, 4)`` boxes ``x0, y0, x1, y1``.
+    share : float
+        Largest gap between linked boxes, as a share of the smaller one's size.
+
+    Returns
+    -------
+    numpy.ndarray
+        Indices into ``boxes`` of the group with the largest total box area
+        (ties: the group of the lowest index), ascending.
+
+    """
+    boxes = np.asarray(boxes, np.float64).reshape(-1, 4)
+    n = len(boxes)
+    if n == 0:
+        return np.zeros(0, np.intp)
+    area = _area(boxes)
+    size = np.sqrt(np.maximum(area, 0.0))
+    # Gap between two boxes: the length of the shortest segment joining them.
+    gap_u = np.maximum(boxes[:, None, 0], boxes[None, :, 0]) - np.minimum(boxes[:, None, 2],
+                                                                          boxes[None, :, 2])
+    gap_v = np.maximum(boxes[:, None, 1], boxes[None, :, 1]) - np.minimum(boxes[:, None, 3],
+                                                                          boxes[None, :, 3])
+    gap = np.hypot(np.maximum(gap_u, 0.0), np.maximum(gap_v, 0.0))
+    linked = gap <= share * np.minimum(size[:, None], size[None, :])
+    group = np.full(n, -1)
+    for start in range(n):
+        if group[start] >= 0:
+            continue
+        group[start], todo = start, [start]
+        while todo:
+            i = todo.pop()
+            for j in np.flatnonzero(linked[i] & (group < 0)):
+                group[j] = start
+                todo.append(j)
+    totals = {g: area[group == g].sum() for g in np.unique(group)}
+    best = max(totals, key=lambda g: (totals[g], -g))
+    return np.flatnonzero(group == best)
 
 
 def merge_blobs(blobs: np.ndarray) -> np.ndarray:
@@ -947,6 +1004,11 @@ class Tracker:
         merged = []
         for ti in range(len(tracks)):
             members = np.flatnonzero(inside[:, ti] & (owners == 1))
+            if len(members) >= 2:
+                # Only pieces close to each other are one vehicle's; a track
+                # whose box still spans two vehicles of a lane (from a merged
+                # blob) would otherwise merge them again on every frame.
+                members = members[pieces_of_one(boxes[members])]
             if len(members) >= 2:
                 merged.append(merge_blobs(blobs[members]))
                 keep[members] = False
