@@ -362,13 +362,44 @@ def test_drop_thin_keeps_a_vehicle_and_drops_its_trail():
 
 def test_two_vehicles_joined_by_a_thin_strip_give_two_blobs():
     # The foreground strip a compression trail leaves between two vehicles
-    # is thinner than W / 64: after drop_thin they are two regions.
+    # is thinner than 5 px: after drop_thin they are two regions.
     mask = np.zeros((480, 640), np.uint8)
     mask[100:140, 100:160] = 255
     mask[100:140, 220:280] = 255
-    mask[118:124, 160:220] = 255          # 6 px strip, thinner than 640 // 64 | 1 = 11
-    out = drop_thin(mask, max(3, 640 // 64) | 1)
-    blobs = find_blobs(out, None, min_area=MIN_AREA)
+    mask[118:122, 160:220] = 255          # a 4 px strip
+    blobs = find_blobs(drop_thin(mask, 5), None, min_area=MIN_AREA)
     assert len(blobs) == 2
     assert sorted(blobs['x0'].tolist()) == [100, 220]
     assert blobs['w'].tolist() == [60, 60] and blobs['h'].tolist() == [40, 40]
+
+
+def test_flow_spread_around_a_vehicle_is_not_learnt_as_noise():
+    # A vehicle (flow 3 px/frame) stands in the middle of a quiet scene; the
+    # flow Horn-Schunck spreads around it (0.1 px/frame, r = 0.01 under the
+    # floor) reaches 4 to 8 px from it, within W / 16 = 10 px. The noise
+    # level B there is not learnt from it: it stays at the quiet scene's, so
+    # a vehicle passing there later moves against that. 28 px away (beyond
+    # W / 16) the same flow is learnt as those pixels' noise.
+    rng = np.random.default_rng(3)
+    evidence = MotionEvidence()
+    for k in range(45):
+        flow = (0.01 * rng.standard_normal((H, W, 2))).astype(np.float32)
+        if k >= 5:
+            flow[42:78, 64:96, 0] += np.float32(0.1)     # the spread, 4-8 px around
+            flow[50:70, 72:88] = (3.0, 0.0)              # the vehicle
+            flow[42:78, 116:150, 0] += np.float32(0.1)   # the same, 28 px away
+        mask = evidence.process(flow)
+        if k == 5:
+            before = evidence._level.copy()
+        if k >= 5:
+            assert mask[54:66, 76:84].all() and not mask[:, 110:].any()
+    level = evidence._level
+
+    def spread(b):
+        return np.r_[b[42:78, 64:68].ravel(), b[42:78, 92:96].ravel()]
+
+    # Not one step there while the vehicle stood by.
+    np.testing.assert_array_equal(spread(level), spread(before))
+    assert spread(level).max() < 0.003
+    # Beyond W / 16 the same flow is learnt: B towards its median r, 0.01.
+    assert np.median(level[42:78, 116:150]) > 0.005

@@ -35,8 +35,8 @@ each one measured against something the frame itself shows:
 3. **Per-pixel noise.** Each pixel's squared residual ``r = |R|^2`` has a
    running median ``B`` (multiplicative steps, so it needs no scale; time
    constant ``noise_frames``), learnt only away from the moving regions, so
-   passing vehicles and the flow spread around them never raise it, and a
-   pixel moves only against its own history::
+   passing vehicles and the flow spread around them (within ``W / 16``)
+   never raise it, and a pixel moves only against its own history::
 
        B <- B exp(+eta / 2) if r >= B else B exp(-eta / 2)
        moving = r >= max(floor, noise_k B)
@@ -53,8 +53,8 @@ each one measured against something the frame itself shows:
    learns the still scene, not the vehicles, under the last mask (a
    selective update), so slow vehicles and lanes of look-alike vehicles
    never become background.
-   Parts of the foreground thinner than ``W / 64`` (compression trails
-   behind vehicles, strips joining two vehicles) are dropped first
+   Parts of the foreground thinner than 5 px (compression trails behind
+   vehicles, strips joining two vehicles) are dropped first
    (:func:`drop_thin`).
    It is a second cue: a foreground region counts only where it holds moving
    flow evidence (hysteresis, :func:`hysteresis_mask`), so shake edges and
@@ -90,9 +90,16 @@ _RESET_SUPPORT = 0.6
 _GLOBAL_CHANGE = 0.6
 # A new model's first frames give no foreground (it calls most pixels that).
 _GLOBAL_WARMUP = 5
-# Foreground thinner than W / _THIN_DIVISOR px (a compression trail behind a
+# Foreground thinner than this many pixels (a compression trail behind a
 # vehicle, a strip joining two vehicles) is dropped by an opening of that side.
-_THIN_DIVISOR = 64
+# In pixels, not a share of the frame: the trails are made of the codec's
+# blocks (8 px, 4 px in chroma), whatever the resolution.
+_THIN_PX = 5
+# The noise model learns only outside the moving regions dilated by a square of
+# side W / _SPREAD_DIVISOR (farther than W / 16 from them): Horn-Schunck's
+# smoothness spreads a vehicle's flow that far over the road around it (20 px
+# and more at 320x240).
+_SPREAD_DIVISOR = 8
 # Exposure gain from the pixels outside the last mask while they are at least
 # this share of the view, else from every pixel.
 _STILL_SHARE = 0.25
@@ -649,10 +656,11 @@ class MotionEvidence:
         # while the history is short, then 2 / noise_frames.
         eta = 2.0 / min(self._frames, self.noise_frames)
         up, down = np.float32(np.exp(0.5 * eta)), np.float32(np.exp(-0.5 * eta))
-        # Vehicles and the flow Horn-Schunck spreads around them are not noise:
-        # on a busy lane they would otherwise be half of every pixel's history.
+        # Vehicles and the flow Horn-Schunck spreads around them (W / 16 and
+        # more) are not noise: on a busy lane they would otherwise be most of
+        # every pixel's history, and a vehicle there would pass no threshold.
         width = mask.shape[1]
-        near = cv2.dilate(mask, structuring_element(max(5, width // 32) | 1))
+        near = cv2.dilate(mask, structuring_element(max(5, width // _SPREAD_DIVISOR) | 1))
         # The step by a lookup: code 0 (r < B) down, 1 (r >= B) up, 255 (near
         # the mask) 1; numpy's where() over the frame costs 8x more.
         code = cv2.min(cv2.compare(r, self._level, cv2.CMP_GE), 1)
@@ -778,8 +786,8 @@ class MotionEvidence:
                 foreground = in_nonzero_box(foreground, size,
                                             lambda m: cv2.medianBlur(m, size))
             # Compression trails behind vehicles and strips joining two of
-            # them are thinner than W / 64: they go before they join anything.
-            foreground = drop_thin(foreground, max(3, shape[1] // _THIN_DIVISOR) | 1)
+            # them are thinner than _THIN_PX: they go before they join anything.
+            foreground = drop_thin(foreground, _THIN_PX)
             mask = hysteresis_mask(cv2.bitwise_and(moving, foreground), foreground)
             # Whole foreground regions that move: what the background model
             # must not learn on the next frame (a uniform vehicle entering the
