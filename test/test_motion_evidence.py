@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from scipy.ndimage import fourier_shift
 from vspeed_ros.core.motion.blobs import find_blobs
-from vspeed_ros.core.motion.motion_evidence import camera_flow, drop_thin, fit_camera_motion, \
+from vspeed_ros.core.motion.motion_evidence import camera_flow, fit_camera_motion, \
     image_noise_sigma, MotionEvidence, split_by_direction
 from vspeed_ros.core.motion.segmentation import MotionSegmenter
 from vspeed_ros.core.pipeline.frame_pipeline import BlobStep, FlowStep
@@ -337,40 +337,6 @@ def test_bad_inputs_are_refused():
         evidence.process(np.zeros((H, W, 2), np.float32), np.zeros((H + 1, W), np.uint8))
     with pytest.raises(ValueError, match='uint8'):
         evidence.process(np.zeros((H, W, 2), np.float32), np.zeros((H, W), np.float32))
-
-
-def test_drop_thin_keeps_a_vehicle_and_drops_its_trail():
-    # A 20 x 12 vehicle with a 3 px wide, 30 px long trail behind it, and a
-    # 5 px wide strip elsewhere: a 5 x 5 opening keeps the vehicle exactly,
-    # drops the trail and keeps the strip that the square fits in.
-    mask = np.zeros((H, W), np.uint8)
-    mask[40:52, 60:80] = 255
-    mask[45:48, 30:60] = 255
-    mask[90:95, 20:70] = 255
-    out = drop_thin(mask, 5)
-    expected = np.zeros_like(mask)
-    expected[40:52, 60:80] = 255
-    expected[90:95, 20:70] = 255
-    np.testing.assert_array_equal(out, expected)
-    # Exact: the opening of the whole frame.
-    whole = cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((5, 5), np.uint8))
-    np.testing.assert_array_equal(out, whole)
-    # Side 1: the mask as it is; an empty mask stays empty.
-    np.testing.assert_array_equal(drop_thin(mask, 1), mask)
-    assert not drop_thin(np.zeros_like(mask), 5).any()
-
-
-def test_two_vehicles_joined_by_a_thin_strip_give_two_blobs():
-    # The foreground strip a compression trail leaves between two vehicles
-    # is thinner than 5 px: after drop_thin they are two regions.
-    mask = np.zeros((480, 640), np.uint8)
-    mask[100:140, 100:160] = 255
-    mask[100:140, 220:280] = 255
-    mask[118:122, 160:220] = 255          # a 4 px strip
-    blobs = find_blobs(drop_thin(mask, 5), None, min_area=MIN_AREA)
-    assert len(blobs) == 2
-    assert sorted(blobs['x0'].tolist()) == [100, 220]
-    assert blobs['w'].tolist() == [60, 60] and blobs['h'].tolist() == [40, 40]
 
 
 def test_flow_spread_around_a_vehicle_is_not_learnt_as_noise():

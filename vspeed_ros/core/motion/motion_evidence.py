@@ -53,9 +53,6 @@ each one measured against something the frame itself shows:
    learns the still scene, not the vehicles, under the last mask (a
    selective update), so slow vehicles and lanes of look-alike vehicles
    never become background.
-   Parts of the foreground thinner than 5 px (compression trails behind
-   vehicles, strips joining two vehicles) are dropped first
-   (:func:`drop_thin`).
    It is a second cue: a foreground region counts only where it holds moving
    flow evidence (hysteresis, :func:`hysteresis_mask`), so shake edges and
    lighting changes alone never make a vehicle::
@@ -90,11 +87,6 @@ _RESET_SUPPORT = 0.6
 _GLOBAL_CHANGE = 0.6
 # A new model's first frames give no foreground (it calls most pixels that).
 _GLOBAL_WARMUP = 5
-# Foreground thinner than this many pixels (a compression trail behind a
-# vehicle, a strip joining two vehicles) is dropped by an opening of that side.
-# In pixels, not a share of the frame: the trails are made of the codec's
-# blocks (8 px, 4 px in chroma), whatever the resolution.
-_THIN_PX = 5
 # The noise model learns only outside the moving regions dilated by a square of
 # side W / _SPREAD_DIVISOR (farther than W / 16 from them): Horn-Schunck's
 # smoothness spreads a vehicle's flow that far over the road around it (20 px
@@ -243,42 +235,6 @@ def fit_camera_motion(prev_gray: np.ndarray, gray: np.ndarray,
         return identity, 0.0
     transform[:, 2] /= scale
     return transform, float(inliers.mean())
-
-
-def drop_thin(mask: np.ndarray, side: int) -> np.ndarray:
-    """
-    Drop the parts of a mask thinner than a square of a given side (an opening).
-
-    Behind a vehicle, and most behind a dark one, compressed video leaves a
-    trail of blocks that differ from the background for a few frames; the
-    flow Horn-Schunck spreads behind the vehicle moves there, so the trail
-    passes the hysteresis, and the convex hull of a region that holds it
-    spans the empty road behind the vehicle (its point falls behind it) or
-    a whole second vehicle the trail reaches. A trail, and a strip of
-    foreground that joins two vehicles, is a few pixels wide; a vehicle is
-    wider. The opening (erosion, then dilation, by a ``side x side``
-    square) keeps every part of the mask that such a square fits in.
-
-    Parameters
-    ----------
-    mask : numpy.ndarray
-        ``(H, W)`` uint8 mask (0 or 255).
-    side : int
-        Side of the square, px (odd; 1 or less: the mask as it is).
-
-    Returns
-    -------
-    numpy.ndarray
-        ``(H, W)`` uint8, the union of the ``side x side`` squares that lie
-        inside the mask.
-
-    """
-    element = structuring_element(int(side))
-    if element is None:
-        return mask
-    # Exact on the box of the mask grown by half the side (in_nonzero_box).
-    return in_nonzero_box(mask, element.shape[0] // 2 + 1,
-                          lambda m: cv2.morphologyEx(m, cv2.MORPH_OPEN, element))
 
 
 def hulls_by_region(points: np.ndarray, regions: np.ndarray) -> np.ndarray:
@@ -785,9 +741,6 @@ class MotionEvidence:
                 # in_nonzero_box).
                 foreground = in_nonzero_box(foreground, size,
                                             lambda m: cv2.medianBlur(m, size))
-            # Compression trails behind vehicles and strips joining two of
-            # them are thinner than _THIN_PX: they go before they join anything.
-            foreground = drop_thin(foreground, _THIN_PX)
             mask = hysteresis_mask(cv2.bitwise_and(moving, foreground), foreground)
             # Whole foreground regions that move: what the background model
             # must not learn on the next frame (a uniform vehicle entering the
