@@ -616,7 +616,9 @@ class MotionEvidence:
         # more) are not noise: on a busy lane they would otherwise be most of
         # every pixel's history, and a vehicle there would pass no threshold.
         width = mask.shape[1]
-        near = cv2.dilate(mask, structuring_element(max(5, width // _SPREAD_DIVISOR) | 1))
+        spread = structuring_element(max(5, width // _SPREAD_DIVISOR) | 1)
+        # Exact on the box of the mask grown by half the square (in_nonzero_box).
+        near = in_nonzero_box(mask, spread.shape[0] // 2 + 1, lambda m: cv2.dilate(m, spread))
         # The step by a lookup: code 0 (r < B) down, 1 (r >= B) up, 255 (near
         # the mask) 1; numpy's where() over the frame costs 8x more.
         code = cv2.min(cv2.compare(r, self._level, cv2.CMP_GE), 1)
