@@ -35,8 +35,8 @@ each one measured against something the frame itself shows:
 3. **Per-pixel noise.** Each pixel's squared residual ``r = |R|^2`` has a
    running median ``B`` (multiplicative steps, so it needs no scale; time
    constant ``noise_frames``), learnt only away from the moving regions, so
-   passing vehicles and the flow spread around them never raise it, and a
-   pixel moves only against its own history::
+   passing vehicles and the flow spread around them (within ``W / 16``)
+   never raise it, and a pixel moves only against its own history::
 
        B <- B exp(+eta / 2) if r >= B else B exp(-eta / 2)
        moving = r >= max(floor, noise_k B)
@@ -87,6 +87,11 @@ _RESET_SUPPORT = 0.6
 _GLOBAL_CHANGE = 0.6
 # A new model's first frames give no foreground (it calls most pixels that).
 _GLOBAL_WARMUP = 5
+# The noise model learns only outside the moving regions dilated by a square of
+# side W / _SPREAD_DIVISOR (farther than W / 16 from them): Horn-Schunck's
+# smoothness spreads a vehicle's flow that far over the road around it (20 px
+# and more at 320x240).
+_SPREAD_DIVISOR = 8
 # Exposure gain from the pixels outside the last mask while they are at least
 # this share of the view, else from every pixel.
 _STILL_SHARE = 0.25
@@ -607,10 +612,13 @@ class MotionEvidence:
         # while the history is short, then 2 / noise_frames.
         eta = 2.0 / min(self._frames, self.noise_frames)
         up, down = np.float32(np.exp(0.5 * eta)), np.float32(np.exp(-0.5 * eta))
-        # Vehicles and the flow Horn-Schunck spreads around them are not noise:
-        # on a busy lane they would otherwise be half of every pixel's history.
+        # Vehicles and the flow Horn-Schunck spreads around them (W / 16 and
+        # more) are not noise: on a busy lane they would otherwise be most of
+        # every pixel's history, and a vehicle there would pass no threshold.
         width = mask.shape[1]
-        near = cv2.dilate(mask, structuring_element(max(5, width // 32) | 1))
+        spread = structuring_element(max(5, width // _SPREAD_DIVISOR) | 1)
+        # Exact on the box of the mask grown by half the square (in_nonzero_box).
+        near = in_nonzero_box(mask, spread.shape[0] // 2 + 1, lambda m: cv2.dilate(m, spread))
         # The step by a lookup: code 0 (r < B) down, 1 (r >= B) up, 255 (near
         # the mask) 1; numpy's where() over the frame costs 8x more.
         code = cv2.min(cv2.compare(r, self._level, cv2.CMP_GE), 1)
