@@ -1286,15 +1286,14 @@ def _rough_vp1(obs: Observations, k1: float) -> np.ndarray | None:
                                       np.random.default_rng(14))
     if k1 == 0.0 or abs(vp1[2]) < 1e-9:
         return vp1
-    # Back to observed pixels: the distortion of the half-diagonal camera.
+    # Back to observed pixels: the distortion of the half-diagonal camera, whose
+    # pose puts the normalised point (x, y) at (x, y, 0).
     cam = _half_diagonal_camera(obs.width, obs.height, k1)
     p = vp1[:2] / vp1[2]
     if not np.all(np.abs(p - np.asarray(centre)) < 2.0 * max(obs.width, obs.height)):
         return vp1
-    s = cam.K[0, 0]
-    x, y = (p - np.asarray(centre)) / s
-    r2 = x * x + y * y
-    q = np.asarray(centre) + s * np.array([x, y]) * (1.0 + k1 * r2)
+    x, y = (p - np.asarray(centre)) / cam.K[0, 0]
+    q = cam.project(np.array([[x, y, 0.0]]))[0]
     return np.array([q[0], q[1], 1.0])
 
 
@@ -1349,7 +1348,7 @@ def estimate_distortion(obs: Observations) -> dict:
     ratio = cost_k / max(cost0, 1e-300)
     segments = np.zeros((0, 4))
     if obs.background is not None:
-        vp1 = _rough_vp1(obs, k_tracks) if ratio < 1.0 else _rough_vp1(obs, 0.0)
+        vp1 = _rough_vp1(obs, k_tracks) if ratio < 1.0 else None
         if vp1 is None:
             vp1 = _rough_vp1(obs, 0.0)
         if vp1 is not None:

@@ -435,10 +435,12 @@ class ChildRing:
 
     def journal(self, item: tuple) -> None:
         """Write a queued frame or drop into the journal block, then count it."""
-        if item[0] == 'frame' and self.journaled <= self.batch:
+        if self.journaled > self.batch:
+            return
+        if item[0] == 'frame':
             _, generation, slot, shape, index, time_s = item
             record = (1, generation, slot, *shape, index, time_s is not None, time_s or 0.0)
-        elif item[0] == 'drop' and self.journaled <= self.batch:
+        elif item[0] == 'drop':
             record = (2, 0, 0, 0, 0, 0, item[1], False, 0.0)
         else:
             return

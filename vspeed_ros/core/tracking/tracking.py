@@ -58,6 +58,8 @@ from typing import Any
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import connected_components
 
 from vspeed_ros.core.formats.tables import BLOB_DTYPE, VEHICLE_DTYPE
 from vspeed_ros.core.tracking.live_speed import adaptive_velocity, LIVE_METHODS, live_speed, \
@@ -531,19 +533,9 @@ def pieces_of_one(boxes: np.ndarray, share: float = _PIECE_GAP_SHARE) -> np.ndar
                                                                           boxes[None, :, 3])
     gap = np.hypot(np.maximum(gap_u, 0.0), np.maximum(gap_v, 0.0))
     linked = gap <= share * np.minimum(size[:, None], size[None, :])
-    group = np.full(n, -1)
-    for start in range(n):
-        if group[start] >= 0:
-            continue
-        group[start], todo = start, [start]
-        while todo:
-            i = todo.pop()
-            for j in np.flatnonzero(linked[i] & (group < 0)):
-                group[j] = start
-                todo.append(j)
-    totals = {g: area[group == g].sum() for g in np.unique(group)}
-    best = max(totals, key=lambda g: (totals[g], -g))
-    return np.flatnonzero(group == best)
+    # Groups numbered in the order of their lowest index; argmax takes the first of a tie.
+    _, group = connected_components(csr_matrix(linked), directed=False)
+    return np.flatnonzero(group == np.argmax(np.bincount(group, area)))
 
 
 def merge_blobs(blobs: np.ndarray) -> np.ndarray:
