@@ -189,9 +189,11 @@ def run_nodes(make_nodes: Callable[[], list[Node]], args: list[str] | None, prog
             executor.spin_until_future_complete(until())
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except _rclpy.RCLError:
+    except RuntimeError:
         # SIGINT/SIGTERM invalidate the context at once, even under a running callback
-        # (its publish fails): that is a shutdown too. With the context valid, a real error.
+        # (its publish fails: RCLError) or a take (rclpy's binding then fails to convert
+        # the message: a plain RuntimeError): that is a shutdown too. With the context
+        # valid, a real error.
         if rclpy.ok():
             raise
     except SystemError as err:
