@@ -10,6 +10,9 @@ into a temporary folder, then decodes it to BGR frames in these ways:
 - :class:`vspeed_ros.core.intake.sources.VideoFileSource` with ``decoder='pyav'``
   (PyAV in a child process, swscale's BGR frames over shared memory: what
   estimate and intake_node use);
+- the same, as ``estimate`` runs it: the child started ahead
+  (:func:`~vspeed_ros.core.intake.decoder.start_ahead`) while a
+  :class:`MotionPipeline` is built, the pass timed from there;
 - the same with ``decoder='opencv'`` (BGR frames over shared memory);
 - PyAV in this process (decoding and swscale's BGR, without a child).
 
@@ -49,11 +52,16 @@ import av
 import cv2
 import numpy as np
 
+from vspeed_ros.core.intake.decoder import start_ahead
 from vspeed_ros.core.intake.sources import VideoFileSource
+from vspeed_ros.core.pipeline.frame_pipeline import MotionPipeline
+from vspeed_ros.core.pipeline.params import validate_params
 
 WIDTH, HEIGHT, FPS = 640, 480, 25
 #: The issue's cost target: the contained decoder at most this times cv2.VideoCapture.
 TARGET_RATIO = 1.2
+#: The contained decoder as estimate runs it: its child started while the pipeline is built.
+AHEAD = 'VideoFileSource pyav (ahead)'
 
 
 def write_clip(path: Path, frames: int) -> str:
@@ -127,12 +135,28 @@ def source_frames(decoder: str) -> Callable[[Path], Iterator[np.ndarray]]:
     return frames
 
 
+def build_pipeline_while_child_starts() -> None:
+    """
+    Do what ``estimate`` does before it opens a video: start the child, build the pipeline.
+
+    ``estimate`` starts the decoder child ahead (:func:`start_ahead`) and
+    builds its :class:`MotionPipeline` (the defaults) while the child
+    imports PyAV; the pass is timed from there, as its path to the first
+    frame is.
+    """
+    start_ahead('pyav')
+    MotionPipeline(validate_params({}), None)
+
+
 WAYS = {
     'cv2.VideoCapture (in-process)': opencv_frames,
     'VideoFileSource pyav (child)': source_frames('pyav'),
+    AHEAD: source_frames('pyav'),
     'VideoFileSource opencv (child)': source_frames('opencv'),
     'PyAV in-process': pyav_frames,
 }
+#: What a way does before its pass is timed.
+BEFORE = {AHEAD: build_pipeline_while_child_starts}
 
 
 def cpu_seconds() -> float:
@@ -217,10 +241,14 @@ def run_rounds(clip: Path, repeats: int,
     passes: dict[str, list[dict]] = {name: [] for name in names}
     for r in range(repeats):
         for name in names[r % len(names):] + names[:r % len(names)]:
+            if name in BEFORE:
+                BEFORE[name]()
             result = time_pass(WAYS[name], clip, work)
             result['startup_cpu_s'] = 0.0
             for decoder in ('pyav', 'opencv'):
                 if work is None and f'VideoFileSource {decoder}' in name:
+                    if name in BEFORE:
+                        BEFORE[name]()
                     result['startup_cpu_s'] = startup_cpu(clip, decoder)
             passes[name].append(result)
     return passes
@@ -284,11 +312,12 @@ def bare_table(passes: dict[str, list[dict]]) -> dict[str, dict]:
               f'{spread(r["cpu_ratio"]):>16s} {spread(r["pass_s"]):>16s} '
               f'{spread(r["pass_ratio"]):>16s} {spread(r["startup_cpu_s"]):>16s} '
               f'{same:>16s}')
-    contained = results[CONTAINED]
-    for what, key in (('steady state, wall per frame', 'wall_ratio'),
-                      ('steady state, CPU per frame', 'cpu_ratio'),
-                      ('whole pass with start-up, wall', 'pass_ratio')):
-        stats = contained[key]
+    for what, way, key in (('steady state, wall per frame', CONTAINED, 'wall_ratio'),
+                           ('steady state, CPU per frame', CONTAINED, 'cpu_ratio'),
+                           ('whole pass with start-up, wall', CONTAINED, 'pass_ratio'),
+                           ('whole pass, child started ahead (estimate), wall', AHEAD,
+                            'pass_ratio')):
+        stats = results[way][key]
         verdict = 'met' if stats['median'] <= TARGET_RATIO else 'not met'
         if stats['median'] <= TARGET_RATIO < stats['max']:
             verdict += ' (median; not in every round)'

@@ -10,7 +10,8 @@ import fault_videos
 import numpy as np
 import pytest
 
-from vspeed_ros.core.intake.decoder import DecoderCrash, DecoderProcess
+from vspeed_ros.core.intake.decoder import DecoderCrash, DecoderProcess, drop_spares, \
+    spare_pid, start_ahead
 from vspeed_ros.core.intake.sources import VideoFileSource
 
 
@@ -22,6 +23,88 @@ def _read_all(process: DecoderProcess) -> list:
         while (item := process.read()) is not None:
             items.append(item)
     return items
+
+
+def _maps_library(pid: int, name: str, within_s: float = 20.0) -> bool:
+    """Tell whether process ``pid`` maps a library named ``name`` within ``within_s``."""
+    deadline = time.monotonic() + within_s
+    while time.monotonic() < deadline:
+        with open(f'/proc/{pid}/maps') as maps:
+            if name in maps.read():
+                return True
+        time.sleep(0.02)
+    return False
+
+
+def _wait_dead(pid: int) -> None:
+    """Wait until child ``pid`` is a zombie (killed, not yet reaped)."""
+    deadline = time.monotonic() + 10.0
+    while time.monotonic() < deadline:
+        with open(f'/proc/{pid}/stat') as stat:
+            if stat.read().rsplit(')', 1)[1].split()[0] == 'Z':
+                return
+        time.sleep(0.01)
+    raise AssertionError(f'child {pid} did not die')
+
+
+@pytest.mark.parametrize('backend, library', [('pyav', 'libavcodec'), ('opencv', 'cv2')])
+def test_a_child_started_ahead_waits_ready_and_is_taken(tmp_path, backend, library):
+    # start_ahead's child imports its backend before any configuration comes; the
+    # next decoder of that backend takes it (same pid), once, and decodes as a cold one.
+    clip = fault_videos.pyav_clip(tmp_path / 'raw.avi', 'rawvideo', pix_fmt='bgr24')
+    try:
+        start_ahead(backend)
+        pid = spare_pid(backend)
+        start_ahead(backend)  # one waits already: nothing new
+        assert pid is not None and spare_pid(backend) == pid
+        assert _maps_library(pid, library)
+        process = DecoderProcess(str(clip), backend=backend)
+        assert process.pid == pid and spare_pid(backend) is None
+        items = _read_all(process)
+        assert [index for _, index, _ in items] == list(range(fault_videos.FRAMES))
+        for image, index, _ in items:
+            np.testing.assert_array_equal(image, fault_videos.level_frame(index))
+        assert DecoderProcess(str(clip), backend=backend).pid != pid
+    finally:
+        drop_spares()
+
+
+def test_a_dead_spare_or_one_of_another_environment_is_not_taken(tmp_path, monkeypatch):
+    clip = fault_videos.pyav_clip(tmp_path / 'raw.avi', 'rawvideo', pix_fmt='bgr24')
+    try:
+        start_ahead()
+        dead = spare_pid()
+        os.kill(dead, signal.SIGKILL)
+        _wait_dead(dead)
+        process = DecoderProcess(str(clip))
+        assert process.pid != dead and len(_read_all(process)) == fault_videos.FRAMES
+        # A spare started before the environment changed would decode in the old one.
+        start_ahead()
+        stale = spare_pid()
+        monkeypatch.setenv('VSPEED_TEST_CHANGED', '1')
+        process = DecoderProcess(str(clip))
+        assert process.pid != stale and len(_read_all(process)) == fault_videos.FRAMES
+    finally:
+        drop_spares()
+
+
+def test_a_looping_file_starts_its_next_pass_child_during_the_pass(tmp_path):
+    clip = fault_videos.pyav_clip(tmp_path / 'raw.avi', 'rawvideo', pix_fmt='bgr24')
+    source = VideoFileSource(clip, loop=True)
+    seen = []
+    try:
+        for count, frame in enumerate(source.frames()):
+            seen.append((source.decoder_pid, spare_pid()))
+            np.testing.assert_array_equal(frame.image,
+                                          fault_videos.level_frame(count % fault_videos.FRAMES))
+            if count == 2 * fault_videos.FRAMES + 1:
+                source.stop()
+    finally:
+        drop_spares()
+    passes = [seen[k * fault_videos.FRAMES] for k in range(3)]
+    # Each pass's child is the spare its previous pass started.
+    assert passes[1][0] == passes[0][1] and passes[2][0] == passes[1][1]
+    assert len({pid for pid, _ in passes}) == 3
 
 
 def test_kept_frames_are_intact_past_the_ring(tmp_path):

@@ -6,6 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
+from vspeed_ros.core.intake.decoder import drop_spares, spare_pid
 from vspeed_ros.core.intake.sources import DeviceSource, ImageSequenceSource, LiveSource, \
     open_source, prepare_image, SourceError, StreamSource, VideoFileSource
 
@@ -270,9 +271,14 @@ def test_stream_decoder_crash_reconnects_with_backoff():
     with MjpegServer(size=(64, 48), fps=20.0) as server:
         source = StreamSource(server.url, open_timeout_s=2.0, read_timeout_s=2.0,
                               backoff_initial_s=0.2)
-        waits = []
+        waits, spares = [], []
         real_wait = source.wait
-        source.wait = lambda seconds: waits.append(seconds) or real_wait(seconds)
+
+        def wait(seconds: float) -> bool:
+            waits.append(seconds)
+            spares.append(spare_pid())
+            return real_wait(seconds)
+        source.wait = wait
         frames, pids = [], []
         for frame in source:
             frames.append(frame)
@@ -283,7 +289,10 @@ def test_stream_decoder_crash_reconnects_with_backoff():
             if len(frames) == 10:
                 pids.append(pid)
                 source.stop()
+    drop_spares()
     assert source.reconnects == 1 and pids[0] != pids[1]
+    # The reconnect's child was started at the crash, before the backoff.
+    assert spares[0] == pids[1]
     assert 'killed by signal 11 (SIGSEGV)' in source.last_error
     # The pause after the crash is the backoff's first step.
     assert waits[0] == pytest.approx(0.2)

@@ -20,7 +20,7 @@ import cv2
 
 from vspeed_ros.cli.common import EXIT_INTERRUPTED, run_reporting_errors
 from vspeed_ros.core.camera.calibration import check_image_size, load_calibration
-from vspeed_ros.core.intake.decoder import BACKENDS
+from vspeed_ros.core.intake.decoder import BACKENDS, start_ahead
 from vspeed_ros.core.intake.sources import ImageSequenceSource, SourceError, VideoFileSource
 from vspeed_ros.core.output.output_files import atomic_output, check_writable, OutputPathError
 from vspeed_ros.core.output.plots import write_plots
@@ -246,8 +246,11 @@ def run(args: argparse.Namespace) -> int:
         params, warning = road_plane_fallback(params, calibration.camera is not None)
         if warning is not None:
             print(f'estimate: WARNING: {args.calibration}: {warning}', file=sys.stderr)
-    frames, info = open_input(args.input, args.topic, args.fps, args.decoder)
+    if Path(args.input).is_file() and not _is_bag(Path(args.input)):
+        # The decoder child starts (Python, PyAV: 0.2 s) while the pipeline is built.
+        start_ahead(args.decoder)
     pipeline = MotionPipeline(params, None if calibration is None else calibration.mapping)
+    frames, info = open_input(args.input, args.topic, args.fps, args.decoder)
     tracking = pipeline.tracking
     if calibration is None and not args.quiet:
         print('estimate: no --calibration: tracking in image space, distances in px and '

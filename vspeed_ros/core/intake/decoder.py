@@ -39,6 +39,7 @@ from the stream's time base, RTSP transport and open/read timeouts) and
 ``'opencv'`` (``cv2.VideoCapture``, the fallback; ``CAP_PROP_POS_MSEC``).
 """
 
+import atexit
 from collections import deque
 import math
 import mmap
@@ -52,6 +53,7 @@ import struct
 import subprocess
 import sys
 import tempfile
+import threading
 from typing import Any
 import weakref
 
@@ -106,6 +108,158 @@ def _describe_exit(returncode: int | None) -> str:
             name = 'unknown'
         return f'killed by signal {-returncode} ({name})'
     return f'exited with status {returncode}'
+
+
+class _ChildStart:
+    """
+    A decoder child just started: its process, socket and stderr file.
+
+    The child imports its backend at once and then waits for its
+    configuration, so one started ahead of time (:func:`start_ahead`) is
+    ready when a :class:`DecoderProcess` takes it.
+
+    Parameters
+    ----------
+    backend : str
+        One of :data:`BACKENDS` (the module the child imports first).
+
+    """
+
+    def __init__(self, backend: str) -> None:
+        parent_sock, child_sock = socket.socketpair()
+        env = dict(os.environ)
+        #: The environment it was started in (a spare started in another is not taken).
+        self.environ = dict(env)
+        # The child runs without the site module (-S: the .pth files' imports, the
+        # ROS wheels' bootstrap included, took 20 ms of every start) and finds this
+        # package, PyAV and OpenCV where the parent found them: on its import path.
+        package_root = str(Path(__file__).resolve().parents[3])
+        path = [package_root] + [os.path.abspath(entry) for entry in sys.path if entry]
+        env['PYTHONPATH'] = os.pathsep.join(dict.fromkeys(path))
+        # FFmpeg's messages are the frames' drop reasons already (PyAV keeps
+        # FFmpeg quiet; OpenCV is told to). What the child still prints, glibc's
+        # last words included (to stderr, not the terminal), goes to a file read
+        # for the crash message.
+        env.setdefault('OPENCV_FFMPEG_LOGLEVEL', '-8')
+        env['LIBC_FATAL_STDERR_'] = '1'
+        self.backend = backend
+        self.stderr = tempfile.TemporaryFile()
+        fd = child_sock.fileno()
+        try:
+            self.proc = subprocess.Popen(
+                [sys.executable, '-S', '-m', 'vspeed_ros.core.intake.decoder_child', str(fd),
+                 backend],
+                pass_fds=(fd,), env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                stderr=self.stderr)
+        except BaseException:
+            parent_sock.close()
+            self.stderr.close()
+            raise
+        finally:
+            child_sock.close()
+        self.conn = Connection(parent_sock.detach())
+
+    def discard(self) -> None:
+        """Stop the child (it ends at the closed socket) and reap it."""
+        self.conn.close()
+        try:
+            self.proc.wait(timeout=2.0)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+        self.stderr.close()
+
+
+#: Children started ahead of time, one per backend at most (see start_ahead).
+_spares: dict[str, _ChildStart] = {}
+_spares_lock = threading.Lock()
+
+
+def start_ahead(backend: str = 'pyav') -> None:
+    """
+    Start a decoder child now, for the next :class:`DecoderProcess` to take.
+
+    Starting a child costs about 0.2 s of wall time (a Python and PyAV's
+    import, ``bench/decode.py``); started while the caller does other work
+    (``estimate`` building its pipeline, a looping file's current pass, a
+    stream's backoff before it reconnects), that time is off the path to
+    the first frame. At most one spare per backend is kept; it exits when
+    this process does (its socket closes). Calling this again while a spare
+    waits does nothing.
+
+    Parameters
+    ----------
+    backend : str, optional
+        One of :data:`BACKENDS`.
+
+    Raises
+    ------
+    DecoderError
+        An unknown backend.
+
+    """
+    if backend not in BACKENDS:
+        raise DecoderError(f'decoder must be one of {", ".join(BACKENDS)}, got {backend!r}')
+    with _spares_lock:
+        spare = _spares.get(backend)
+        if spare is not None and spare.proc.poll() is None:
+            return
+        if spare is not None:
+            spare.discard()
+        _spares[backend] = _ChildStart(backend)
+
+
+def spare_pid(backend: str = 'pyav') -> int | None:
+    """
+    Return the process id of the spare decoder child of ``backend``.
+
+    Parameters
+    ----------
+    backend : str, optional
+        One of :data:`BACKENDS`.
+
+    Returns
+    -------
+    int or None
+        Its pid, or None when none waits.
+
+    """
+    with _spares_lock:
+        spare = _spares.get(backend)
+        return None if spare is None else spare.proc.pid
+
+
+def drop_spares() -> None:
+    """Stop every spare decoder child (also done at exit)."""
+    with _spares_lock:
+        spares = list(_spares.values())
+        _spares.clear()
+    for spare in spares:
+        spare.discard()
+
+
+def _take_spare(backend: str) -> _ChildStart | None:
+    """
+    Take the spare child of ``backend`` when it is alive and has this environment.
+
+    Returns
+    -------
+    _ChildStart or None
+        The spare, now the caller's; None when there is none to take (a
+        dead one or one from another environment is discarded).
+
+    """
+    with _spares_lock:
+        spare = _spares.pop(backend, None)
+    if spare is None:
+        return None
+    if spare.proc.poll() is None and spare.environ == dict(os.environ):
+        return spare
+    spare.discard()
+    return None
+
+
+atexit.register(drop_spares)
 
 
 class DecoderProcess:
@@ -187,33 +341,12 @@ class DecoderProcess:
         JOURNAL_HEADER.pack_into(self._index.buf, 0, -1, 0)
         #: The crash to raise once the frames recovered from the journal are read.
         self._crashed: DecoderCrash | None = None
-        parent_sock, child_sock = socket.socketpair()
-        env = dict(os.environ)
-        # The child runs without the site module (-S: the .pth files' imports, the
-        # ROS wheels' bootstrap included, took 20 ms of every start) and finds this
-        # package, PyAV and OpenCV where the parent found them: on its import path.
-        package_root = str(Path(__file__).resolve().parents[3])
-        path = [package_root] + [os.path.abspath(entry) for entry in sys.path if entry]
-        env['PYTHONPATH'] = os.pathsep.join(dict.fromkeys(path))
-        # FFmpeg's messages are the frames' drop reasons already (PyAV keeps
-        # FFmpeg quiet; OpenCV is told to). What the child still prints, glibc's
-        # last words included (to stderr, not the terminal), goes to a file read
-        # for the crash message.
-        env.setdefault('OPENCV_FFMPEG_LOGLEVEL', '-8')
-        env['LIBC_FATAL_STDERR_'] = '1'
-        self._stderr = tempfile.TemporaryFile()
-        fd = child_sock.fileno()
         try:
-            self._proc = subprocess.Popen(
-                [sys.executable, '-S', '-m', 'vspeed_ros.core.intake.decoder_child', str(fd)],
-                pass_fds=(fd,), env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                stderr=self._stderr)
+            child = _take_spare(backend) or _ChildStart(backend)
         except BaseException:
             self._drop_index()
             raise
-        finally:
-            child_sock.close()
-        self._conn = Connection(parent_sock.detach())
+        self._proc, self._conn, self._stderr = child.proc, child.conn, child.stderr
         self._send(('config', {'spec': spec, 'backend': backend, 'live': live,
                                'start_frame': int(start_frame),
                                'open_timeout_s': float(open_timeout_s),

@@ -21,6 +21,7 @@ frames decoded before it.
 """
 
 import _posixshmem
+import importlib
 import mmap
 import os
 import pickle
@@ -519,7 +520,7 @@ class ChildRing:
         self.index.close()
 
 
-def child_main(fd: int) -> int:
+def child_main(fd: int, backend: str = '') -> int:
     """
     Run the child: read the configuration, decode, hand the frames over.
 
@@ -527,6 +528,9 @@ def child_main(fd: int) -> int:
     ----------
     fd : int
         The child's end of the socket pair.
+    backend : str, optional
+        The backend to import before the configuration comes (``'pyav'``
+        or ``'opencv'``), so that a child started ahead of time waits ready.
 
     Returns
     -------
@@ -541,6 +545,9 @@ def child_main(fd: int) -> int:
     # instead of faulting their pages in again (see vspeed_ros.core.intake.allocator).
     from vspeed_ros.core.intake.allocator import keep_freed_memory
     keep_freed_memory()
+    if backend:
+        # Most of a start's time (PyAV: 0.1 s, mostly the standard library it imports).
+        importlib.import_module('av' if backend == 'pyav' else 'cv2')
     conn = Channel(fd)
     try:
         _, config = conn.recv()
@@ -587,7 +594,7 @@ def _send_quietly(ring: ChildRing, item: tuple) -> None:
 
 
 if __name__ == '__main__':
-    status = child_main(int(sys.argv[1]))
+    status = child_main(int(sys.argv[1]), *sys.argv[2:3])
     # Everything is sent and the ring detached: skip the interpreter's teardown
     # (tens of ms with PyAV loaded, which the parent would wait for at close).
     sys.stderr.flush()

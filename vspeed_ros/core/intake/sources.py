@@ -40,7 +40,7 @@ import cv2
 import numpy as np
 
 from vspeed_ros.core.intake.decoder import BACKENDS, DecoderError, DecoderProcess, \
-    RTSP_TRANSPORTS, SourceError
+    RTSP_TRANSPORTS, SourceError, start_ahead
 from vspeed_ros.core.intake.frame import Frame
 
 #: File name suffixes read as images by :class:`ImageSequenceSource`.
@@ -331,6 +331,9 @@ class VideoFileSource(FrameSource):
         else:
             process, first = self._start(), None
         self.decoder_pid = process.pid
+        if self.loop:
+            # The next pass's child starts now and waits ready: no start-up between passes.
+            start_ahead(self.decoder)
         try:
             if first is None:
                 process.wait_open()
@@ -549,6 +552,9 @@ class ContainedCapture:
         except DecoderError as err:
             self.error = str(err)
             self._opened = False
+            # The next attempt's child starts during the backoff.
+            start_ahead(decoder)
+        self._decoder = decoder
 
     @property
     def pid(self) -> int:
@@ -591,9 +597,13 @@ class ContainedCapture:
             item = self._process.read()
         except DecoderError as err:
             self.error = str(err)
-            return False, None
+            item = None
+        else:
+            if item is None:
+                self.error = self._process.end_message
         if item is None:
-            self.error = self._process.end_message
+            # The source reconnects after its backoff: its next child starts now.
+            start_ahead(self._decoder)
             return False, None
         image, _, time_s = item
         # A drop has no time: -1 keeps LiveSource from taking it for a repeat.
