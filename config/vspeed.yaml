@@ -243,6 +243,10 @@
         # Evidence: squared Mahalanobis distance from the background model above which a pixel is
         # foreground (MOG2 varThreshold). Range [1, 10000].
         background_var: 16.0
+        # Evidence: a frame at least twice this wide, in pixels, is modelled by the background model
+        # downscaled by the integer factor k = width // background_width (pixel-area mean, variance
+        # bounds / k^2; docs/motion.md); 0: always at full size. Range [0, 100000].
+        background_width: 0
         # Evidence: the background model learns the still scene, not the vehicles, where the last
         # frame held moving regions (slow vehicles and lanes of look-alike vehicles never become
         # background; off by default: on real footage it locks false regions in, docs/motion.md).

@@ -87,3 +87,52 @@ def test_pyramid_with_a_sor_finest_level_recovers_a_known_warp():
 def test_relaxation_out_of_range_is_refused():
     with pytest.raises(ValueError, match='fine_sor_omega'):
         make_flow_estimator('hs_pyramid', fine_sor_omega=2.0)
+
+
+def half_sweeps(ax, ay, at, u, v, iterations, omega):
+    """Return red-black SOR by whole half sweeps over the frame, in numpy (float64)."""
+    u, v = u.astype(np.float64), v.astype(np.float64)
+    height, width = ax.shape
+    rows = np.clip(np.arange(height)[:, None] + np.array([-1, 0, 1]), 0, height - 1)
+    cols = np.clip(np.arange(width)[:, None] + np.array([-1, 0, 1]), 0, width - 1)
+    weights = np.array([[1 / 12, 1 / 6, 1 / 12], [1 / 6, 0, 1 / 6], [1 / 12, 1 / 6, 1 / 12]])
+    for _ in range(iterations):
+        for colour in (0, 1):
+            # Row by row (the corners of the colour above are read updated).
+            for i in range(height):
+                for j in range((colour + i) % 2, width, 2):
+                    block = np.ix_(rows[i], cols[j])
+                    ubar = (weights * u[block]).sum()
+                    vbar = (weights * v[block]).sum()
+                    p = ax[i, j] * ubar + ay[i, j] * vbar + at[i, j]
+                    u[i, j] += omega * (ubar - ax[i, j] * p - u[i, j])
+                    v[i, j] += omega * (vbar - ay[i, j] * p - v[i, j])
+    return u, v
+
+
+@pytest.mark.parametrize('shape', [(2, 2), (5, 4), (9, 13), (16, 11)])
+@pytest.mark.parametrize('iterations', [1, 2, 3, 8, 11])
+def test_blocked_sweeps_equal_whole_half_sweeps(shape, iterations):
+    # hs_sor runs up to BLOCK_SWEEPS sweeps in one pass over the rows: the
+    # result is that of whole red, then black, half sweeps, one after another.
+    rng = np.random.default_rng(shape[0] * 100 + iterations)
+    ax, ay, at = (rng.uniform(-0.5, 0.5, shape).astype(np.float32) for _ in range(3))
+    u = rng.uniform(-1, 1, shape).astype(np.float32)
+    v = rng.uniform(-1, 1, shape).astype(np.float32)
+    expected_u, expected_v = half_sweeps(ax, ay, at, u, v, iterations, 1.6)
+    hs_sor(ax, ay, at, u, v, iterations, 1.6)
+    np.testing.assert_allclose(u, expected_u, atol=2e-5)
+    np.testing.assert_allclose(v, expected_v, atol=2e-5)
+
+
+def test_blocked_sweeps_equal_one_sweep_at_a_time(system):
+    ax, ay, at, _, _ = system
+    rng = np.random.default_rng(7)
+    u = rng.uniform(-1, 1, ax.shape).astype(np.float32)
+    v = rng.uniform(-1, 1, ax.shape).astype(np.float32)
+    one_u, one_v = u.copy(), v.copy()
+    for _ in range(13):
+        hs_sor(ax, ay, at, one_u, one_v, 1, 1.5)
+    hs_sor(ax, ay, at, u, v, 13, 1.5)
+    np.testing.assert_array_equal(u, one_u)
+    np.testing.assert_array_equal(v, one_v)

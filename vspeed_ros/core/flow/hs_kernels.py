@@ -302,26 +302,46 @@ def hs_jacobi_parallel(ax: np.ndarray, ay: np.ndarray, at: np.ndarray, u: np.nda
 
 
 @numba.njit(**_JIT)
-def _sor_half_sweep(ax, ay, at, u, v, colour, omega, row_u, row_v):
-    # One colour of a red-black sweep, in place: pixels with (i + j) % 2 == colour.
-    # Their four edge neighbours are of the other colour (read as the previous
-    # half sweep left them); the corner neighbours of eq. 3.7 share the colour,
-    # so the row above is read already updated (Gauss-Seidel order within the
-    # colour). Each row's pointwise solve is computed for the whole row into
-    # row_u, row_v by the Jacobi row update (vectorised: no write aliases a
-    # read), then the pixels of the colour take it over-relaxed:
+def _sor_row(i, colour, ax, ay, at, u, v, w, keep, row_u, row_v):
+    # Row i of one colour of a red-black sweep, in place: the pixels with
+    # (i + j) % 2 == colour. Their four edge neighbours are of the other
+    # colour; the corner neighbours of eq. 3.7 share the colour, so the row
+    # above is read already updated (Gauss-Seidel order within the colour).
+    # The row's pointwise solve is computed for the whole row into row_u,
+    # row_v by the Jacobi row update (vectorised: no write aliases a read),
+    # then the pixels of the colour take it over-relaxed:
     # u <- (1 - w) u + w (ubar - Ix (Ix ubar + Iy vbar + It) / (a^2 + Ix^2 + Iy^2)).
     height, width = ax.shape
+    im = max(i - 1, 0)
+    ip = min(i + 1, height - 1)
+    ub, vb = u[i], v[i]
+    _row_update(u[im], ub, u[ip], v[im], vb, v[ip], ax[i], ay[i], at[i], row_u, row_v)
+    for j in range((colour + i) % 2, width, 2):
+        ub[j] = keep * ub[j] + w * row_u[j]
+        vb[j] = keep * vb[j] + w * row_v[j]
+
+
+@numba.njit(**_JIT)
+def _sor_sweeps_blocked(ax, ay, at, u, v, sweeps, omega, row_u, row_v):
+    # `sweeps` red-black sweeps in one pass over the rows, in place (temporal
+    # blocking, as _sweeps_blocked for Jacobi). Sweep s at step t updates the
+    # red row r = t - 2 s, then the black row r - 1. That is the order of
+    # whole sweeps, each a red then a black half sweep: the red row r of
+    # sweep s reads the black rows r - 1, r, r + 1 of sweep s - 1 (its row
+    # r + 1 was done by sweep s - 1 at this very step, just before) and the
+    # black row r - 1 reads the red rows r - 2, r - 1, r of its own sweep; no
+    # row is overwritten before every update that reads its older value ran.
+    # Each pixel's coefficients and flow cross main memory once per pass.
+    height = ax.shape[0]
     w = np.float32(omega)
     keep = np.float32(1.0) - w
-    for i in range(height):
-        im = max(i - 1, 0)
-        ip = min(i + 1, height - 1)
-        ub, vb = u[i], v[i]
-        _row_update(u[im], ub, u[ip], v[im], vb, v[ip], ax[i], ay[i], at[i], row_u, row_v)
-        for j in range((colour + i) % 2, width, 2):
-            ub[j] = keep * ub[j] + w * row_u[j]
-            vb[j] = keep * vb[j] + w * row_v[j]
+    for t in range(height + 2 * sweeps - 1):
+        for s in range(sweeps):
+            r = t - 2 * s
+            if 0 <= r < height:
+                _sor_row(r, 0, ax, ay, at, u, v, w, keep, row_u, row_v)
+            if 0 <= r - 1 < height:
+                _sor_row(r - 1, 1, ax, ay, at, u, v, w, keep, row_u, row_v)
 
 
 @numba.njit(**_JIT)
@@ -335,7 +355,9 @@ def hs_sor(ax: np.ndarray, ay: np.ndarray, at: np.ndarray, u: np.ndarray, v: np.
     over-relaxed by ``omega``. It converges to the same discrete
     Horn-Schunck solution as :func:`hs_jacobi` (the system is symmetric
     positive definite: block SOR converges for ``0 < omega < 2``), in far
-    fewer iterations; ``omega = 1`` is red-black Gauss-Seidel.
+    fewer iterations; ``omega = 1`` is red-black Gauss-Seidel. Up to
+    :data:`BLOCK_SWEEPS` iterations run in one pass over the rows
+    (:func:`_sor_sweeps_blocked`), with the result of as many whole sweeps.
 
     Parameters
     ----------
@@ -356,7 +378,9 @@ def hs_sor(ax: np.ndarray, ay: np.ndarray, at: np.ndarray, u: np.ndarray, v: np.
     """
     row_u = np.empty(ax.shape[1], np.float32)
     row_v = np.empty(ax.shape[1], np.float32)
-    for _ in range(iterations):
-        _sor_half_sweep(ax, ay, at, u, v, 0, omega, row_u, row_v)
-        _sor_half_sweep(ax, ay, at, u, v, 1, omega, row_u, row_v)
+    done = 0
+    while done < iterations:
+        block = min(BLOCK_SWEEPS, iterations - done)
+        _sor_sweeps_blocked(ax, ay, at, u, v, block, omega, row_u, row_v)
+        done += block
     return u, v

@@ -74,6 +74,7 @@ and a cut of every region whose flow runs both ways
 import cv2
 import numpy as np
 
+from vspeed_ros.core.motion.residual_kernels import camera_residual
 from vspeed_ros.core.motion.segmentation import box_labels, check_filter_sizes, \
     hysteresis_mask, in_nonzero_box, refine_half_max, structuring_element
 
@@ -372,6 +373,11 @@ class MotionEvidence:
         MOG2 history, frames.
     background_var : float
         MOG2 variance threshold (squared Mahalanobis distance).
+    background_width : int
+        A frame at least twice this wide is modelled by MOG2 downscaled by
+        the integer factor ``k = W // background_width`` (pixel-area mean),
+        with the model's variance bounds divided by ``k^2``; 0: always at
+        full size. Its foreground is upsampled to ``W x H``.
     selective : bool
         The background model learns the still scene, not the vehicles, under
         the last mask (a selective update).
@@ -396,7 +402,8 @@ class MotionEvidence:
     def __init__(self, *, compensate: bool = True, confidence: float = 3.0,
                  noise_k: float = 6.0, noise_frames: float = 50.0, floor: float = 0.04,
                  background: bool = True, background_history: int = 500,
-                 background_var: float = 16.0, selective: bool = False, reset_px: float = 4.0,
+                 background_var: float = 16.0, background_width: int = 0,
+                 selective: bool = False, reset_px: float = 4.0,
                  refine_fraction: float = 0.5, median_size: int = 5, close_size: int = 5,
                  open_size: int = 3) -> None:
         for name, value in (('confidence', confidence), ('noise_k', noise_k),
@@ -407,6 +414,9 @@ class MotionEvidence:
             raise ValueError(f'noise_frames must be >= 1, got {noise_frames}')
         if not np.isfinite(reset_px) or reset_px <= 0:
             raise ValueError(f'reset_px must be > 0, got {reset_px}')
+        if int(background_width) != background_width or background_width < 0:
+            raise ValueError(f'background_width must be an integer >= 0, got '
+                             f'{background_width}')
         if int(background_history) != background_history or background_history < 1:
             raise ValueError(f'background_history must be an integer >= 1, got '
                              f'{background_history}')
@@ -421,6 +431,7 @@ class MotionEvidence:
         self.background = bool(background)
         self.background_history = int(background_history)
         self.background_var = float(background_var)
+        self.background_width = int(background_width)
         self.selective = bool(selective)
         self.reset_px = float(reset_px)
         self.refine_fraction = float(refine_fraction)
@@ -460,21 +471,58 @@ class MotionEvidence:
             return cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
         return image
 
+    def background_factor(self, width: int) -> int:
+        """
+        Return the factor the background model downscales a frame by.
+
+        Parameters
+        ----------
+        width : int
+            Frame width, pixels.
+
+        Returns
+        -------
+        int
+            ``W // background_width`` (1: full size; always 1 when
+            ``background_width`` is 0).
+
+        """
+        if self.background_width <= 0:
+            return 1
+        return max(1, width // self.background_width)
+
     def _foreground(self, image: np.ndarray, gray: np.ndarray) -> np.ndarray:
         """
         Return MOG2's foreground of the frame with its exposure compensated.
 
         ``gray`` is the frame's grey image (for the tone curve), converted once.
+        A wide frame is modelled downscaled by :meth:`background_factor` ``k``
+        (MOG2 costs about 20 ms a 1280x720 BGR frame, a quarter of it at
+        640x360): the pixel-area mean of ``k x k`` pixels has ``1 / k^2`` of
+        their independent noise variance, so the model's variance bounds
+        (initial, least, largest) are divided by ``k^2`` and its Mahalanobis
+        test, ``background_var``, means what it means at full size. The
+        foreground is upsampled bilinearly and thresholded at half.
         """
+        height, width = image.shape[:2]
+        factor = self.background_factor(width)
         if self._subtractor is None:
             # No shadow test: it takes dark vehicles on a light road for shadows.
             self._subtractor = cv2.createBackgroundSubtractorMOG2(
                 history=self.background_history, varThreshold=self.background_var,
                 detectShadows=False)
+            if factor > 1:
+                scale = 1.0 / (factor * factor)
+                self._subtractor.setVarInit(self._subtractor.getVarInit() * scale)
+                self._subtractor.setVarMin(self._subtractor.getVarMin() * scale)
+                self._subtractor.setVarMax(self._subtractor.getVarMax() * scale)
             self._reference = None
             self._bg_frames = 0
         self._bg_frames += 1
         curve = self._tone_curve(gray)
+        if factor > 1:
+            image = cv2.resize(image, (width // factor, height // factor),
+                               interpolation=cv2.INTER_AREA)
         if curve is not None:
             image = cv2.LUT(image, curve)
         if not self.selective or self._bg_frames == 1:
@@ -485,14 +533,18 @@ class MotionEvidence:
             self._learn_background(image)
         if self._bg_frames <= _GLOBAL_WARMUP:
             # A new model calls most of the frame foreground: nothing yet.
-            return np.zeros_like(foreground)
+            return np.zeros((height, width), np.uint8)
         if cv2.countNonZero(foreground) > _GLOBAL_CHANGE * foreground.size:
             # Most of the view changed at once (exposure stepped in a way the
             # gain does not describe, a light switched): no vehicle covers half
             # the frame; the model no longer describes the scene, learn anew.
             self.global_resets += 1
             self._subtractor = None
-            return np.zeros_like(foreground)
+            return np.zeros((height, width), np.uint8)
+        if factor > 1:
+            foreground = cv2.compare(
+                cv2.resize(foreground, (width, height), interpolation=cv2.INTER_LINEAR),
+                127, cv2.CMP_GT)
         return foreground
 
     def _learn_background(self, image: np.ndarray) -> None:
@@ -508,9 +560,12 @@ class MotionEvidence:
         """
         rate = 1.0 / min(2 * self._bg_frames, self.background_history)
         still = None
-        if self._last_objects is not None and self._last_objects.shape == image.shape[:2]:
-            moving = cv2.dilate(self._last_objects,
-                                structuring_element(max(5, image.shape[1] // 32) | 1))
+        objects = self._last_objects
+        if objects is not None and objects.shape != image.shape[:2]:
+            # The model's frame is downscaled (background_width): so are the regions.
+            objects = cv2.resize(objects, image.shape[1::-1], interpolation=cv2.INTER_NEAREST)
+        if objects is not None:
+            moving = cv2.dilate(objects, structuring_element(max(5, image.shape[1] // 32) | 1))
             still = cv2.bitwise_not(moving)
         if still is None or self._still_mean.shape != image.shape:
             self._still_mean = image.astype(np.float32)
@@ -650,12 +705,18 @@ class MotionEvidence:
         level = self.confidence * max(self.noise_sigma, 0.5) ** 2
         return cv2.compare(texture, level, cv2.CMP_GE)
 
-    def _compensate(self, flow: np.ndarray, gray: np.ndarray) -> np.ndarray:
-        """Fit the camera motion since the last frame; return the flow less it."""
+    def _compensate(self, flow: np.ndarray, gray: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """
+        Fit the camera motion since the last frame; return the flow less it.
+
+        Returns the residual flow and its squared length (None where no
+        motion is subtracted: the flow is then the residual).
+        """
         shape = gray.shape
         self.transform, self.shake = _IDENTITY, (0.0, 0.0)
         if self._prev_gray is None or self._prev_gray.shape != shape:
-            return flow
+            return flow, None
         usable = None
         if self._last_mask is not None and self._last_mask.shape == shape:
             usable = cv2.bitwise_not(cv2.dilate(self._last_mask, structuring_element(9)))
@@ -670,16 +731,16 @@ class MotionEvidence:
         if np.hypot(cam[:4, 0], cam[:4, 1]).max() > self.reset_px:
             if support < _RESET_SUPPORT:
                 # A large motion only part of the view makes: vehicles, not the camera.
-                return flow
+                return flow, None
             # The view moved (a PTZ move, a bump): the models no longer describe it.
             self.resets += 1
             self._level = None
             self._subtractor = None
         self.transform = transform
         self.shake = (float(np.float32(cam[4, 0])), float(np.float32(cam[4, 1])))
-        # R = V - V_cam, written over the camera's field (no second (H, W, 2) array).
-        cam = camera_flow(transform, shape)
-        return np.subtract(flow, cam, out=cam)
+        # R = V - V_cam and |R|^2 in one pass (bit-identical to camera_flow,
+        # a subtraction and the square).
+        return camera_residual(flow, transform)
 
     def process(self, flow: np.ndarray, image: np.ndarray | None = None) -> np.ndarray:
         """
@@ -721,12 +782,13 @@ class MotionEvidence:
         if image is not None and image.dtype != np.uint8:
             raise ValueError(f'image: expected uint8 pixels, got {image.dtype}')
         gray = None if image is None else self._gray(image)
-        residual = flow
+        residual, r = flow, None
         if self.compensate and gray is not None:
-            residual = self._compensate(flow, gray)
+            residual, r = self._compensate(flow, gray)
         # Without this frame the next fit would span two frames: start again.
         self._prev_gray = gray
-        r = residual[:, :, 0] * residual[:, :, 0] + residual[:, :, 1] * residual[:, :, 1]
+        if r is None:
+            r = residual[:, :, 0] * residual[:, :, 0] + residual[:, :, 1] * residual[:, :, 1]
         # (cv2.compare takes a float32 image or a float: the scalar is rounded
         # to float32 as numpy's comparison with np.float32(floor) does.)
         threshold = (self._noise_threshold(r) if self.noise_k > 0

@@ -205,6 +205,11 @@ PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('segmentation.evidence.background_var', 16.0,
               'Evidence: squared Mahalanobis distance from the background model above '
               'which a pixel is foreground (MOG2 varThreshold).', min=1.0, max=1e4),
+    ParamSpec('segmentation.evidence.background_width', 0,
+              'Evidence: a frame at least twice this wide, in pixels, is modelled by the '
+              'background model downscaled by the integer factor k = width // '
+              'background_width (pixel-area mean, variance bounds / k^2; docs/motion.md); '
+              '0: always at full size.', min=0, max=100_000),
     ParamSpec('segmentation.evidence.selective', False,
               'Evidence: the background model learns the still scene, not the vehicles, '
               'where the last frame held moving regions (slow vehicles and lanes of '
