@@ -3,7 +3,7 @@
 Benchmark: cost of the blob step (segmentation + blobs) per frame, evidence against seed.
 
     python bench/evidence_cost.py [--out DIR] [--frames N] [--repeat R]
-                                  [--masks FILE] [PRESET ...]
+                                  [--masks FILE] [--param NAME=VALUE ...] [PRESET ...]
 
 Not a test. For every ``simulate`` preset (default: ``highway``, 640x480,
 and ``hd``, 1280x720) renders ``N`` frames into ``DIR/<preset>`` (once; an
@@ -14,6 +14,10 @@ timed in the same run), the best of ``R`` passes of a fresh step each (the
 first frames of a pass build the models: they are in the mean as they are
 in a clip). Prints a Markdown table of ms per frame and frames/s of the
 step alone.
+
+``--cpu`` times the CPU of the process instead of the wall clock.
+``--param NAME=VALUE`` (repeatable) sets a pipeline parameter of both
+modes' blob step, e.g. ``segmentation.evidence.background_width=640``.
 
 ``--masks FILE`` writes, per preset and mode, the SHA-1 of every frame's
 mask and the blob count to a JSON file, so two checkouts can be compared
@@ -32,8 +36,8 @@ import time
 
 import cv2
 import numpy as np
-
 from vspeed_ros.core.pipeline.frame_pipeline import BlobStep, FlowStep
+import yaml
 
 PRESETS = ('highway', 'hd')
 
@@ -65,21 +69,22 @@ def load(video: str, frames: int) -> tuple[list[np.ndarray], list[np.ndarray]]:
     return images, flows
 
 
-def time_mode(mode: str, images: list, flows: list, repeat: int
+def time_mode(mode: str, images: list, flows: list, repeat: int,
+              params: dict | None = None, clock=time.perf_counter
               ) -> tuple[float, list[np.ndarray], list[int]]:
     """Return the best mean ms/frame of ``repeat`` passes, the masks and blob counts."""
     best = float('inf')
     masks: list[np.ndarray] = []
     counts: list[int] = []
     for _ in range(repeat):
-        step = BlobStep({'segmentation.mode': mode})
+        step = BlobStep({**(params or {}), 'segmentation.mode': mode})
         masks, counts = [], []
-        start = time.perf_counter()
+        start = clock()
         for image, flow in zip(images, flows):
             mask, blobs = step.process(flow, 1.0 / 30.0, image)
             masks.append(mask)
             counts.append(len(blobs))
-        best = min(best, (time.perf_counter() - start) / len(flows) * 1e3)
+        best = min(best, (clock() - start) / len(flows) * 1e3)
     return best, masks, counts
 
 
@@ -92,13 +97,27 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--repeat', type=int, default=3)
     parser.add_argument('--masks', help='write mask hashes (JSON) and masks (.npz) here')
     parser.add_argument('--compare', help='compare the masks with those of --masks FILE')
+    parser.add_argument('--cpu', action='store_true',
+                        help="time this process's CPU (time.process_time), not the wall "
+                        'clock: on a shared machine it moves less with the other jobs')
+    parser.add_argument('--param', dest='params', action='append', default=[],
+                        metavar='NAME=VALUE', help='pipeline parameter of the blob step '
+                        '(repeatable; YAML value)')
     args = parser.parse_args(argv)
+    params = {}
+    for item in args.params:
+        name, sep, value = item.partition('=')
+        if not sep or not name:
+            parser.error(f'--param {item!r}: expected NAME=VALUE')
+        params[name] = yaml.safe_load(value)
     rows, hashes, saved = [], {}, {}
     for preset in args.presets:
         images, flows = load(render(preset, args.out, args.frames), args.frames)
         height, width = images[0].shape[:2]
-        seed_ms, _, _ = time_mode('seed', images, flows, args.repeat)
-        evidence_ms, masks, counts = time_mode('evidence', images, flows, args.repeat)
+        clock = time.process_time if args.cpu else time.perf_counter
+        seed_ms, _, _ = time_mode('seed', images, flows, args.repeat, params, clock)
+        evidence_ms, masks, counts = time_mode('evidence', images, flows, args.repeat, params,
+                                               clock)
         rows.append((preset, f'{width}x{height}', len(flows), seed_ms, evidence_ms))
         hashes[preset] = {'sha1': [hashlib.sha1(m.tobytes()).hexdigest() for m in masks],
                           'blobs': counts}

@@ -13,7 +13,10 @@ kept), and the graph runs either as four processes (``separate``) or as one
 ``pipeline`` process. The latency of a frame is the time its ``vehicles``
 message is received here minus its stamp; frames whose ``vehicles`` never
 arrive are lost. CPU per process is read from ``/proc/<pid>/stat``
-(``utime + stime``) over the measured span; 100 % is one core.
+(``utime + stime``) over the measured span; 100 % is one core. ``CPU
+ms/frame`` is the CPU of all processes over the frames delivered (two cores
+hold at most ``2000 / fps`` ms of it: 80 ms at 25 fps); ``load`` is the
+machine's 1-minute load average at the end of the span (other jobs).
 
 Not a test: numbers depend on the machine. Targets (issue 7): keep up with
 the camera with no frame lost on reliable QoS; p50 latency <= 50 ms at
@@ -245,6 +248,8 @@ def measure(mode: str, width: int, height: int, fps: float, seconds: float,
                 sent.append(now)
                 k += 1
         wall = time.monotonic() - wall0
+        # The machine's 1-minute load average at the end of the measured span.
+        load = os.getloadavg()[0]
         cpu = {name: 100.0 * (cpu_seconds(p.pid) - cpu0[name]) / wall
                for name, p in procs.items()}
         # Drain until every measured frame is in (late vehicles of warm-up frames also land
@@ -257,13 +262,19 @@ def measure(mode: str, width: int, height: int, fps: float, seconds: float,
         node.destroy_node()
     latencies = np.array([received[s] - s for s in sent if s in received]) * 1e-6
     got = len(latencies)
+    # CPU of all processes per frame delivered: what two cores must hold under
+    # 2 x 1000 / fps ms (80 ms at 25 fps); on a shared machine it moves less
+    # with the other jobs than frames/s do.
+    cpu_ms = sum(cpu.values()) * 10.0 * wall / got if got else None
     return {'mode': mode, 'size': f'{width}x{height}', 'camera_fps': fps,
             'frames_sent': len(sent), 'frames_received': got, 'lost': len(sent) - got,
             'lost_at': [k for k, s in enumerate(sent) if s not in received],
             'fps': got / seconds,
             'latency_p50_ms': float(np.percentile(latencies, 50)) if got else None,
             'latency_p95_ms': float(np.percentile(latencies, 95)) if got else None,
-            'cpu_percent': {name: round(value, 1) for name, value in cpu.items()}}
+            'cpu_percent': {name: round(value, 1) for name, value in cpu.items()},
+            'cpu_ms_per_frame': None if cpu_ms is None else round(cpu_ms, 1),
+            'load_average': round(load, 2)}
 
 
 def parse_size(text: str) -> tuple[int, int, float]:
@@ -337,13 +348,14 @@ def main() -> int:
     extra = ''.join(f', {param}' for param in args.params)
     print(f'flow.method={args.flow_method}{extra}, {os.cpu_count()} CPUs')
     print(f'{"mode":<9} {"size":>9} {"cam fps":>7} {"fps":>6} {"lost":>5} {"p50 ms":>7} '
-          f'{"p95 ms":>7}  CPU % per process')
+          f'{"p95 ms":>7} {"CPU ms/frame":>12} {"load":>5}  CPU % per process')
     for r in results:
         p50 = '-' if r['latency_p50_ms'] is None else f'{r["latency_p50_ms"]:.1f}'
         p95 = '-' if r['latency_p95_ms'] is None else f'{r["latency_p95_ms"]:.1f}'
         cpu = ', '.join(f'{k} {v:.0f}' for k, v in r['cpu_percent'].items())
+        per_frame = '-' if r['cpu_ms_per_frame'] is None else f'{r["cpu_ms_per_frame"]:.1f}'
         print(f'{r["mode"]:<9} {r["size"]:>9} {r["camera_fps"]:>7g} {r["fps"]:>6.1f} '
-              f'{r["lost"]:>5} {p50:>7} {p95:>7}  {cpu}')
+              f'{r["lost"]:>5} {p50:>7} {p95:>7} {per_frame:>12} {r["load_average"]:>5.1f}  {cpu}')
     if args.json:
         args.json.write_text(json.dumps(results, indent=1) + '\n')
     return 0

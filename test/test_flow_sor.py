@@ -112,9 +112,9 @@ def half_sweeps(ax, ay, at, u, v, iterations, omega):
 
 @pytest.mark.parametrize('shape', [(2, 2), (5, 4), (9, 13), (16, 11)])
 @pytest.mark.parametrize('iterations', [1, 2, 3, 8, 11])
-def test_blocked_sweeps_equal_whole_half_sweeps(shape, iterations):
-    # hs_sor runs up to BLOCK_SWEEPS sweeps in one pass over the rows: the
-    # result is that of whole red, then black, half sweeps, one after another.
+def test_sweeps_equal_whole_half_sweeps_written_in_numpy(shape, iterations):
+    # Several sweeps of every size down to 2x2: the result is that of whole
+    # red, then black, half sweeps, one after another, in float64.
     rng = np.random.default_rng(shape[0] * 100 + iterations)
     ax, ay, at = (rng.uniform(-0.5, 0.5, shape).astype(np.float32) for _ in range(3))
     u = rng.uniform(-1, 1, shape).astype(np.float32)
@@ -125,7 +125,7 @@ def test_blocked_sweeps_equal_whole_half_sweeps(shape, iterations):
     np.testing.assert_allclose(v, expected_v, atol=2e-5)
 
 
-def test_blocked_sweeps_equal_one_sweep_at_a_time(system):
+def test_sweeps_at_once_equal_one_sweep_at_a_time(system):
     ax, ay, at, _, _ = system
     rng = np.random.default_rng(7)
     u = rng.uniform(-1, 1, ax.shape).astype(np.float32)

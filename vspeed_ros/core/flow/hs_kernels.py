@@ -302,27 +302,32 @@ def hs_jacobi_parallel(ax: np.ndarray, ay: np.ndarray, at: np.ndarray, u: np.nda
 
 
 @numba.njit(**_JIT)
-def _sor_row(i, colour, ax, ay, at, u, v, w, keep, row_u, row_v):
+def _sor_row(i, colour, ax, ay, at, u, v, gains, keeps, row_u, row_v):
     # Row i of one colour of a red-black sweep, in place: the pixels with
     # (i + j) % 2 == colour. Their four edge neighbours are of the other
     # colour; the corner neighbours of eq. 3.7 share the colour, so the row
     # above is read already updated (Gauss-Seidel order within the colour).
     # The row's pointwise solve is computed for the whole row into row_u,
     # row_v by the Jacobi row update (vectorised: no write aliases a read),
-    # then the pixels of the colour take it over-relaxed:
-    # u <- (1 - w) u + w (ubar - Ix (Ix ubar + Iy vbar + It) / (a^2 + Ix^2 + Iy^2)).
-    height, width = ax.shape
+    # then the pixels of the colour take it over-relaxed,
+    # u <- (1 - w) u + w (ubar - Ix (Ix ubar + Iy vbar + It) / (a^2 + Ix^2 + Iy^2)),
+    # and the others keep theirs: u <- 1 u + 0 (...), exact. The weights of
+    # the row's parity (gains w or 0, keeps 1 - w or 1) make the blend one
+    # vectorised loop instead of a loop over every other pixel.
+    height = ax.shape[0]
     im = max(i - 1, 0)
     ip = min(i + 1, height - 1)
     ub, vb = u[i], v[i]
     _row_update(u[im], ub, u[ip], v[im], vb, v[ip], ax[i], ay[i], at[i], row_u, row_v)
-    for j in range((colour + i) % 2, width, 2):
-        ub[j] = keep * ub[j] + w * row_u[j]
-        vb[j] = keep * vb[j] + w * row_v[j]
+    parity = (colour + i) % 2
+    gain, keep = gains[parity], keeps[parity]
+    for j in range(ub.shape[0]):
+        ub[j] = keep[j] * ub[j] + gain[j] * row_u[j]
+        vb[j] = keep[j] * vb[j] + gain[j] * row_v[j]
 
 
 @numba.njit(**_JIT)
-def _sor_sweeps_blocked(ax, ay, at, u, v, sweeps, omega, row_u, row_v):
+def _sor_sweeps_blocked(ax, ay, at, u, v, sweeps, gains, keeps, row_u, row_v):
     # `sweeps` red-black sweeps in one pass over the rows, in place (temporal
     # blocking, as _sweeps_blocked for Jacobi). Sweep s at step t updates the
     # red row r = t - 2 s, then the black row r - 1. That is the order of
@@ -331,17 +336,15 @@ def _sor_sweeps_blocked(ax, ay, at, u, v, sweeps, omega, row_u, row_v):
     # r + 1 was done by sweep s - 1 at this very step, just before) and the
     # black row r - 1 reads the red rows r - 2, r - 1, r of its own sweep; no
     # row is overwritten before every update that reads its older value ran.
-    # Each pixel's coefficients and flow cross main memory once per pass.
+    # The rows in between stay in cache.
     height = ax.shape[0]
-    w = np.float32(omega)
-    keep = np.float32(1.0) - w
     for t in range(height + 2 * sweeps - 1):
         for s in range(sweeps):
             r = t - 2 * s
             if 0 <= r < height:
-                _sor_row(r, 0, ax, ay, at, u, v, w, keep, row_u, row_v)
+                _sor_row(r, 0, ax, ay, at, u, v, gains, keeps, row_u, row_v)
             if 0 <= r - 1 < height:
-                _sor_row(r - 1, 1, ax, ay, at, u, v, w, keep, row_u, row_v)
+                _sor_row(r - 1, 1, ax, ay, at, u, v, gains, keeps, row_u, row_v)
 
 
 @numba.njit(**_JIT)
@@ -356,8 +359,8 @@ def hs_sor(ax: np.ndarray, ay: np.ndarray, at: np.ndarray, u: np.ndarray, v: np.
     Horn-Schunck solution as :func:`hs_jacobi` (the system is symmetric
     positive definite: block SOR converges for ``0 < omega < 2``), in far
     fewer iterations; ``omega = 1`` is red-black Gauss-Seidel. Up to
-    :data:`BLOCK_SWEEPS` iterations run in one pass over the rows
-    (:func:`_sor_sweeps_blocked`), with the result of as many whole sweeps.
+    :data:`BLOCK_SWEEPS` iterations run in one pass over the rows, with the
+    result of as many whole sweeps.
 
     Parameters
     ----------
@@ -376,11 +379,21 @@ def hs_sor(ax: np.ndarray, ay: np.ndarray, at: np.ndarray, u: np.ndarray, v: np.
         ``u, v`` (the same buffers).
 
     """
-    row_u = np.empty(ax.shape[1], np.float32)
-    row_v = np.empty(ax.shape[1], np.float32)
+    width = ax.shape[1]
+    w = np.float32(omega)
+    # Blend weights of the pixels of each column parity: w and 1 - w on the
+    # colour's pixels, 0 and 1 on the others.
+    gains = np.zeros((2, width), np.float32)
+    keeps = np.ones((2, width), np.float32)
+    for parity in range(2):
+        for j in range(parity, width, 2):
+            gains[parity, j] = w
+            keeps[parity, j] = np.float32(1.0) - w
+    row_u = np.empty(width, np.float32)
+    row_v = np.empty(width, np.float32)
     done = 0
     while done < iterations:
         block = min(BLOCK_SWEEPS, iterations - done)
-        _sor_sweeps_blocked(ax, ay, at, u, v, block, omega, row_u, row_v)
+        _sor_sweeps_blocked(ax, ay, at, u, v, block, gains, keeps, row_u, row_v)
         done += block
     return u, v
