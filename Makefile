@@ -44,10 +44,12 @@ $(BUILD_STAMP): $(STAMP) setup.py setup.cfg package.xml $(wildcard launch_script
 	@mkdir -p log && source $(VENV)/bin/activate && export AMENT_PREFIX_PATH="$$VIRTUAL_ENV" CMAKE_PREFIX_PATH="$$VIRTUAL_ENV" \
 	  && colcon build --symlink-install --event-handlers console_cohesion- > log/colcon-build.txt 2>&1 \
 	  || { mkdir -p log; echo "[setup] FAILED: colcon build (see log/colcon-build.txt)" >&2; tail -20 log/colcon-build.txt >&2 || true; exit 1; }
-	@echo "[setup] compiling the numba flow kernels into their cache"
+	@echo "[setup] compiling the numba flow and motion kernels into their cache"
 	@$(ENV) python -c "from vspeed_ros.core.flow import make_flow_estimator as m; \
-	  [m(name) for name in ('hs', 'hs_pyramid')]" \
-	  || { echo "[setup] FAILED: compiling the flow kernels" >&2; exit 1; }
+	  [m(name) for name in ('hs', 'hs_pyramid')]; import numpy as np; \
+	  from vspeed_ros.core.motion.residual_kernels import camera_residual as r; \
+	  r(np.zeros((2, 2, 2), np.float32), np.eye(2, 3))" \
+	  || { echo "[setup] FAILED: compiling the numba kernels" >&2; exit 1; }
 	@touch $@
 	@echo "[setup] done: source launch_scripts/env.sh for a shell with vspeed_ros"
 
