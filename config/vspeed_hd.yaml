@@ -4,9 +4,10 @@
 #       --params-file config/vspeed_hd.yaml -p source:=rtsp://...
 #
 # Measured on 2 shared cores (docs/graph.md, "HD at full resolution and default
-# settings"): with these settings the four separate processes keep up, 25.1 frames/s
-# with no frame of ~200 lost. `pipeline` does all four nodes' work on one core (38-41 ms
-# of the 40 ms per frame): on a busy machine add -p flow.hs_pyramid.threads:=2 there
+# settings"): with the seed segmentation the four separate processes kept up, 25.1
+# frames/s with no frame of ~200 lost; with the motion evidence (the default since) they
+# do not (15.5 frames/s; docs/graph.md, "HD in separate processes"). `pipeline` does all
+# four nodes' work on one core: on a busy machine add -p flow.hs_pyramid.threads:=2 there
 # (the kernels then use a second core; not in separate processes, where flow_node
 # would take the other nodes' core).
 /**:
