@@ -59,6 +59,8 @@ _STRAIGHT_RMS_SHARE = 0.01
 # Inlier angle of a line to a vanishing point.
 _VP1_INLIER_DEG = 2.0
 _EDGE_INLIER_DEG = 1.0
+# Elements per block of the edge score (a block stays in the CPU's cache).
+_SCORE_BLOCK = 1 << 16
 # Line segments: detected every this many frames, at least this share of
 # the image diagonal long.
 _SEGMENT_EVERY = 2
@@ -754,10 +756,31 @@ def _edge_score(vp1: np.ndarray, f: float, psi: np.ndarray, centre: tuple,
     """
     K = focal_matrix(f, centre)
     _, d2, d3 = _directions(vp1, f, psi, centre)
-    s2 = _sines(d2 @ K.T, mid, dirs)
-    s3 = _sines(d3 @ K.T, mid, dirs)
-    s = np.minimum(s2, s3)
-    return np.clip(1.0 - (s / threshold) ** 2, 0.0, None) @ weights
+    # sin^2 = (l . p)^2 / |p_xy - w m|^2 with l the segment's line (unit
+    # normal): both are products of a vanishing point's and a segment's
+    # features, so whole blocks of psi are two matrix products.
+    lines = np.column_stack([-dirs[:, 1], dirs[:, 0],
+                             dirs[:, 1] * mid[:, 0] - dirs[:, 0] * mid[:, 1]]).T
+    spots = np.stack([np.ones(len(mid)), -2.0 * mid[:, 0], -2.0 * mid[:, 1],
+                      np.sum(mid * mid, axis=1)])
+    points = np.concatenate([d2 @ K.T, d3 @ K.T])
+    quad = np.column_stack([points[:, 0] ** 2 + points[:, 1] ** 2, points[:, 0] * points[:, 2],
+                            points[:, 1] * points[:, 2], points[:, 2] ** 2])
+    n = len(psi)
+    scores = np.empty(n)
+    block = max(1, _SCORE_BLOCK // max(1, len(mid)))
+    for a in range(0, n, block):
+        b = min(n, a + block)
+        rows = np.r_[a:b, n + a:n + b]
+        cross = points[rows] @ lines
+        cross *= cross
+        cross /= quad[rows] @ spots + 1e-300
+        square = np.minimum(cross[:b - a], cross[b - a:])
+        square *= -1.0 / threshold ** 2
+        square += 1.0
+        np.maximum(square, 0.0, out=square)
+        scores[a:b] = square @ weights
+    return scores
 
 
 def second_vanishing_point(vp1: np.ndarray, segments: np.ndarray, width: int, height: int
@@ -1121,6 +1144,42 @@ def _undistorter(width: int, height: int, k1: float) -> Callable[[np.ndarray], n
     return undistort
 
 
+def _undistortion_jacobian(undistorted: np.ndarray, width: int, height: int,
+                           k1: float) -> np.ndarray:
+    """
+    Return the Jacobian of the undistortion at each point, in closed form.
+
+    With ``p = c + s x (1 + k1 |x|^2)`` (observed) and ``q = c + s x``
+    (undistorted; ``s`` half the image diagonal), ``dp / dq = a I + b x x^T``
+    with ``a = 1 + k1 |x|^2``, ``b = 2 k1``; its inverse is
+    ``(I - b x x^T / (a + b |x|^2)) / a``.
+
+    Parameters
+    ----------
+    undistorted : numpy.ndarray
+        ``(N, 2)`` undistorted pixels ``q``.
+    width, height : int
+        Image size.
+    k1 : float
+        plumb_bob ``k1`` at a focal length of half the image diagonal.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(N, 2, 2)``: ``dq / dp`` (row ``i``, column ``j``: ``dq_j / dp_i``;
+        the matrix is symmetric).
+
+    """
+    s = 0.5 * math.hypot(width, height)
+    x = (undistorted - np.asarray(image_centre(width, height))) / s
+    r2 = np.sum(x * x, axis=1)
+    a = 1.0 + k1 * r2
+    b = 2.0 * k1
+    outer = x[:, :, None] * x[:, None, :]
+    jinv = np.eye(2)[None] - (b / (a + b * r2))[:, None, None] * outer
+    return jinv / a[:, None, None]
+
+
 def track_curvature_cost(tracks: list, width: int, height: int, k1: float) -> float:
     """
     Return the tracks' mean square residual to straight lines once ``k1`` is undone.
@@ -1148,19 +1207,25 @@ def track_curvature_cost(tracks: list, width: int, height: int, k1: float) -> fl
     undistort = _undistorter(width, height, k1)
     allp = np.concatenate(tracks)
     u = undistort(allp)
-    ju = undistort(allp + [0.5, 0.0]) - undistort(allp - [0.5, 0.0])
-    jv = undistort(allp + [0.0, 0.5]) - undistort(allp - [0.0, 0.5])
-    bounds = np.cumsum([0] + [len(t) for t in tracks])
-    costs = []
-    for a, b in zip(bounds[:-1], bounds[1:]):
-        q = u[a:b] - u[a:b].mean(axis=0)
-        normal = np.linalg.svd(q, full_matrices=False)[2][1]
-        scale = np.hypot(ju[a:b] @ normal, jv[a:b] @ normal)
-        costs.append(float(np.mean(((q @ normal) / np.maximum(scale, 1e-12)) ** 2)))
-    return float(np.mean(costs))
+    jinv = _undistortion_jacobian(u, width, height, k1)
+    counts = np.array([len(t) for t in tracks])
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    which = np.repeat(np.arange(len(tracks)), counts)
+    # Each track's line (total least squares): its normal is the minor axis
+    # of the 2x2 scatter of its points.
+    q = u - (np.add.reduceat(u, starts, axis=0) / counts[:, None])[which]
+    sxx = np.add.reduceat(q[:, 0] * q[:, 0], starts)
+    sxy = np.add.reduceat(q[:, 0] * q[:, 1], starts)
+    syy = np.add.reduceat(q[:, 1] * q[:, 1], starts)
+    theta = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)
+    normal = np.column_stack([-np.sin(theta), np.cos(theta)])[which]
+    scale = np.linalg.norm(np.einsum('nij,nj->ni', jinv, normal), axis=1)
+    square = (np.sum(q * normal, axis=1) / np.maximum(scale, 1e-12)) ** 2
+    return float(np.mean(np.add.reduceat(square, starts) / counts))
 
 
-def _grid_minimum(cost: Callable[[float], float]) -> tuple[float, float, float]:
+def _grid_minimum(cost: Callable[[float], float], low: float = -math.inf
+                  ) -> tuple[float, float, float]:
     """
     Minimise a cost of ``k1`` on the distortion grid, refined by a parabola.
 
@@ -1168,6 +1233,8 @@ def _grid_minimum(cost: Callable[[float], float]) -> tuple[float, float, float]:
     ----------
     cost : callable
         ``k1 -> cost``.
+    low : float
+        Only the grid's values from ``low`` up are tried.
 
     Returns
     -------
@@ -1175,7 +1242,7 @@ def _grid_minimum(cost: Callable[[float], float]) -> tuple[float, float, float]:
         ``(k1, cost(k1), cost(0))``.
 
     """
-    grid = _DISTORTION_GRID
+    grid = _DISTORTION_GRID[_DISTORTION_GRID >= low - 1e-12]
     costs = np.array([cost(float(k)) for k in grid])
     best = int(np.argmin(costs))
     k = float(grid[best])
@@ -1185,6 +1252,58 @@ def _grid_minimum(cost: Callable[[float], float]) -> tuple[float, float, float]:
         if denom > 0:
             k += 0.5 * (c0 - c2) / denom * float(grid[1] - grid[0])
     return k, cost(k), cost(0.0)
+
+
+def fold_radius(width: int, height: int, k1: float) -> float:
+    """
+    Return the observed radius beyond which a barrel ``k1`` has no inverse.
+
+    ``r_d = r (1 + k1 r^2)`` (radii in units of half the image diagonal)
+    grows only up to ``r = 1 / sqrt(-3 k1)``, where ``r_d = (2 / 3) r``:
+    an observed point farther from the centre is undistorted to no point
+    (the iteration stops anywhere).
+
+    Parameters
+    ----------
+    width, height : int
+        Image size.
+    k1 : float
+        plumb_bob ``k1`` at a focal length of half the image diagonal.
+
+    Returns
+    -------
+    float
+        The radius in pixels from the image centre; ``inf`` for ``k1 >= 0``.
+
+    """
+    if k1 >= 0.0:
+        return math.inf
+    return 0.5 * math.hypot(width, height) * (2.0 / 3.0) / math.sqrt(-3.0 * k1)
+
+
+def within_fold(tracks: list, width: int, height: int, k1: float) -> np.ndarray:
+    """
+    Return which tracks lie wholly inside the fold radius of ``k1``.
+
+    Parameters
+    ----------
+    tracks : list of numpy.ndarray
+        ``(n, 2)`` observed track positions.
+    width, height : int
+        Image size.
+    k1 : float
+        plumb_bob ``k1`` at a focal length of half the image diagonal.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(T,)`` booleans.
+
+    """
+    radius = fold_radius(width, height, k1)
+    centre = np.asarray(image_centre(width, height))
+    return np.array([float(np.max(np.linalg.norm(t - centre, axis=1))) < radius
+                     for t in tracks], dtype=bool)
 
 
 def road_line_segments(background: np.ndarray, vp1: np.ndarray) -> np.ndarray:
@@ -1345,6 +1464,18 @@ def estimate_distortion(obs: Observations) -> dict:
         return lambda k: track_curvature_cost(group, obs.width, obs.height, k)
 
     k_tracks, cost_k, cost0 = _grid_minimum(track_cost(tracks))
+    low = -math.inf
+    if k_tracks < 0.0:
+        # A barrel k1 undistorts the points beyond its fold radius to nowhere:
+        # tracks near the image's edges bend at random there and pull k1 back
+        # towards 0 (urban, k1 -0.28: -0.163 on all tracks). Searched again up
+        # to twice that k1 on the tracks inside its fold radius.
+        low = 2.0 * k_tracks
+        inside = within_fold(tracks, obs.width, obs.height, low)
+        if MIN_TRACKS <= np.count_nonzero(inside) < len(tracks):
+            tracks = [p for p, keep in zip(tracks, inside) if keep]
+            times = times[inside]
+            k_tracks, cost_k, cost0 = _grid_minimum(track_cost(tracks), low)
     ratio = cost_k / max(cost0, 1e-300)
     segments = np.zeros((0, 4))
     if obs.background is not None:
@@ -1353,13 +1484,19 @@ def estimate_distortion(obs: Observations) -> dict:
             vp1 = _rough_vp1(obs, 0.0)
         if vp1 is not None:
             segments = road_line_segments(obs.background, vp1)
+    if low > -math.inf and len(segments):
+        # The road lines too: only those inside the fold radius (if enough).
+        ends = np.concatenate([segments[:, :2], segments[:, 2:4]], axis=1).reshape(-1, 2, 2)
+        inside = within_fold(list(ends), obs.width, obs.height, low)
+        if np.count_nonzero(inside) >= _ROAD_LINES_MIN:
+            segments = segments[inside]
     lines_note = 'no road lines to check it on'
     out = dict(none, residual_ratio=float(ratio))
     if len(segments) >= _ROAD_LINES_MIN:
         def lines_cost(g: float) -> float:
             return road_line_convergence_cost(segments, vp1, obs.width, obs.height, g)
 
-        k, lines_k, lines0 = _grid_minimum(lines_cost)
+        k, lines_k, lines0 = _grid_minimum(lines_cost, low)
         lines_ratio = lines_k / max(lines0, 1e-300)
         against = lines_cost(k_tracks) / max(lines0, 1e-300)
         out.update(evidence='road lines', road_lines=int(len(segments)),
@@ -1394,7 +1531,7 @@ def estimate_distortion(obs: Observations) -> dict:
         if len(fit) < MIN_TRACKS // 3 or len(test) < MIN_TRACKS // 3:
             held_out.append(1.0)
             continue
-        k_fit = _grid_minimum(track_cost(fit))[0]
+        k_fit = _grid_minimum(track_cost(fit), low)[0]
         held_out.append(track_cost(test)(k_fit) / max(track_cost(test)(0.0), 1e-300))
     out['held_out_ratios'] = [round(float(r), 4) for r in held_out]
     if ratio < 1.0 - _DISTORTION_MIN_GAIN and max(held_out) < 1.0 - _HELD_OUT_MIN_GAIN:
