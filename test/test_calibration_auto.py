@@ -10,8 +10,8 @@ from vspeed_ros.cli.calibrate import main as calibrate_main
 from vspeed_ros.cli.simulate import simulate
 from vspeed_ros.core.camera.auto_calibration import (AutoCalibrationError, calibrate_from_traffic,
                                                      estimate_distortion, fit_vehicle_box,
-                                                     lane_spacing, MIN_TRACKS,
-                                                     MIN_VEHICLES, Observations)
+                                                     fold_radius, lane_spacing, MIN_TRACKS,
+                                                     MIN_VEHICLES, Observations, within_fold)
 from vspeed_ros.core.camera.calibration import load_calibration
 from vspeed_ros.core.camera.camera import CameraModel
 from vspeed_ros.core.camera.self_calibration import camera_geometry, image_centre
@@ -200,6 +200,51 @@ def test_lens_distortion_from_the_tracks_curvature():
     plain = estimate_distortion(synthetic_observations(pinhole, np.random.default_rng(8),
                                                        travel=40.0))
     assert not plain['applied'] and plain['k1_half_diagonal'] == 0.0
+
+
+def test_barrel_lens_read_on_the_tracks_inside_its_fold():
+    # urban's lens (k1 -0.28, k2 0.08 at f = 380 px) with tracks out to the
+    # image's edges. A barrel k1 has no inverse beyond its fold radius (k1 =
+    # -0.2 at half the diagonal: 0.86 of it); read on all tracks, those near
+    # the edges bend at random there and pull k1 back (-0.155); searched
+    # again on the tracks inside the fold of twice that k1, it is the lens's
+    # best single k1 over the tracks (least squares of the radial factor).
+    pinhole = true_camera(380.0, position=(-4.0, -10.0, 6.5), target=(16.0, 0.0, 0.0))
+    camera = CameraModel(pinhole.K, [-0.28, 0.08, 0.0, 0.0, 0.0], pinhole.R, pinhole.t,
+                         WIDTH, HEIGHT)
+    rng = np.random.default_rng(8)
+    obs = synthetic_observations(camera, rng, travel=40.0)
+    for k in range(40):
+        y, x0, z = rng.uniform(-16.0, 12.0), rng.uniform(-10.0, 30.0), rng.uniform(0.2, 1.5)
+        x = x0 + np.linspace(0.0, 30.0, 30)
+        u, v = camera.road_to_image(x, np.full_like(x, y), np.full_like(x, z))
+        p = np.column_stack([u, v]) + rng.normal(0.0, 0.2, (30, 2))
+        inside = (p[:, 0] > 0) & (p[:, 0] < WIDTH) & (p[:, 1] > 0) & (p[:, 1] < HEIGHT)
+        if np.count_nonzero(inside) >= 10:
+            obs.tracks.append(p[inside])
+            obs.track_times.append(20.0 * k / 40)
+    points = np.concatenate(obs.tracks)
+    half = 0.5 * math.hypot(WIDTH, HEIGHT)
+    assert np.max(np.linalg.norm(points - image_centre(WIDTH, HEIGHT), axis=1)) > \
+        fold_radius(WIDTH, HEIGHT, -0.2) > 0.85 * half
+    x, y = camera.undistort_normalized(points[:, 0], points[:, 1])
+    r2 = (x * x + y * y) * (380.0 / half) ** 2
+    k1, k2 = -0.28 * (half / 380.0) ** 2, 0.08 * (half / 380.0) ** 4
+    best = float(np.sum(r2 * r2 * (k1 + k2 * r2)) / np.sum(r2 * r2))     # -0.271
+    found = estimate_distortion(obs)
+    assert found['applied'] and found['k1_half_diagonal'] == pytest.approx(best, abs=0.04)
+
+
+def test_fold_radius():
+    # r (1 + k1 r^2) is largest at r = 1 / sqrt(-3 k1): the fold radius.
+    half = 0.5 * math.hypot(WIDTH, HEIGHT)
+    r = np.linspace(0.0, 3.0, 300001)
+    for k1 in (-0.1, -0.2, -0.45):
+        assert fold_radius(WIDTH, HEIGHT, k1) == pytest.approx(
+            half * float(np.max(r * (1.0 + k1 * r * r))), rel=1e-9)
+    assert fold_radius(WIDTH, HEIGHT, 0.0) == math.inf
+    tracks = [np.array([[320.0, 240.0], [500.0, 240.0]]), np.array([[0.0, 0.0], [320.0, 240.0]])]
+    assert list(within_fold(tracks, WIDTH, HEIGHT, -0.2)) == [True, False]
 
 
 def painted_road(camera: CameraModel) -> np.ndarray:

@@ -1464,6 +1464,9 @@ def estimate_distortion(obs: Observations) -> dict:
         return lambda k: track_curvature_cost(group, obs.width, obs.height, k)
 
     k_tracks, cost_k, cost0 = _grid_minimum(track_cost(tracks))
+    # The road lines are picked about the vanishing point of the tracks
+    # straightened by this first k1.
+    k_first, first_ratio = k_tracks, cost_k / max(cost0, 1e-300)
     low = -math.inf
     if k_tracks < 0.0:
         # A barrel k1 undistorts the points beyond its fold radius to nowhere:
@@ -1479,7 +1482,7 @@ def estimate_distortion(obs: Observations) -> dict:
     ratio = cost_k / max(cost0, 1e-300)
     segments = np.zeros((0, 4))
     if obs.background is not None:
-        vp1 = _rough_vp1(obs, k_tracks) if ratio < 1.0 else None
+        vp1 = _rough_vp1(obs, k_first) if first_ratio < 1.0 else None
         if vp1 is None:
             vp1 = _rough_vp1(obs, 0.0)
         if vp1 is not None:
