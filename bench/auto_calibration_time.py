@@ -118,7 +118,7 @@ def profile(video: Path, seconds: float, top: int) -> None:
     read = time.perf_counter() - start
     profiler.enable()
     start = time.perf_counter()
-    obs = observe_traffic(frames_of(video), 30.0, max_seconds=seconds)
+    obs = observe_traffic(frames_of(video), 30.0, max_seconds=seconds, vehicle_regions=False)
     observed = time.perf_counter() - start
     start = time.perf_counter()
     calibrate_from_traffic(obs, {'lane_width_m': 3.5})

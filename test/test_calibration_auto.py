@@ -11,7 +11,8 @@ from vspeed_ros.cli.simulate import simulate
 from vspeed_ros.core.camera.auto_calibration import (AutoCalibrationError, calibrate_from_traffic,
                                                      estimate_distortion, fit_vehicle_box,
                                                      fold_radius, lane_spacing, MIN_TRACKS,
-                                                     MIN_VEHICLES, Observations, within_fold)
+                                                     MIN_VEHICLES, Observations, observe_traffic,
+                                                     within_fold)
 from vspeed_ros.core.camera.calibration import load_calibration
 from vspeed_ros.core.camera.camera import CameraModel
 from vspeed_ros.core.camera.self_calibration import camera_geometry, image_centre
@@ -321,6 +322,29 @@ def test_lane_spacing_of_painted_lines():
     assert lanes['count'] >= 3
 
 
+def test_lane_lines_leave_out_a_kerb_beside_them():
+    # Lane lines every 3.5 m (x = -7 ... 3.5) and a kerb 1.5 m beyond the
+    # outermost, nearest the camera's foot (highway_cctv's shoulder edge):
+    # the kerb is a marking but not a lane line (no gap of a lane width to
+    # it), so the road frame's x = 0 goes on the 3.5 m line, not on the kerb.
+    position, target = np.array([5.2, -20.0, 9.0]), np.array([0.0, 10.0, 0.0])
+    camera = true_camera(600.0, position, target)
+    background = np.full((HEIGHT, WIDTH, 3), 80, np.uint8)
+    u, v = np.meshgrid(np.arange(WIDTH, dtype=float), np.arange(HEIGHT, dtype=float))
+    x, _ = camera.image_to_road(u.ravel(), v.ravel())
+    x = np.nan_to_num(x, nan=1e3)
+    r = (x + 7.0) % 3.5
+    lines = ((r < 0.075) | (r > 3.5 - 0.075)) & (x >= -7.1) & (x <= 3.6)
+    kerb = np.abs(x - 5.0) < 0.075
+    background.reshape(-1, 3)[lines | kerb] = 230
+    unit = true_camera(600.0, position / 9.0, target / 9.0)
+    lanes = lane_spacing(background, unit)
+    assert lanes['spacing'] * 9.0 == pytest.approx(3.5, rel=0.02)
+    marks, lane = np.array(lanes['markings']) * 9.0, np.array(lanes['lane_markings']) * 9.0
+    assert np.min(np.abs(marks - 5.0)) < 0.1 and np.min(np.abs(lane - 5.0)) > 1.0
+    assert len(lane) == 4 and lane[-1] == pytest.approx(3.5, abs=0.1)
+
+
 def test_lane_spacing_of_two_lanes_with_a_dashed_separator():
     # robust_urban's street: two 3.3 m lanes between solid edge lines, the
     # separator dashed (3 m dash, 9 m gap), seen from 6.5 m up at f = 380 px.
@@ -341,7 +365,7 @@ def test_lane_spacing_of_two_lanes_with_a_dashed_separator():
     unit = CameraModel.looking_at(position / 6.5, target / 6.5, K, w, h)
     lanes = lane_spacing(background, unit)
     assert lanes['spacing'] * 6.5 == pytest.approx(3.3, rel=0.02)
-    assert len(lanes['markings']) == 3
+    assert len(lanes['markings']) == 3 and lanes['lane_markings'] == lanes['markings']
 
 
 # ----------------------------------------------------------------- rendered scene, CLI
@@ -490,3 +514,27 @@ def test_calibrate_auto_unreadable_video(tmp_path, capsys):
     rc = calibrate_main(['auto', str(video), '--lane-width', '3.5', '-o',
                          str(tmp_path / 'a.yaml')])
     assert rc == 1 and 'not a readable video' in capsys.readouterr().err
+
+
+def test_vehicle_regions_only_when_asked():
+    # The colour model of the vehicles' outlines (the vehicle-length cue) is
+    # skipped on request; tracks, edges and background are the same.
+    rng = np.random.default_rng(3)
+    road = rng.integers(60, 120, (240, 320, 3)).astype(np.uint8)
+    road = cv2.GaussianBlur(road, (5, 5), 0)
+
+    def frames():
+        for k in range(60):
+            image = road.copy()
+            x = 10 + 4 * k
+            cv2.rectangle(image, (x, 100), (x + 40, 130), (200, 60, 40), -1)
+            cv2.rectangle(image, (x + 8, 104), (x + 30, 112), (30, 30, 30), -1)
+            yield image
+
+    both = observe_traffic(frames(), 30.0)
+    plain = observe_traffic(frames(), 30.0, vehicle_regions=False)
+    assert len(both.blobs) > 0 and plain.blobs == []
+    assert len(plain.tracks) == len(both.tracks) > 0
+    assert all(np.array_equal(a, b) for a, b in zip(plain.tracks, both.tracks))
+    assert np.array_equal(plain.segments, both.segments)
+    assert np.array_equal(plain.background, both.background)

@@ -453,7 +453,8 @@ def cmd_auto(args: argparse.Namespace) -> int:
     _progress(f'{args.video}: tracking the traffic (up to {args.seconds:g} s at {fps:g} fps)')
     try:
         obs = observe_traffic(_video_frames(args.video, capture), fps,
-                              max_seconds=args.seconds, progress=_progress)
+                              max_seconds=args.seconds, progress=_progress,
+                              vehicle_regions='vehicle_length_m' in cue)
         found = calibrate_from_traffic(obs, cue, progress=_progress,
                                        correct_distortion=args.distortion == 'auto')
     except AutoCalibrationError as err:

@@ -219,7 +219,8 @@ class AutoCalibration:
 
 # ------------------------------------------------------------------ observation
 def observe_traffic(frames: Iterable[np.ndarray], fps: float, *, max_seconds: float = 60.0,
-                    progress: Callable[[str], None] | None = None) -> Observations:
+                    progress: Callable[[str], None] | None = None,
+                    vehicle_regions: bool = True) -> Observations:
     """
     Track moving features, collect vehicle edges and the background of a clip.
 
@@ -233,6 +234,9 @@ def observe_traffic(frames: Iterable[np.ndarray], fps: float, *, max_seconds: fl
         Stop after this much footage.
     progress : callable, optional
         Called with a progress line now and then.
+    vehicle_regions : bool
+        Collect the vehicles' outlines (``blobs``, a colour background
+        model: only the vehicle-length cue needs them).
 
     Returns
     -------
@@ -307,7 +311,7 @@ def observe_traffic(frames: Iterable[np.ndarray], fps: float, *, max_seconds: fl
                 starts += [index] * len(corners)
         if warm and index % _SEGMENT_EVERY == 0 and np.count_nonzero(fg) > 50 // (scale * scale):
             _vehicle_segments(gray, fg, scale, lsd, min_segment_px, index / fps, segments)
-        if image.ndim == 3:
+        if vehicle_regions and image.ndim == 3:
             colour = cv2.resize(image, (small.shape[1], small.shape[0]),
                                 interpolation=cv2.INTER_AREA) if scale > 1 else image
             labels = colour_model.apply(colour)
@@ -942,8 +946,9 @@ def lane_spacing(background: np.ndarray, camera: CameraModel,
     Returns
     -------
     dict
-        ``spacing`` (camera units), ``markings`` (peak positions), ``count``
-        (spacings agreeing).
+        ``spacing`` (camera units), ``markings`` (peak positions),
+        ``lane_markings`` (those at either end of an agreeing spacing),
+        ``count`` (spacings agreeing).
 
     Raises
     ------
@@ -1057,8 +1062,12 @@ def _lane_spacing_window(background: np.ndarray, camera: CameraModel,
     counts = [np.sum(np.abs(gaps / g - 1.0) < 0.08) for g in gaps]
     best = int(np.argmax(np.array(counts) + 1e-6 * gaps))
     agree = np.abs(gaps / gaps[best] - 1.0) < 0.08
+    # The markings at either end of an agreeing gap: the lane lines.
+    lane = np.zeros(len(xs), dtype=bool)
+    lane[:-1] |= agree
+    lane[1:] |= agree
     return {'spacing': float(np.median(gaps[agree])), 'markings': xs.tolist(),
-            'count': int(np.count_nonzero(agree))}
+            'lane_markings': xs[lane].tolist(), 'count': int(np.count_nonzero(agree))}
 
 
 def reference_scale(camera: CameraModel, pixels: np.ndarray) -> float:
@@ -1738,9 +1747,12 @@ def calibrate_from_traffic(obs: Observations, cue: dict,
         height = cue['lane_width_m'] / lanes['spacing']
         cue_out.update(markings_found=len(lanes['markings']),
                        lane_gaps_agreeing=lanes['count'])
-        # Put x = 0 on the marking nearest the camera's foot: the grid's
-        # x lines every lane width then lie on the markings.
-        marks = np.asarray(lanes['markings'])
+        # Put x = 0 on the lane line (a marking whose gap to a neighbour is
+        # the lane width) nearest the camera's foot: the grid's x lines every
+        # lane width then lie on the lane lines. (The nearest marking of all
+        # may be a kerb or a shoulder's edge: highway_cctv's, 1.5 m beside
+        # its lane lines, put the grid's lines in the middle of the lanes.)
+        marks = np.asarray(lanes['lane_markings'])
         origin_x = float(marks[np.argmin(np.abs(marks))]) * height
     elif 'reference' in cue:
         pixels = _undistorter(obs.width, obs.height, k1_half)(
