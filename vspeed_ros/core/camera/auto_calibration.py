@@ -1482,9 +1482,9 @@ def estimate_distortion(obs: Observations) -> dict:
         # tracks near the image's edges bend at random there and pull k1 back
         # towards 0 (urban, k1 -0.28: -0.163 on all tracks). Searched again up
         # to twice that k1 on the tracks inside its fold radius.
-        low = 2.0 * k_tracks
-        inside = within_fold(tracks, obs.width, obs.height, low)
+        inside = within_fold(tracks, obs.width, obs.height, 2.0 * k_tracks)
         if MIN_TRACKS <= np.count_nonzero(inside) < len(tracks):
+            low = 2.0 * k_tracks
             tracks = [p for p, keep in zip(tracks, inside) if keep]
             times = times[inside]
             k_tracks, cost_k, cost0 = _grid_minimum(track_cost(tracks), low)
