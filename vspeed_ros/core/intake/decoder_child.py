@@ -46,6 +46,10 @@ JOURNAL_HEADER = struct.Struct('<qq')
 JOURNAL_RECORD = struct.Struct('<8qd')
 
 
+#: Threads of swscale's conversion to BGR (PyAV's ``reformat(threads=...)``).
+SWSCALE_THREADS = 1
+
+
 def journal_bytes(batch: int) -> int:
     """
     Return the size of the journal block for a batch size.
@@ -196,7 +200,11 @@ def ring_planes(frame: Any) -> tuple[tuple[int, ...], list[tuple[memoryview, int
         of each go into the slot.
 
     """
-    bgr = frame if frame.format.name == 'bgr24' else frame.reformat(format='bgr24')
+    # One swscale thread: PyAV's default (0, one per core) took 0.23 ms of CPU a
+    # 640x480 frame against 0.14 ms for one, the same pixels (bench/decode.py's
+    # table in docs/intake.md); the child already runs beside the reader.
+    bgr = (frame if frame.format.name == 'bgr24'
+           else frame.reformat(format='bgr24', threads=SWSCALE_THREADS))
     return (bgr.height, bgr.width, 3), [_plane(bgr.planes[0], 3 * bgr.width, bgr.height)]
 
 
