@@ -11,8 +11,9 @@ into a temporary folder, then decodes it to BGR frames in these ways:
   (PyAV in a child process, swscale's BGR frames over shared memory: what
   estimate and intake_node use);
 - the same, as ``estimate`` runs it: the child started ahead
-  (:func:`~vspeed_ros.core.intake.decoder.start_ahead`) while a
-  :class:`MotionPipeline` is built, the pass timed from there;
+  (:func:`~vspeed_ros.core.intake.decoder.start_ahead`), then as much time
+  as ``estimate`` takes to build its pipeline in a fresh process (measured
+  once at the start), the pass timed from there;
 - the same with ``decoder='opencv'`` (BGR frames over shared memory);
 - PyAV in this process (decoding and swscale's BGR, without a child).
 
@@ -43,6 +44,7 @@ import json
 from pathlib import Path
 import resource
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -54,8 +56,6 @@ import numpy as np
 
 from vspeed_ros.core.intake.decoder import start_ahead
 from vspeed_ros.core.intake.sources import VideoFileSource
-from vspeed_ros.core.pipeline.frame_pipeline import MotionPipeline
-from vspeed_ros.core.pipeline.params import validate_params
 
 WIDTH, HEIGHT, FPS = 640, 480, 25
 #: The issue's cost target: the contained decoder at most this times cv2.VideoCapture.
@@ -135,17 +135,32 @@ def source_frames(decoder: str) -> Callable[[Path], Iterator[np.ndarray]]:
     return frames
 
 
-def build_pipeline_while_child_starts() -> None:
+def pipeline_build_s(repeats: int = 3) -> float:
     """
-    Do what ``estimate`` does before it opens a video: start the child, build the pipeline.
+    Return how long ``estimate`` takes to build its pipeline, in a fresh Python (median).
 
-    ``estimate`` starts the decoder child ahead (:func:`start_ahead`) and
-    builds its :class:`MotionPipeline` (the defaults) while the child
-    imports PyAV; the pass is timed from there, as its path to the first
-    frame is.
+    That is the time ``estimate`` gives a decoder child started ahead
+    (:func:`start_ahead`) before it opens the video: the defaults'
+    :class:`MotionPipeline`, built once per process (later builds in this
+    process would find its modules imported and its kernels loaded).
     """
+    code = ('import time; from vspeed_ros.core.pipeline.frame_pipeline import MotionPipeline; '
+            'from vspeed_ros.core.pipeline.params import validate_params; '
+            't = time.perf_counter(); MotionPipeline(validate_params({}), None); '
+            'print(time.perf_counter() - t)')
+    times = [float(subprocess.run([sys.executable, '-c', code], check=True, text=True,
+                                  capture_output=True).stdout) for _ in range(repeats)]
+    return statistics.median(times)
+
+
+#: Seconds estimate spends building its pipeline (set in main).
+OVERLAP_S = [0.0]
+
+
+def start_child_as_estimate_does() -> None:
+    """Start the child ahead, then let as much time pass as estimate's pipeline build takes."""
     start_ahead('pyav')
-    MotionPipeline(validate_params({}), None)
+    time.sleep(OVERLAP_S[0])
 
 
 WAYS = {
@@ -156,7 +171,7 @@ WAYS = {
     'PyAV in-process': pyav_frames,
 }
 #: What a way does before its pass is timed.
-BEFORE = {AHEAD: build_pipeline_while_child_starts}
+BEFORE = {AHEAD: start_child_as_estimate_does}
 
 
 def cpu_seconds() -> float:
@@ -368,6 +383,7 @@ def main(argv: list[str] | None = None) -> int:
     # One thread for OpenCV's own functions: the comparison is of decoders, not
     # of thread pools.
     cv2.setNumThreads(1)
+    OVERLAP_S[0] = pipeline_build_s()
     with tempfile.TemporaryDirectory() as folder:
         clip = Path(folder) / 'clip.mp4'
         codec = write_clip(clip, args.frames)
@@ -377,7 +393,8 @@ def main(argv: list[str] | None = None) -> int:
             worked = run_rounds(clip, args.work_repeats, make_work(args.work_ms))
     print(f'decode: {args.frames} frames {WIDTH}x{HEIGHT} {codec}; bare read loop, '
           f'{args.repeats} rounds, median [lowest-highest]; ratios to cv2.VideoCapture '
-          f'within each round')
+          f'within each round; estimate builds its pipeline in {OVERLAP_S[0]:.2f} s while '
+          f'its decoder child starts (the "ahead" way)')
     results = bare_table(bare)
     with_work = {}
     if worked:
@@ -386,6 +403,7 @@ def main(argv: list[str] | None = None) -> int:
         with_work = work_table(worked)
     if args.json:
         Path(args.json).write_text(json.dumps({'codec': codec, 'frames': args.frames,
+                                               'pipeline_build_s': OVERLAP_S[0],
                                                'repeats': args.repeats, 'results': results,
                                                'work_ms': args.work_ms,
                                                'with_work': with_work}, indent=2))
