@@ -251,6 +251,11 @@
         # frame held moving regions (slow vehicles and lanes of look-alike vehicles never become
         # background; off by default: on real footage it locks false regions in, docs/motion.md).
         selective: false
+        # Evidence: the background model learns at most at 1 / (dwell_factor D), D the longest time
+        # in frames a pixel stays covered by a moving region (its length along its motion over its
+        # image speed), so a slow vehicle (a toy, a queue) never becomes background; 0, the
+        # default: the model's own schedule. Range [0, 10000].
+        dwell_factor: 0.0
         # Evidence without a background model: flow counts only where the image texture (smaller
         # structure-tensor eigenvalue) is at least this multiple of the image noise variance; 0:
         # everywhere. Range [0, 10000].
@@ -322,14 +327,13 @@
       # seed, on z = 0). One of: bottom_centre, centroid, centroid_at_height.
       measure_point: centroid_at_height
       # Height above the road of a vehicle centroid, for centroid_at_height, in metres (a car: about
-      # 0.7, the default); 0: point_height_footprints times each track's footprint (scale-free,
-      # but the blob's spill on the road inflates the footprint: cars then read about 1 m). Range
-      # [0, 10].
-      point_height_m: 0.7
+      # 0.7); 0, the default: point_height_footprints times each track's footprint (scale-free:
+      # 1:20 toys, cars and trucks alike). Range [0, 10].
+      point_height_m: 0.0
       # Height of the centroid for centroid_at_height, in footprints (a track's running footprint
       # size on the road, from its blobs: the side of a square of its road area), when
       # point_height_m is 0. Range [0, 10].
-      point_height_footprints: 0.12
+      point_height_footprints: 0.09
       # Consecutive associated frames before a track is born (gets an id). Range [1, 100].
       min_hits: 3
       # A track without a blob for longer than this dies, in seconds. Range [0, 60].

@@ -6,7 +6,7 @@ import pytest
 from scipy.ndimage import fourier_shift
 from vspeed_ros.core.motion.blobs import find_blobs
 from vspeed_ros.core.motion.motion_evidence import camera_flow, fit_camera_motion, \
-    image_noise_sigma, MotionEvidence, split_by_direction
+    image_noise_sigma, longest_dwell, MotionEvidence, split_by_direction
 from vspeed_ros.core.motion.segmentation import MotionSegmenter
 from vspeed_ros.core.pipeline.frame_pipeline import BlobStep, FlowStep
 
@@ -205,6 +205,51 @@ def test_a_slow_uniform_vehicle_gives_one_blob_on_it():
         assert u0 <= blob['u'] <= u0 + w
 
 
+def test_the_dwell_of_a_region_is_its_length_along_its_motion_over_its_speed():
+    mask = np.zeros((H, W), np.uint8)
+    flow = np.zeros((H, W, 2), np.float32)
+    mask[40:64, 20:60] = 255                    # 40 px along u, 24 along v
+    flow[40:64, 20:60] = (0.5, 0.0)
+    r = (flow ** 2).sum(axis=2)
+    assert longest_dwell(mask, flow, r) == pytest.approx(80.0)
+    flow[40:64, 20:60] = (0.0, -2.0)            # along v: 24 px at 2 px/frame
+    assert longest_dwell(mask, flow, (flow ** 2).sum(axis=2)) == pytest.approx(12.0)
+    # A second, slower region dwells longest; one under 0.1 px/frame is noise.
+    mask[80:100, 100:110] = 255
+    flow[80:100, 100:110] = (0.0, 0.25)
+    assert longest_dwell(mask, flow, (flow ** 2).sum(axis=2)) == pytest.approx(80.0)
+    flow[80:100, 100:110] = (0.0, 0.05)
+    assert longest_dwell(mask, flow, (flow ** 2).sum(axis=2)) == pytest.approx(12.0)
+    assert longest_dwell(np.zeros((H, W), np.uint8), flow, r) == 0.0
+
+
+def test_a_slow_vehicle_entering_early_is_not_learnt_into_the_background():
+    # A uniform vehicle at 0.5 px/frame covers a pixel for 80 frames and
+    # enters while MOG2's schedule still learns fast (frame 30: 1/60 per
+    # frame). The learning rate held under 1 / (20 dwells) keeps it whole;
+    # MOG2's own schedule learns its rear.
+    w, speed, start = 40, 0.5, 30
+
+    def boxes(k):
+        return [] if k < start else [(-w + speed * (k - start), 40, w, 24)]
+
+    frames = 200
+    video = vehicle_scene(boxes, frames, textured=False)
+    held, step = run(video)
+    assert step.evidence.dwell == pytest.approx(w / speed, rel=0.15)
+    plain, _ = run(video, {'segmentation.evidence.dwell_factor': 0.0})
+    widths, plain_widths = [], []
+    for k in range(start + 100, frames):
+        u0 = boxes(k)[0][0]
+        mine = [b for b in held[k] if b['x0'] <= u0 + w and b['x0'] + b['w'] >= u0]
+        assert len(mine) == 1, (k, held[k])
+        widths.append(int(mine[0]['w']))
+        plain_widths.append(max((int(b['w']) for b in plain[k]), default=0))
+    assert min(widths) >= w - 3, widths
+    assert max(widths) <= w + 3, widths
+    assert min(plain_widths) < w - 8, plain_widths
+
+
 def test_a_lane_of_look_alike_slow_vehicles_stays_whole():
     # Identical slow vehicles one after another: without the selective update
     # the background model learns their colour as a second road mode and
@@ -322,6 +367,7 @@ def test_evidence_without_an_image_uses_textured_flow_only():
 @pytest.mark.parametrize('bad', [
     {'noise_frames': 0.5}, {'floor': -1.0}, {'reset_px': 0.0}, {'median_size': 4},
     {'refine_fraction': 1.0}, {'background_history': 0}, {'confidence': float('nan')},
+    {'dwell_factor': -1.0},
 ])
 def test_bad_options_are_refused_with_their_name(bad):
     name = next(iter(bad))

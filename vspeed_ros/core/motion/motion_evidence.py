@@ -53,6 +53,20 @@ each one measured against something the frame itself shows:
    learns the still scene, not the vehicles, under the last mask (a
    selective update), so slow vehicles and lanes of look-alike vehicles
    never become background.
+   The model must not learn a vehicle that stays over the same pixels:
+   MOG2 takes a colour into the background once the road's weight there
+   falls under its background ratio (0.9), after about ``0.105 / alpha``
+   frames at learning rate ``alpha``, so a slow vehicle (a 1:20 toy at 5
+   cm/s covers a pixel for 60 frames) loses its rear to the background and
+   reads slow. The rate is held under the *dwell* of the moving regions of
+   the last frames, each region's length along its own motion over its
+   image speed (frames a pixel stays covered), ``D``::
+
+       alpha = min(1 / min(2 n, history), 1 / (dwell_factor D))
+
+   (``n`` the frames seen; the first term is MOG2's own schedule), so the
+   road keeps ``1 - 1 / dwell_factor`` of its weight under any vehicle the
+   view holds, toy or truck, fast or slow.
    It is a second cue: a foreground region counts only where it holds moving
    flow evidence (hysteresis, :func:`hysteresis_mask`), so shake edges and
    lighting changes alone never make a vehicle::
@@ -108,6 +122,14 @@ _TONE_MIN_CHANGE = 2.5
 _NOISE_KERNEL = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], np.float32)
 # Scale of the median absolute deviation to a Gaussian sigma.
 _MAD_TO_SIGMA = 1.4826
+# The dwell of a region counts only from this image speed, px/frame (below it
+# the flow is noise, and a stopped vehicle would stop all learning).
+_DWELL_MIN_SPEED = 0.1
+# ...and only for a region moving one way: the length of its mean flow at least
+# this share of its mean flow speed (1 for a translation, near 0 for noise).
+_DWELL_COHERENCE = 0.8
+# ...and the learning rate is held at 1 / (this times the history) at least.
+_DWELL_MAX_HISTORIES = 4
 # Camera motion: at most this many corners.
 _SAMPLES = 400
 # A camera-motion fit needs this many tracked corners.
@@ -348,6 +370,65 @@ def split_by_direction(mask: np.ndarray, flow: np.ndarray, *, share: float = 0.2
     return out
 
 
+def longest_dwell(mask: np.ndarray, flow: np.ndarray, r: np.ndarray,
+                  moving: np.ndarray | None = None) -> float:
+    """
+    Return the longest time a pixel stays covered by one of a mask's regions.
+
+    A region moving at ``s`` px/frame (the median ``|R|`` of its moving
+    pixels: a uniform body moves in the flow only at its edges) along the
+    direction ``d`` of their mean flow covers a pixel for ``D = l / s``
+    frames, ``l = w |d_u| + h |d_v|`` its bounding box's extent along ``d``.
+
+    Parameters
+    ----------
+    mask : numpy.ndarray
+        ``(H, W)`` uint8 motion mask.
+    flow : numpy.ndarray
+        ``(H, W, 2)`` float32 residual flow, px/frame.
+    r : numpy.ndarray
+        ``(H, W)`` float32 ``|flow|^2``.
+    moving : numpy.ndarray, optional
+        ``(H, W)`` uint8, non-zero where the flow is above its noise (every
+        pixel of the mask when None).
+
+    Returns
+    -------
+    float
+        The largest ``D`` over the regions moving at least
+        :data:`_DWELL_MIN_SPEED` px/frame, frames; 0 when there is none.
+
+    """
+    labelled = box_labels(mask)
+    if labelled is None:
+        return 0.0
+    box, labels, count = labelled
+    rows, cols = box
+    longest = 0.0
+    for label in range(1, count):
+        vs, us = np.nonzero(labels == label)
+        if len(vs) == 0:
+            continue
+        vs, us = vs + rows.start, us + cols.start
+        extent_u, extent_v = us.max() - us.min() + 1, vs.max() - vs.min() + 1
+        if moving is not None:
+            keep = moving[vs, us] > 0
+            vs, us = vs[keep], us[keep]
+            if len(vs) == 0:
+                continue
+        speed = float(np.sqrt(np.median(r[vs, us])))
+        if speed < _DWELL_MIN_SPEED:
+            continue
+        mean = flow[vs, us].astype(np.float64).mean(axis=0)
+        norm = float(np.hypot(mean[0], mean[1]))
+        if norm < _DWELL_COHERENCE * float(np.sqrt(r[vs, us]).mean()) or norm <= 0.0:
+            # Not one motion: flow noise, a flood, two vehicles passing.
+            continue
+        extent = (extent_u * abs(mean[0]) + extent_v * abs(mean[1])) / norm
+        longest = max(longest, extent / speed)
+    return longest
+
+
 class MotionEvidence:
     """
     Motion masks from flow and image, one frame after another.
@@ -381,6 +462,12 @@ class MotionEvidence:
     selective : bool
         The background model learns the still scene, not the vehicles, under
         the last mask (a selective update).
+    dwell_factor : float
+        The background model's learning rate is at most ``1 / (dwell_factor
+        D)``, ``D`` the longest dwell of the moving regions (frames a pixel
+        stays covered: a region's length along its motion over its image
+        speed, held as it decays by a frame per frame); 0: MOG2's own
+        schedule.
     reset_px : float
         Camera motion, px/frame at the image corners, that resets the models.
     refine_fraction : float
@@ -403,11 +490,12 @@ class MotionEvidence:
                  noise_k: float = 6.0, noise_frames: float = 50.0, floor: float = 0.04,
                  background: bool = True, background_history: int = 500,
                  background_var: float = 16.0, background_width: int = 0,
-                 selective: bool = False, reset_px: float = 4.0,
+                 selective: bool = False, dwell_factor: float = 0.0, reset_px: float = 4.0,
                  refine_fraction: float = 0.5, median_size: int = 5, close_size: int = 5,
                  open_size: int = 3) -> None:
         for name, value in (('confidence', confidence), ('noise_k', noise_k),
-                            ('floor', floor), ('background_var', background_var)):
+                            ('floor', floor), ('background_var', background_var),
+                            ('dwell_factor', dwell_factor)):
             if not np.isfinite(value) or value < 0:
                 raise ValueError(f'{name} must be finite and >= 0, got {value}')
         if not np.isfinite(noise_frames) or noise_frames < 1:
@@ -433,6 +521,7 @@ class MotionEvidence:
         self.background_var = float(background_var)
         self.background_width = int(background_width)
         self.selective = bool(selective)
+        self.dwell_factor = float(dwell_factor)
         self.reset_px = float(reset_px)
         self.refine_fraction = float(refine_fraction)
         self.median_size = int(median_size)
@@ -447,6 +536,8 @@ class MotionEvidence:
         self._frames = 0
         self._subtractor = None
         self._bg_frames = 0
+        #: Longest dwell of the last frames' moving regions, frames (0: none).
+        self.dwell = 0.0
         self._still_mean: np.ndarray | None = None
         self._reference: np.ndarray | None = None
         self._last_mask: np.ndarray | None = None
@@ -526,7 +617,9 @@ class MotionEvidence:
         if curve is not None:
             image = cv2.LUT(image, curve)
         if not self.selective or self._bg_frames == 1:
-            foreground = self._subtractor.apply(image)
+            rate = self._learning_rate()
+            foreground = (self._subtractor.apply(image) if rate is None
+                          else self._subtractor.apply(image, learningRate=rate))
             self._still_mean = image.astype(np.float32)
         else:
             foreground = self._subtractor.apply(image, learningRate=0.0)
@@ -547,6 +640,21 @@ class MotionEvidence:
                 127, cv2.CMP_GT)
         return foreground
 
+    def _learning_rate(self) -> float | None:
+        """
+        Return the background model's learning rate held under the dwell, or None.
+
+        None when MOG2's own schedule ``1 / min(2 n, history)`` is under
+        ``1 / (dwell_factor D)`` (or no region dwells): the model then steps
+        as OpenCV steps it.
+        """
+        schedule = 1.0 / min(2 * self._bg_frames, self.background_history)
+        if self.dwell_factor <= 0.0 or self.dwell <= 0.0 or self._bg_frames <= 1:
+            return None
+        limit = max(1.0 / (self.dwell_factor * self.dwell),
+                    1.0 / (_DWELL_MAX_HISTORIES * self.background_history))
+        return None if schedule <= limit else limit
+
     def _learn_background(self, image: np.ndarray) -> None:
         """
         Step the background model on the frame with its vehicles taken out.
@@ -558,7 +666,9 @@ class MotionEvidence:
         Elsewhere it learns the frame. The learning
         rate follows MOG2's own schedule, ``1 / min(2 n, history)``.
         """
-        rate = 1.0 / min(2 * self._bg_frames, self.background_history)
+        rate = self._learning_rate()
+        if rate is None:
+            rate = 1.0 / min(2 * self._bg_frames, self.background_history)
         still = None
         objects = self._last_objects
         if objects is not None and objects.shape != image.shape[:2]:
@@ -841,4 +951,6 @@ class MotionEvidence:
             self._learn_noise(r, mask)
         self._last_mask = mask
         self._last_objects = mask if objects is None else cv2.bitwise_or(mask, objects)
+        if self.background and self.dwell_factor > 0.0:
+            self.dwell = max(longest_dwell(mask, residual, r, moving), self.dwell - 1.0)
         return mask

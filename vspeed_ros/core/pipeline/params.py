@@ -215,6 +215,12 @@ PARAMS: tuple[ParamSpec, ...] = (
               'where the last frame held moving regions (slow vehicles and lanes of '
               'look-alike vehicles never become background; off by default: on real '
               'footage it locks false regions in, docs/motion.md).'),
+    ParamSpec('segmentation.evidence.dwell_factor', 0.0,
+              'Evidence: the background model learns at most at 1 / (dwell_factor D), D '
+              'the longest time in frames a pixel stays covered by a moving region (its '
+              'length along its motion over its image speed), so a slow vehicle (a toy, a '
+              'queue) never becomes background; 0, the default: the model\'s own schedule.',
+              min=0.0, max=1e4),
     ParamSpec('segmentation.evidence.confidence', 3.0,
               'Evidence without a background model: flow counts only where the image '
               'texture (smaller structure-tensor eigenvalue) is at least this multiple of '
@@ -241,11 +247,10 @@ PARAMS: tuple[ParamSpec, ...] = (
               'centroid on the plane z = point_height_m, the default), bottom_centre '
               '(ground contact of the box) or centroid (the seed, on z = 0).',
               choices=('bottom_centre', 'centroid', 'centroid_at_height')),
-    ParamSpec('tracking.point_height_m', 0.7,
+    ParamSpec('tracking.point_height_m', 0.0,
               'Height above the road of a vehicle centroid, for centroid_at_height, in '
-              'metres (a car: about 0.7, the default); 0: point_height_footprints times '
-              "each track's footprint (scale-free, but the blob's spill on the road "
-              'inflates the footprint: cars then read about 1 m).',
+              'metres (a car: about 0.7); 0, the default: point_height_footprints times '
+              "each track's footprint (scale-free: 1:20 toys, cars and trucks alike).",
               min=0.0, max=10.0),
     ParamSpec('tracking.point_height_footprints', DEFAULT_POINT_HEIGHT_FOOTPRINTS,
               "Height of the centroid for centroid_at_height, in footprints (a track's "

@@ -95,7 +95,7 @@ DEFAULT_MEAS_NOISE_FOOTPRINTS = 0.025
 #: Default white-acceleration spectral density, in footprints^2 / s^3.
 DEFAULT_ACCEL_NOISE_FOOTPRINTS = 0.04
 #: Default height of the measured point (``centroid_at_height``), in footprints.
-DEFAULT_POINT_HEIGHT_FOOTPRINTS = 0.12
+DEFAULT_POINT_HEIGHT_FOOTPRINTS = 0.09
 
 # Stitching: the along-track tolerance grows by this share of the distance the
 # lost track would have covered in the gap (its speed is known to ~25 %).
