@@ -34,8 +34,8 @@ deployment sets ``blobs.roi`` to its road.
 ``--suite robust`` runs the robustness set instead (``ROBUST_PRESETS``:
 ``robust_highway``, ``robust_urban``, ``robust_shake``,
 ``replica_single_real``, ``replica_pair_real``: scenes with the disturbances
-of a real camera), every scene with the default parameters only (no
-toy-scale parameter file, only ``--set`` / ``--roi`` if given), against the
+of a real camera), every scene with the default parameters (as every scene: no parameter
+file, only ``--set`` / ``--roi`` if given), against the
 robustness targets: recall >= 95 %, false tracks <= 5 %, mean |error| <=
 2 km/h, none over 5 km/h; the replicas every vehicle found and mean <= 1 %.
 A summary table of every run closes the output.
@@ -61,7 +61,7 @@ from scipy.optimize import linear_sum_assignment
 from vspeed_ros.cli.simulate import ROI_HEIGHT_M, ROI_MARGIN_M, simulate
 from vspeed_ros.core.camera.calibration import load_calibration
 from vspeed_ros.core.camera.self_calibration import camera_geometry
-from vspeed_ros.core.pipeline.params import default_params, load_params_yaml, validate_params
+from vspeed_ros.core.pipeline.params import load_params_yaml, validate_params
 from vspeed_ros.core.render import load_preset
 from vspeed_ros.core.render.presets import ROBUST_PRESETS
 from vspeed_ros.core.render.render import scene_camera
@@ -75,9 +75,6 @@ SEED_ERRORS = {'replica_single': 'dissertation: mean 0.986 %',
                'replica_pair': 'dissertation: 1.34 % and 0.57 %'}
 MIN_FULL_FRAMES = 10
 MIN_HEIGHT_PX = 8.0
-# Segmentation of the toy-scale (sub-pixel to 3 px/frame) replicas.
-TOY_FLOOR = 0.1
-TOY_REFINE = 0.3
 
 
 def measurable(vehicle: dict) -> bool:
@@ -289,49 +286,6 @@ def print_summary(results: list) -> None:
               f'{"all met" if not missed else "MISSED " + ", ".join(missed)}  ({r["unit"]})')
 
 
-def write_scale_params(scene: object, path: Path) -> Path | None:
-    """
-    Write the segmentation parameters of a toy-scale scene (the replicas).
-
-    The replicas are the dissertation's experiments: they run its method
-    (``segmentation.mode: seed``, every track confirmed after ``min_hits``
-    frames, as ``config/vspeed_seed.yaml``); the motion evidence, the default,
-    reads their slow toys 3 % slow (MOG2's fast first-seconds learning takes
-    a toy's rear into the background). The tracker's gate and noises follow
-    each track's measured footprint
-    (``tracking.*_footprints``); its centroid height is 0.7 m by default
-    (the footprint-relative height reads cars about 1 m high, their blobs'
-    spill inflating the footprint), so the toys set ``tracking.point_height_m:
-    0`` (the height relative to the footprint). The segmentation's
-    threshold floor is in (px/frame)^2: the toy cars move 0.4-3 px per frame, so it is lowered to
-    ``segmentation.floor: 0.1`` ((0.32 px/frame)^2; the default 0.25 loses
-    the 5.6 cm/s car) and each blob is tightened at 0.3 of its peak flow
-    (``segmentation.refine_fraction``), which removes the spill that a lower
-    floor lets in around the fast cars.
-
-    Parameters
-    ----------
-    scene : Scene
-        The scene.
-    path : pathlib.Path
-        Parameter file to write.
-
-    Returns
-    -------
-    pathlib.Path or None
-        The file, or None for full-size scenes (defaults are used).
-
-    """
-    heights = [v.size[2] for v in scene.vehicles]
-    if max(heights) > 0.5:
-        return None
-    path.write_text(f'/**:\n  ros__parameters:\n    segmentation:\n      mode: seed\n'
-                    f'      floor: {TOY_FLOOR}\n      refine_fraction: {TOY_REFINE}\n'
-                    f'    tracking:\n      point_height_m: 0.0\n      confirm_whole: false\n'
-                    f'      confirm_travel: 0.0\n')
-    return path
-
-
 def scene_roi(scene: object, directory: Path) -> list:
     """
     Return the road region polygon of a rendered scene.
@@ -358,34 +312,27 @@ def scene_roi(scene: object, directory: Path) -> list:
                         margin_m=ROI_MARGIN_M * scale)
 
 
-def add_params(path: Path | None, extra: dict, out: Path) -> Path | None:
+def set_params(extra: dict, out: Path) -> Path | None:
     """
-    Add ``--set`` parameters to a scene's parameter file.
+    Write the ``--set`` parameters to a parameter file.
 
     Parameters
     ----------
-    path : pathlib.Path or None
-        The scene's parameter file (:func:`write_scale_params`), or None.
     extra : dict
-        ``{dotted name: value}`` given with ``--set``; they win.
+        ``{dotted name: value}`` given with ``--set``.
     out : pathlib.Path
         File to write when ``extra`` is not empty.
 
     Returns
     -------
     pathlib.Path or None
-        The file to pass to ``estimate``.
+        The file to pass to ``estimate``; None (the defaults) without ``--set``.
 
     """
     if not extra:
-        return path
-    values = {}
-    if path is not None:
-        values = load_params_yaml(path)
-        values = {k: v for k, v in values.items() if v != default_params()[k]}
-    values.update(extra)
+        return None
     document = {'/**': {'ros__parameters': {k: list(v) if isinstance(v, tuple) else v
-                                            for k, v in values.items()}}}
+                                            for k, v in extra.items()}}}
     out.write_text(yaml.safe_dump(document))
     return out
 
@@ -611,9 +558,8 @@ def main() -> int:
                         help="presets to run (default: the suite's)")
     parser.add_argument('--suite', choices=sorted(SUITES), default='issue',
                         help='named set of scenes and its targets: issue (default; the '
-                             "issue's scenes, toy-scale segmentation for the replicas) or "
-                             'robust (the disturbances of a real camera, default parameters '
-                             'only)')
+                             "issue's scenes) or robust (the disturbances of a real camera); "
+                             'every scene on the default parameters')
     parser.add_argument('--out', type=Path, default=Path('out/accuracy'),
                         help='work directory (default out/accuracy)')
     parser.add_argument('--frames', type=int, default=None,
@@ -657,9 +603,8 @@ def main() -> int:
         truth = json.loads((directory / 'truth.json').read_text())
         scene_extra = dict(extra, **{'blobs.roi': scene_roi(scene, directory)}) if args.roi \
             else extra
-        # The robustness set runs on the defaults: no toy-scale parameter file.
-        scale = None if robust else write_scale_params(scene, directory / 'params.yaml')
-        params = add_params(scale, scene_extra, directory / 'params_set.yaml')
+        # Every scene runs on the defaults (toys, cars and trucks alike).
+        params = set_params(scene_extra, directory / 'params_set.yaml')
         for variant in args.variants:
             report_path = directory / f'report_{variant}.json'
             if not args.calibration_only:

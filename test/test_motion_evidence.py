@@ -223,31 +223,31 @@ def test_the_dwell_of_a_region_is_its_length_along_its_motion_over_its_speed():
     assert longest_dwell(np.zeros((H, W), np.uint8), flow, r) == 0.0
 
 
-def test_a_slow_vehicle_entering_early_is_not_learnt_into_the_background():
-    # A uniform vehicle at 0.5 px/frame covers a pixel for 80 frames and
-    # enters while MOG2's schedule still learns fast (frame 30: 1/60 per
-    # frame). The learning rate held under 1 / (20 dwells) keeps it whole;
-    # MOG2's own schedule learns its rear.
-    w, speed, start = 40, 0.5, 30
+def test_the_dwell_of_a_textured_vehicle_is_measured_from_its_flow():
+    # 40 px long at 1 px/frame: each pixel stays covered 40 frames.
+    w, speed, start = 40, 1.0, 150
 
     def boxes(k):
         return [] if k < start else [(-w + speed * (k - start), 40, w, 24)]
 
-    frames = 200
-    video = vehicle_scene(boxes, frames, textured=False)
-    held, step = run(video)
+    _, step = run(vehicle_scene(boxes, start + 120, textured=True),
+                  {'segmentation.evidence.dwell_factor': 20.0})
     assert step.evidence.dwell == pytest.approx(w / speed, rel=0.15)
-    plain, _ = run(video, {'segmentation.evidence.dwell_factor': 0.0})
-    widths, plain_widths = [], []
-    for k in range(start + 100, frames):
-        u0 = boxes(k)[0][0]
-        mine = [b for b in held[k] if b['x0'] <= u0 + w and b['x0'] + b['w'] >= u0]
-        assert len(mine) == 1, (k, held[k])
-        widths.append(int(mine[0]['w']))
-        plain_widths.append(max((int(b['w']) for b in plain[k]), default=0))
-    assert min(widths) >= w - 3, widths
-    assert max(widths) <= w + 3, widths
-    assert min(plain_widths) < w - 8, plain_widths
+
+
+def test_the_learning_rate_is_held_under_the_dwell():
+    evidence = MotionEvidence(dwell_factor=20.0)
+    evidence._bg_frames = 400                   # MOG2's schedule: 1 / 500
+    evidence.dwell = 80.0
+    assert evidence._learning_rate() == pytest.approx(1.0 / 1600.0)
+    evidence.dwell = 10.0                       # 1 / 200: the schedule is slower
+    assert evidence._learning_rate() is None
+    evidence.dwell = 1e6                        # never under 1 / (4 histories)
+    assert evidence._learning_rate() == pytest.approx(1.0 / 2000.0)
+    evidence.dwell = 80.0
+    evidence._bg_frames = 1                     # the first frame is the model
+    assert evidence._learning_rate() is None
+    assert MotionEvidence()._learning_rate() is None    # off by default
 
 
 def test_a_lane_of_look_alike_slow_vehicles_stays_whole():

@@ -58,15 +58,20 @@ each one measured against something the frame itself shows:
    falls under its background ratio (0.9), after about ``0.105 / alpha``
    frames at learning rate ``alpha``, so a slow vehicle (a 1:20 toy at 5
    cm/s covers a pixel for 60 frames) loses its rear to the background and
-   reads slow. The rate is held under the *dwell* of the moving regions of
-   the last frames, each region's length along its own motion over its
-   image speed (frames a pixel stays covered), ``D``::
+   reads slow. With ``dwell_factor`` above 0 the rate is held under the
+   *dwell* of the moving regions of the last frames, each region's length
+   along its own motion over its image speed (frames a pixel stays
+   covered), ``D``::
 
        alpha = min(1 / min(2 n, history), 1 / (dwell_factor D))
 
    (``n`` the frames seen; the first term is MOG2's own schedule), so the
    road keeps ``1 - 1 / dwell_factor`` of its weight under any vehicle the
-   view holds, toy or truck, fast or slow.
+   view holds, toy or truck, fast or slow. Only regions moving one way at
+   0.1 px/frame or more count, dwelling up to a quarter of the history,
+   and the rate stays at 1 / (4 history) or more. Off by default: the
+   replicas then read within 0.2 %, but on the real clips the slower
+   learning keeps the first frames' false regions (docs/accuracy.md).
    It is a second cue: a foreground region counts only where it holds moving
    flow evidence (hysteresis, :func:`hysteresis_mask`), so shake edges and
    lighting changes alone never make a vehicle::
@@ -128,6 +133,9 @@ _DWELL_MIN_SPEED = 0.1
 # ...and only for a region moving one way: the length of its mean flow at least
 # this share of its mean flow speed (1 for a translation, near 0 for noise).
 _DWELL_COHERENCE = 0.8
+# ...and up to this share of the history (a longer one is a queue or a flood of
+# the first frames, which the model must learn).
+_DWELL_MOST_HISTORIES = 0.25
 # ...and the learning rate is held at 1 / (this times the history) at least.
 _DWELL_MAX_HISTORIES = 4
 # Camera motion: at most this many corners.
@@ -371,7 +379,7 @@ def split_by_direction(mask: np.ndarray, flow: np.ndarray, *, share: float = 0.2
 
 
 def longest_dwell(mask: np.ndarray, flow: np.ndarray, r: np.ndarray,
-                  moving: np.ndarray | None = None) -> float:
+                  moving: np.ndarray | None = None, most: float = np.inf) -> float:
     """
     Return the longest time a pixel stays covered by one of a mask's regions.
 
@@ -391,12 +399,16 @@ def longest_dwell(mask: np.ndarray, flow: np.ndarray, r: np.ndarray,
     moving : numpy.ndarray, optional
         ``(H, W)`` uint8, non-zero where the flow is above its noise (every
         pixel of the mask when None).
+    most : float
+        Longest dwell counted, frames (a region dwelling longer is left out).
 
     Returns
     -------
     float
-        The largest ``D`` over the regions moving at least
-        :data:`_DWELL_MIN_SPEED` px/frame, frames; 0 when there is none.
+        The largest ``D`` up to ``most`` over the regions moving one way
+        (their mean flow at least :data:`_DWELL_COHERENCE` of their mean
+        flow speed) at :data:`_DWELL_MIN_SPEED` px/frame or more, frames; 0
+        when there is none.
 
     """
     labelled = box_labels(mask)
@@ -425,7 +437,8 @@ def longest_dwell(mask: np.ndarray, flow: np.ndarray, r: np.ndarray,
             # Not one motion: flow noise, a flood, two vehicles passing.
             continue
         extent = (extent_u * abs(mean[0]) + extent_v * abs(mean[1])) / norm
-        longest = max(longest, extent / speed)
+        if extent / speed <= most:
+            longest = max(longest, extent / speed)
     return longest
 
 
@@ -648,9 +661,9 @@ class MotionEvidence:
         ``1 / (dwell_factor D)`` (or no region dwells): the model then steps
         as OpenCV steps it.
         """
-        schedule = 1.0 / min(2 * self._bg_frames, self.background_history)
         if self.dwell_factor <= 0.0 or self.dwell <= 0.0 or self._bg_frames <= 1:
             return None
+        schedule = 1.0 / min(2 * self._bg_frames, self.background_history)
         limit = max(1.0 / (self.dwell_factor * self.dwell),
                     1.0 / (_DWELL_MAX_HISTORIES * self.background_history))
         return None if schedule <= limit else limit
@@ -952,5 +965,6 @@ class MotionEvidence:
         self._last_mask = mask
         self._last_objects = mask if objects is None else cv2.bitwise_or(mask, objects)
         if self.background and self.dwell_factor > 0.0:
-            self.dwell = max(longest_dwell(mask, residual, r, moving), self.dwell - 1.0)
+            most = _DWELL_MOST_HISTORIES * self.background_history
+            self.dwell = max(longest_dwell(mask, residual, r, moving, most), self.dwell - 1.0)
         return mask

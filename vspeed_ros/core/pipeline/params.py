@@ -219,7 +219,7 @@ PARAMS: tuple[ParamSpec, ...] = (
               'Evidence: the background model learns at most at 1 / (dwell_factor D), D '
               'the longest time in frames a pixel stays covered by a moving region (its '
               'length along its motion over its image speed), so a slow vehicle (a toy, a '
-              'queue) never becomes background; 0, the default: the model\'s own schedule.',
+              "queue) never becomes background; 0, the default: the model's own schedule.",
               min=0.0, max=1e4),
     ParamSpec('segmentation.evidence.confidence', 3.0,
               'Evidence without a background model: flow counts only where the image '

@@ -774,7 +774,7 @@ class Tracker:
         x, y = map_points(self.mapping, u, v, self.measure_point, height)
         on_road = np.isfinite(x) & np.isfinite(y) & np.isfinite(foot)
         meas_cov = self._meas_cov(blobs, u, v, on_road, foot, height)
-        pairs = self._associate(blobs, x, y, on_road, coast_only, meas_cov, foot)
+        pairs = self._associate(blobs, x, y, on_road, coast_only, meas_cov, foot, (u, v))
         assigned_blobs = set()
         for ti, bi in pairs:
             trk = self._tracks[ti]
@@ -1182,13 +1182,31 @@ class Tracker:
         return np.where(np.isfinite(value), self.point_height_footprints * value, 0.0)
 
     def _associate(self, blobs: np.ndarray, x: np.ndarray, y: np.ndarray, on_road: np.ndarray,
-                   coast_only: set, meas_cov: np.ndarray, foot: np.ndarray
+                   coast_only: set, meas_cov: np.ndarray, foot: np.ndarray,
+                   image_points: tuple[np.ndarray, np.ndarray] | None = None
                    ) -> list[tuple[int, int]]:
-        """Return (track index, blob index) pairs of the Hungarian assignment."""
+        """
+        Return (track index, blob index) pairs of the Hungarian assignment.
+
+        With a footprint-relative centroid height each track's distances are
+        to the blobs mapped on the plane of its own height (``image_points``,
+        the blobs' measured points): a merged or cut blob, whose footprint
+        and so whose own height differ from the vehicle's, is still
+        compared where the track measures its vehicle.
+        """
         if not self._tracks or len(blobs) == 0:
             return []
         pred_xy = np.array([trk.s[:2] for trk in self._tracks])
         dist = np.hypot(pred_xy[:, None, 0] - x[None, :], pred_xy[:, None, 1] - y[None, :])
+        if (image_points is not None and self._heights and self.point_height_m <= 0.0
+                and self.measure_point == 'centroid_at_height'):
+            for ti, trk in enumerate(self._tracks):
+                if not trk.footprints:
+                    continue
+                height = self.height_of(np.full(len(blobs), trk.footprint))
+                xt, yt = map_points(self.mapping, *image_points, self.measure_point, height)
+                row = np.hypot(pred_xy[ti, 0] - xt, pred_xy[ti, 1] - yt)
+                dist[ti] = np.where(np.isfinite(row), row, dist[ti])
         pred = self._predicted_boxes(self._tracks)
         boxes = _boxes(blobs)
         inter = _intersection(pred, boxes)
