@@ -26,10 +26,10 @@ def test_parameters_page_is_generated_from_the_code():
 def test_check_mode_reports_a_stale_page(tmp_path, capsys):
     stale = tmp_path / 'parameters.md'
     text = param_docs.render_parameter_docs()
-    stale.write_text(text.replace('`0.7`', '`0.8`', 1), encoding='utf-8')
+    stale.write_text(text.replace('`0.09`', '`0.08`', 1), encoding='utf-8')
     assert param_docs.main(['--check', '-o', str(stale)]) == 1
     captured = capsys.readouterr()
-    assert '-| `tracking.point_height_m` | float | `0.8`' in captured.out
+    assert '-| `tracking.point_height_footprints` | float | `0.08`' in captured.out
     assert param_docs.COMMAND in captured.err
     assert param_docs.main(['-o', str(stale)]) == 0
     assert param_docs.main(['--check', '-o', str(stale)]) == 0

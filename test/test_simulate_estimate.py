@@ -18,15 +18,14 @@ def estimated(tmp_path_factory: pytest.TempPathFactory) -> dict:
     out = tmp_path_factory.mktemp('replica_estimate')
     assert simulate_main([RUN, '-o', str(out)]) == 0
     report = out / 'report.json'
-    # The tracker's gate and noises follow the toy's own footprint; its
-    # centroid height too with point_height_m 0 (the default, 0.7 m, is a
-    # car's: a finding of the scale-free defaults, see docs/nodes.md).
+    # The defaults (the tracker's gate, noises and centroid height follow the
+    # toy's own footprint) but for the background model's learning held under
+    # the slow toy's dwell: MOG2's fast first-seconds learning otherwise takes
+    # its rear in on this 95-frame clip (6.5 % slow; with it 0.04 %; the seed
+    # mode 1.6 % fast; see docs/accuracy.md).
     params = out / 'toy.yaml'
-    # The dissertation's scene, its method (config/vspeed_seed.yaml; the default
-    # motion evidence reads the slow toys about 3 % slow, see bench/accuracy.py).
-    params.write_text('/**:\n  ros__parameters:\n    segmentation: {mode: seed}\n'
-                      '    tracking: {point_height_m: 0.0, confirm_whole: false, '
-                      'confirm_travel: 0.0}\n')
+    params.write_text('/**:\n  ros__parameters:\n    segmentation:\n'
+                      '      evidence: {dwell_factor: 20.0}\n')
     assert estimate_main([str(out / 'video.avi'), '--calibration',
                           str(out / 'calibration_extrinsics.yaml'), '--report', str(report),
                           '--params', str(params), '--quiet']) == 0

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from tracking_scenes import blob_frames, Car, K, HEIGHT, WIDTH
+from tracking_scenes import blob_frames, Car, HEIGHT, K, WIDTH
 
 from vspeed_ros.core.camera.camera import CameraModel
 from vspeed_ros.core.pipeline.params import default_params
