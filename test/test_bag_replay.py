@@ -38,7 +38,8 @@ from vspeed_ros.ros.node_common import reliable_qos
 STORAGES = ['mcap', 'sqlite3']
 NODES = ('intake_node', 'flow_node', 'blob_node', 'speed_node')
 #: Bound reached on this scene: every vehicle within 3 % of its true speed
-#: (measured 0.1 % forward, 1.6 % backward).
+#: (measured 0.1 % forward, 1.6 % backward at the old 0.7 m centroid height;
+#: estimate on this video with the footprint-relative height: 0.03 %, 0.48 %).
 TRUTH_PCT = 3.0
 #: The same bag through estimate: the same vehicles, speeds within 0.5 %.
 SAME_PCT = 0.5
