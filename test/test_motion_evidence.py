@@ -6,7 +6,7 @@ import pytest
 from scipy.ndimage import fourier_shift
 from vspeed_ros.core.motion.blobs import find_blobs
 from vspeed_ros.core.motion.motion_evidence import camera_flow, fit_camera_motion, \
-    image_noise_sigma, MotionEvidence, split_by_direction
+    image_noise_sigma, longest_dwell, MotionEvidence, split_by_direction
 from vspeed_ros.core.motion.segmentation import MotionSegmenter
 from vspeed_ros.core.pipeline.frame_pipeline import BlobStep, FlowStep
 
@@ -205,6 +205,51 @@ def test_a_slow_uniform_vehicle_gives_one_blob_on_it():
         assert u0 <= blob['u'] <= u0 + w
 
 
+def test_the_dwell_of_a_region_is_its_length_along_its_motion_over_its_speed():
+    mask = np.zeros((H, W), np.uint8)
+    flow = np.zeros((H, W, 2), np.float32)
+    mask[40:64, 20:60] = 255                    # 40 px along u, 24 along v
+    flow[40:64, 20:60] = (0.5, 0.0)
+    r = (flow ** 2).sum(axis=2)
+    assert longest_dwell(mask, flow, r) == pytest.approx(80.0)
+    flow[40:64, 20:60] = (0.0, -2.0)            # along v: 24 px at 2 px/frame
+    assert longest_dwell(mask, flow, (flow ** 2).sum(axis=2)) == pytest.approx(12.0)
+    # A second, slower region dwells longest; one under 0.1 px/frame is noise.
+    mask[80:100, 100:110] = 255
+    flow[80:100, 100:110] = (0.0, 0.25)
+    assert longest_dwell(mask, flow, (flow ** 2).sum(axis=2)) == pytest.approx(80.0)
+    flow[80:100, 100:110] = (0.0, 0.05)
+    assert longest_dwell(mask, flow, (flow ** 2).sum(axis=2)) == pytest.approx(12.0)
+    assert longest_dwell(np.zeros((H, W), np.uint8), flow, r) == 0.0
+
+
+def test_the_dwell_of_a_textured_vehicle_is_measured_from_its_flow():
+    # 40 px long at 1 px/frame: each pixel stays covered 40 frames.
+    w, speed, start = 40, 1.0, 150
+
+    def boxes(k):
+        return [] if k < start else [(-w + speed * (k - start), 40, w, 24)]
+
+    _, step = run(vehicle_scene(boxes, start + 120, textured=True),
+                  {'segmentation.evidence.dwell_factor': 20.0})
+    assert step.evidence.dwell == pytest.approx(w / speed, rel=0.15)
+
+
+def test_the_learning_rate_is_held_under_the_dwell():
+    evidence = MotionEvidence(dwell_factor=20.0)
+    evidence._bg_frames = 400                   # MOG2's schedule: 1 / 500
+    evidence.dwell = 80.0
+    assert evidence._learning_rate() == pytest.approx(1.0 / 1600.0)
+    evidence.dwell = 10.0                       # 1 / 200: the schedule is slower
+    assert evidence._learning_rate() is None
+    evidence.dwell = 1e6                        # never under 1 / (4 histories)
+    assert evidence._learning_rate() == pytest.approx(1.0 / 2000.0)
+    evidence.dwell = 80.0
+    evidence._bg_frames = 1                     # the first frame is the model
+    assert evidence._learning_rate() is None
+    assert MotionEvidence()._learning_rate() is None    # off by default
+
+
 def test_a_lane_of_look_alike_slow_vehicles_stays_whole():
     # Identical slow vehicles one after another: without the selective update
     # the background model learns their colour as a second road mode and
@@ -322,6 +367,7 @@ def test_evidence_without_an_image_uses_textured_flow_only():
 @pytest.mark.parametrize('bad', [
     {'noise_frames': 0.5}, {'floor': -1.0}, {'reset_px': 0.0}, {'median_size': 4},
     {'refine_fraction': 1.0}, {'background_history': 0}, {'confidence': float('nan')},
+    {'dwell_factor': -1.0},
 ])
 def test_bad_options_are_refused_with_their_name(bad):
     name = next(iter(bad))
