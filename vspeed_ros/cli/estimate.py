@@ -105,6 +105,11 @@ def _is_bag(path: Path) -> bool:
         path.is_file() and path.suffix in _BAG_SUFFIXES)
 
 
+def _is_video_file(path: Path) -> bool:
+    """Tell whether INPUT is read as a video file (a file that is not a bag)."""
+    return path.is_file() and not _is_bag(path)
+
+
 def open_input(spec: str, topic: str | None, fps: float,
                decoder: str = 'pyav') -> tuple[Iterable, dict[str, Any]]:
     """
@@ -149,7 +154,7 @@ def open_input(spec: str, topic: str | None, fps: float,
                             'source': frames}
         if topic:
             raise EstimateError(f'{spec}: --topic is for bags, and this is not a bag')
-        if path.is_file():
+        if _is_video_file(path):
             # Nothing of the file is opened in this process: the decoder child
             # probes it (its header's frame count too).
             source = VideoFileSource(path, fps=fps, decoder=decoder)
@@ -246,7 +251,7 @@ def run(args: argparse.Namespace) -> int:
         params, warning = road_plane_fallback(params, calibration.camera is not None)
         if warning is not None:
             print(f'estimate: WARNING: {args.calibration}: {warning}', file=sys.stderr)
-    if Path(args.input).is_file() and not _is_bag(Path(args.input)):
+    if _is_video_file(Path(args.input)):
         # The decoder child starts (Python, PyAV: 0.2 s) while the pipeline is built.
         start_ahead(args.decoder)
     pipeline = MotionPipeline(params, None if calibration is None else calibration.mapping)

@@ -127,9 +127,9 @@ class _ChildStart:
 
     def __init__(self, backend: str) -> None:
         parent_sock, child_sock = socket.socketpair()
-        env = dict(os.environ)
         #: The environment it was started in (a spare started in another is not taken).
-        self.environ = dict(env)
+        self.environ = dict(os.environ)
+        env = dict(self.environ)
         # The child runs without the site module (-S: the .pth files' imports, the
         # ROS wheels' bootstrap included, took 20 ms of every start) and finds this
         # package, PyAV and OpenCV where the parent found them: on its import path.
@@ -142,7 +142,6 @@ class _ChildStart:
         # for the crash message.
         env.setdefault('OPENCV_FFMPEG_LOGLEVEL', '-8')
         env['LIBC_FATAL_STDERR_'] = '1'
-        self.backend = backend
         self.stderr = tempfile.TemporaryFile()
         fd = child_sock.fileno()
         try:

@@ -1200,13 +1200,18 @@ class Tracker:
         dist = np.hypot(pred_xy[:, None, 0] - x[None, :], pred_xy[:, None, 1] - y[None, :])
         if (image_points is not None and self._heights and self.point_height_m <= 0.0
                 and self.measure_point == 'centroid_at_height'):
-            for ti, trk in enumerate(self._tracks):
-                if not trk.footprints:
-                    continue
-                height = self.height_of(np.full(len(blobs), trk.footprint))
-                xt, yt = map_points(self.mapping, *image_points, self.measure_point, height)
-                row = np.hypot(pred_xy[ti, 0] - xt, pred_xy[ti, 1] - yt)
-                dist[ti] = np.where(np.isfinite(row), row, dist[ti])
+            rows = np.array([ti for ti, trk in enumerate(self._tracks) if trk.footprints],
+                            np.intp)
+            if len(rows):
+                # Every (track, blob) pair in one mapping call: the blobs' points on
+                # each track's height plane.
+                heights = self.height_of(np.array([self._tracks[ti].footprint for ti in rows]))
+                u, v = (np.broadcast_to(a, (len(rows), len(blobs))).ravel() for a in image_points)
+                xt, yt = map_points(self.mapping, u, v, self.measure_point,
+                                    np.repeat(heights, len(blobs)))
+                own = np.hypot(pred_xy[rows, 0, None] - xt.reshape(len(rows), -1),
+                               pred_xy[rows, 1, None] - yt.reshape(len(rows), -1))
+                dist[rows] = np.where(np.isfinite(own), own, dist[rows])
         pred = self._predicted_boxes(self._tracks)
         boxes = _boxes(blobs)
         inter = _intersection(pred, boxes)
