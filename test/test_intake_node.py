@@ -56,13 +56,17 @@ def _run_intake(context, overrides, n_expected):
     listener = rclpy.create_node('listener', context=context)
     got = {'image': [], 'info': [], 'diag': []}
     qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-    listener.create_subscription(Image, 'image_raw', got['image'].append, qos)
     listener.create_subscription(CameraInfo, 'camera_info', got['info'].append, qos)
     listener.create_subscription(DiagnosticArray, '/diagnostics', got['diag'].append, 10)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     executor.add_node(listener)
     try:
+        # The node waits for image_raw's subscriber only: camera_info must be matched
+        # first (writer side), or its first messages may go out before discovery ends.
+        assert wait_for(lambda: node.info_pub.get_subscription_count() >= 1, 30,
+                        spin=lambda t: executor.spin_once(timeout_sec=t))
+        listener.create_subscription(Image, 'image_raw', got['image'].append, qos)
         assert wait_for(node.done.done, 60, spin=lambda t: executor.spin_once(timeout_sec=t))
         # Statuses published while the file was read say less than the final one.
         got['diag'].clear()
