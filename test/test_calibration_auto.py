@@ -345,6 +345,24 @@ def test_lane_lines_leave_out_a_kerb_beside_them():
     assert len(lane) == 4 and lane[-1] == pytest.approx(3.5, abs=0.1)
 
 
+def test_a_faint_kerb_is_no_lane_line():
+    # highway_oncoming's near road: one 3.1 m lane between two painted lines
+    # and, 3.5 m beyond the left one, a kerb 20 grey levels over the road
+    # (the lines: 150). The gaps 3.1 and 3.5 m tie; the kerb is no marking.
+    position, target = np.array([4.0, -20.0, 9.0]), np.array([0.0, 10.0, 0.0])
+    camera = true_camera(600.0, position, target)
+    background = np.full((HEIGHT, WIDTH, 3), 80, np.uint8)
+    u, v = np.meshgrid(np.arange(WIDTH, dtype=float), np.arange(HEIGHT, dtype=float))
+    x, _ = camera.image_to_road(u.ravel(), v.ravel())
+    x = np.nan_to_num(x, nan=1e3)
+    background.reshape(-1, 3)[(np.abs(x) < 0.075) | (np.abs(x - 3.1) < 0.075)] = 230
+    background.reshape(-1, 3)[np.abs(x + 3.5) < 0.1] = 100
+    unit = true_camera(600.0, position / 9.0, target / 9.0)
+    lanes = lane_spacing(background, unit)
+    assert lanes['spacing'] * 9.0 == pytest.approx(3.1, rel=0.02)
+    assert np.min(np.abs(np.array(lanes['markings']) * 9.0 + 3.5)) > 1.0
+
+
 def test_lane_spacing_of_two_lanes_with_a_dashed_separator():
     # robust_urban's street: two 3.3 m lanes between solid edge lines, the
     # separator dashed (3 m dash, 9 m gap), seen from 6.5 m up at f = 380 px.

@@ -1038,6 +1038,10 @@ def _lane_spacing_window(background: np.ndarray, camera: CameraModel,
     detail = np.where(valid, filled - base, 0.0)
     noise = 1.4826 * np.median(np.abs(detail[valid] - np.median(detail[valid]))) + 1.0
     peaks, _ = find_peaks(detail, height=max(12.0, 4.0 * noise), distance=3)
+    # A kerb or a verge's edge peaks too, but far less than paint: peaks under
+    # a quarter of the strongest are not markings (highway_oncoming's kerb, 16
+    # against the lines' 78 - 94 grey levels, was taken for a lane line).
+    peaks = peaks[detail[peaks] >= 0.25 * detail[peaks].max()] if len(peaks) else peaks
     xs = np.linspace(x_lo, x_hi, nx)[peaks]
     if len(xs) < 2:
         raise AutoCalibrationError(f'lane width: found {len(xs)} lane markings across the '
