@@ -186,3 +186,38 @@ def test_speed_node_sigint_logs_vehicle_without_rosout_error(tmp_path, context):
 
 if __name__ == '__main__':
     sys.exit(pytest.main([__file__, '-q']))
+
+
+# A node main whose timer meets what a SIGINT inside a take gives: the signal
+# reaches Python's handler while rclpy converts a message, the conversion
+# fails with a plain RuntimeError, and rclpy.ok() still reads True.
+_TAKE_RACE = '''
+import signal, sys
+import rclpy
+from vspeed_ros.ros.node_main import run_nodes
+
+def make_nodes():
+    node = rclpy.create_node('take_race')
+
+    def tick():
+        if sys.argv[1] == 'signal':
+            try:
+                signal.getsignal(signal.SIGINT)(signal.SIGINT, None)
+            except KeyboardInterrupt:
+                pass
+        raise RuntimeError('Unable to convert call argument 0 to Python object')
+
+    node.create_timer(0.05, tick)
+    return [node]
+
+sys.exit(run_nodes(make_nodes, ['take_race'], 'take_race', 'test', []))
+'''
+
+
+@pytest.mark.parametrize('signalled,status', [(True, 0), (False, 1)])
+def test_a_take_broken_by_sigint_is_a_shutdown_and_without_it_an_error(signalled, status):
+    result = subprocess.run([sys.executable, '-c', _TAKE_RACE,
+                             'signal' if signalled else 'none'],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == status, result.stderr
+    assert ('Unable to convert' in result.stderr) == (not signalled), result.stderr

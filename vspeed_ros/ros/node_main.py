@@ -8,6 +8,7 @@ programs (bag tools) too.
 """
 
 import argparse
+import signal
 import sys
 from typing import Callable, Sequence
 
@@ -129,6 +130,41 @@ def interrupted(err: BaseException) -> bool:
     return False
 
 
+#: Signals this process received (recorded by :func:`record_stop_signals`).
+STOP_SIGNALS_SEEN: list[int] = []
+
+
+def _record_interrupt(signum: int, frame: object) -> None:
+    """Record a SIGINT, then raise KeyboardInterrupt as Python's own handler does."""
+    STOP_SIGNALS_SEEN.append(signum)
+    raise KeyboardInterrupt
+
+
+def _record_terminate(signum: int, frame: object) -> None:
+    """Record a SIGTERM (rclpy's handler, which runs first, shuts the context down)."""
+    STOP_SIGNALS_SEEN.append(signum)
+
+
+def record_stop_signals() -> None:
+    """
+    Record SIGINT and SIGTERM before ``rclpy.init`` installs its handlers.
+
+    rclpy's handlers shut the context down and then call the Python handler
+    that was installed before them, so these see every stop signal. A
+    signal can reach the Python handler while a take converts a message,
+    before rclpy's deferred shutdown is visible: the take then fails with a
+    plain RuntimeError ("Unable to convert call argument") while
+    ``rclpy.ok()`` is still True (seen once in a 60 s soak under load). The
+    record tells that shutdown from a real error. Handlers that a program
+    installed itself are kept.
+
+    """
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        signal.signal(signal.SIGINT, _record_interrupt)
+    if signal.getsignal(signal.SIGTERM) == signal.SIG_DFL:
+        signal.signal(signal.SIGTERM, _record_terminate)
+
+
 def run_nodes(make_nodes: Callable[[], list[Node]], args: list[str] | None, prog: str,
               description: str, specs: Sequence[ParamSpec],
               until: Callable[[], Future] | None = None) -> int:
@@ -175,6 +211,7 @@ def run_nodes(make_nodes: Callable[[], list[Node]], args: list[str] | None, prog
         return 1
     parser.parse_args(own_args)
     setup_frame_process()
+    record_stop_signals()
     rclpy.init(args=argv)
     nodes: list[Node] = []
     executor = None
@@ -192,9 +229,9 @@ def run_nodes(make_nodes: Callable[[], list[Node]], args: list[str] | None, prog
     except RuntimeError:
         # SIGINT/SIGTERM invalidate the context at once, even under a running callback
         # (its publish fails: RCLError) or a take (rclpy's binding then fails to convert
-        # the message: a plain RuntimeError): that is a shutdown too. With the context
-        # valid, a real error.
-        if rclpy.ok():
+        # the message: a plain RuntimeError): that is a shutdown too, also while the
+        # context still reads valid. With the context valid and no signal, a real error.
+        if rclpy.ok() and not STOP_SIGNALS_SEEN:
             raise
     except SystemError as err:
         # Ctrl-C while a numba kernel runs: numba wraps the KeyboardInterrupt.
