@@ -191,7 +191,7 @@ if __name__ == '__main__':
 # A node main whose timer meets what a SIGINT inside a take gives: the signal
 # reaches Python's handler while rclpy converts a message, the conversion
 # fails with a plain RuntimeError, and rclpy.ok() still reads True.
-_TAKE_RACE = '''
+_TAKE_RACE = """
 import signal, sys
 import rclpy
 from vspeed_ros.ros.node_main import run_nodes
@@ -211,7 +211,7 @@ def make_nodes():
     return [node]
 
 sys.exit(run_nodes(make_nodes, ['take_race'], 'take_race', 'test', []))
-'''
+"""
 
 
 @pytest.mark.parametrize('signalled,status', [(True, 0), (False, 1)])
