@@ -96,6 +96,7 @@ import numpy as np
 from vspeed_ros.core.motion.residual_kernels import camera_residual
 from vspeed_ros.core.motion.segmentation import box_labels, check_filter_sizes, \
     hysteresis_mask, in_nonzero_box, refine_half_max, structuring_element
+from vspeed_ros.core.motion.vehicle_hulls import apply_cuts, vehicle_hulls
 
 # No camera motion, [A | b] = [I | 0] (read-only).
 _IDENTITY = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
@@ -266,49 +267,6 @@ def fit_camera_motion(prev_gray: np.ndarray, gray: np.ndarray,
         return identity, 0.0
     transform[:, 2] /= scale
     return transform, float(inliers.mean())
-
-
-def hulls_by_region(points: np.ndarray, regions: np.ndarray) -> np.ndarray:
-    """
-    Fill, within each region, the convex hull of the marked pixels it holds.
-
-    Parameters
-    ----------
-    points : numpy.ndarray
-        ``(H, W)`` uint8, non-zero at the marked pixels.
-    regions : numpy.ndarray
-        ``(H, W)`` uint8 mask whose 8-connected regions group the marks.
-
-    Returns
-    -------
-    numpy.ndarray
-        ``(H, W)`` uint8, 255 inside the convex hull of each region's marks
-        (regions without marks give nothing).
-
-    """
-    out = np.zeros_like(regions)
-    # Marks outside the box of the regions are in none; within it the marks
-    # keep their raster order (so each region's hull gets the same points).
-    labelled = box_labels(regions)
-    if labelled is None:
-        return out
-    box, labels, count = labelled
-    vs, us = np.nonzero(points[box])
-    if len(vs) == 0:
-        return out
-    label_of = labels[vs, us]
-    # A stable sort keeps each region's marks in raster order; on 16-bit
-    # labels numpy's stable sort is a radix sort (3x faster, same order).
-    keys = label_of.astype(np.uint16) if count <= 1 << 16 else label_of
-    order = np.argsort(keys, kind='stable')
-    coords = np.stack([us + box[1].start, vs + box[0].start], axis=1)
-    label_of, coords = label_of[order], coords[order].astype(np.int32)
-    starts = np.flatnonzero(np.r_[True, label_of[1:] != label_of[:-1]])
-    for start, end in zip(starts, np.r_[starts[1:], len(label_of)]):
-        if label_of[start] == 0:
-            continue
-        cv2.fillConvexPoly(out, cv2.convexHull(coords[start:end]), 255)
-    return out
 
 
 def split_by_direction(mask: np.ndarray, flow: np.ndarray, *, share: float = 0.2
@@ -540,6 +498,8 @@ class MotionEvidence:
         self.median_size = int(median_size)
         self._close = structuring_element(int(close_size))
         self._open = structuring_element(int(open_size))
+        #: How far the closing and opening may grow a shape, px.
+        self.close_margin = int(close_size) + int(open_size)
         self.reset()
 
     def reset(self) -> None:
@@ -556,6 +516,8 @@ class MotionEvidence:
         self._last_mask: np.ndarray | None = None
         self._last_objects: np.ndarray | None = None
         self._prev_gray: np.ndarray | None = None
+        #: The cuts between vehicles abreast of the last frames (vehicle_hulls.lasting_cuts).
+        self._cut_history: list = []
         #: Camera motion of the last frame, ``(2, 3)`` ``[A | b]`` (the identity
         #: when none was fitted).
         self.transform = _IDENTITY
@@ -918,6 +880,7 @@ class MotionEvidence:
                      else float(np.float32(self.floor)))
         moving = cv2.compare(r, threshold, cv2.CMP_GE)
         objects = None
+        cuts: list = []
         if self.background and image is not None:
             # The shape is the foreground's, the motion the flow's: keep each
             # foreground region that holds moving pixels.
@@ -945,8 +908,9 @@ class MotionEvidence:
                 # Pieces of one vehicle (windows, wheels and dark sides are often
                 # background or shadow to MOG2) join across gaps of W / 48.
                 join = structuring_element(max(5, shape[1] // 48) | 1)
-                mask = hulls_by_region(refined, in_nonzero_box(
-                    mask, join.shape[0], lambda m: cv2.morphologyEx(m, cv2.MORPH_CLOSE, join)))
+                mask, cuts = vehicle_hulls(refined, in_nonzero_box(
+                    mask, join.shape[0], lambda m: cv2.morphologyEx(m, cv2.MORPH_CLOSE, join)),
+                    residual, body=mask, history=self._cut_history)
         else:
             if gray is not None and self.confidence > 0.0:
                 moving = cv2.bitwise_and(moving, self.confident(gray))
@@ -958,7 +922,10 @@ class MotionEvidence:
         if opening is not None:
             mask = in_nonzero_box(mask, opening.shape[0],
                                   lambda m: cv2.morphologyEx(m, cv2.MORPH_OPEN, opening))
-        # Last, so no closing joins them again: vehicles passing each other.
+        # Last, so no closing joins them again: vehicles side by side, and
+        # vehicles passing each other.
+        if cuts:
+            mask = apply_cuts(mask, cuts, margin=self.close_margin)
         mask = split_by_direction(mask, residual)
         if self.noise_k > 0:
             self._learn_noise(r, mask)
