@@ -96,6 +96,7 @@ import numpy as np
 from vspeed_ros.core.motion.residual_kernels import camera_residual
 from vspeed_ros.core.motion.segmentation import box_labels, check_filter_sizes, \
     hysteresis_mask, in_nonzero_box, refine_half_max, structuring_element
+from vspeed_ros.core.motion.shadow_test import ShadowTest
 from vspeed_ros.core.motion.vehicle_hulls import apply_cuts, vehicle_hulls
 
 # No camera motion, [A | b] = [I | 0] (read-only).
@@ -516,7 +517,9 @@ class MotionEvidence:
         self._last_mask: np.ndarray | None = None
         self._last_objects: np.ndarray | None = None
         self._prev_gray: np.ndarray | None = None
-        #: The cuts between vehicles abreast of the last frames (vehicle_hulls.lasting_cuts).
+        #: Size of the last frame the background model saw, ``(H, W)``.
+        self._last_shape: tuple[int, int] | None = None
+        #: The cuts between vehicles abreast proposed on the last frames (vehicle_hulls).
         self._cut_history: list = []
         #: Camera motion of the last frame, ``(2, 3)`` ``[A | b]`` (the identity
         #: when none was fitted).
@@ -571,6 +574,7 @@ class MotionEvidence:
         foreground is upsampled bilinearly and thresholded at half.
         """
         height, width = image.shape[:2]
+        self._last_shape = (height, width)
         factor = self.background_factor(width)
         if self._subtractor is None:
             # No shadow test: it takes dark vehicles on a light road for shadows.
@@ -614,6 +618,19 @@ class MotionEvidence:
                 cv2.resize(foreground, (width, height), interpolation=cv2.INTER_LINEAR),
                 127, cv2.CMP_GT)
         return foreground
+
+    def _background_gray(self) -> np.ndarray | None:
+        """Return the background model's image, grey, at the frame's size (None: no model)."""
+        if self._subtractor is None or self._last_shape is None:
+            return None
+        background = self._subtractor.getBackgroundImage()
+        if background is None or background.size == 0:
+            return None
+        background = self._gray(background)
+        height, width = self._last_shape
+        if background.shape != (height, width):
+            background = cv2.resize(background, (width, height), interpolation=cv2.INTER_LINEAR)
+        return background
 
     def _learning_rate(self) -> float | None:
         """
@@ -908,9 +925,11 @@ class MotionEvidence:
                 # Pieces of one vehicle (windows, wheels and dark sides are often
                 # background or shadow to MOG2) join across gaps of W / 48.
                 join = structuring_element(max(5, shape[1] // 48) | 1)
+                # Vehicles abreast are cut apart, but not from their shadows.
                 mask, cuts = vehicle_hulls(refined, in_nonzero_box(
                     mask, join.shape[0], lambda m: cv2.morphologyEx(m, cv2.MORPH_CLOSE, join)),
-                    residual, body=mask, history=self._cut_history)
+                    residual, body=mask, history=self._cut_history,
+                    shadow=ShadowTest(gray, self._background_gray))
         else:
             if gray is not None and self.confidence > 0.0:
                 moving = cv2.bitwise_and(moving, self.confident(gray))

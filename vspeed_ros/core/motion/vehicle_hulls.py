@@ -35,7 +35,7 @@ background model learn the vehicle (its ghost fed back into the masks of the
 urban scene).
 """
 
-from typing import NamedTuple
+from typing import Callable, NamedTuple
 
 import cv2
 import numpy as np
@@ -186,8 +186,19 @@ def _by_region(mask: np.ndarray, labels: np.ndarray, count: int
     return us[order], vs[order], region_of, np.searchsorted(region_of, np.arange(count + 1))
 
 
+def _without_shadows(lines: list[float], across: np.ndarray, us: np.ndarray, vs: np.ndarray,
+                     shadow: Callable[[np.ndarray, np.ndarray], bool]) -> list[float]:
+    """Return the cuts, in order, less every cut beside a part that is a shadow."""
+    ordered = sorted(lines)
+    # Part k lies between cut k - 1 and cut k (at a cut: above it, as _parts).
+    part = np.searchsorted(ordered, across, side='right')
+    dark = [shadow(us[part == k], vs[part == k]) for k in range(len(ordered) + 1)]
+    return [cut for k, cut in enumerate(ordered) if not (dark[k] or dark[k + 1])]
+
+
 def vehicle_hulls(points: np.ndarray, regions: np.ndarray, flow: np.ndarray,
-                  body: np.ndarray | None = None, history: list[list[Cut]] | None = None
+                  body: np.ndarray | None = None, history: list[list[Cut]] | None = None,
+                  shadow: Callable[[np.ndarray, np.ndarray], bool] | None = None
                   ) -> tuple[np.ndarray, list[Cut]]:
     """
     Fill, within each region, the convex hull of each part of its marks.
@@ -211,6 +222,12 @@ def vehicle_hulls(points: np.ndarray, regions: np.ndarray, flow: np.ndarray,
         of them (vehicles abreast stay abreast; a gap
         inside one vehicle comes and goes). This frame's proposals are
         appended (the list keeps ``MEMORY_FRAMES``). None: no such test.
+    shadow : callable, optional
+        ``shadow(us, vs)``: whether the pixels at columns ``us`` and rows
+        ``vs`` (a part's foreground, or its marks without ``body``) are a
+        shadow (:class:`~vspeed_ros.core.motion.shadow_test.ShadowTest`). A
+        cut beside a shadow is not made (nor proposed): a vehicle's shadow
+        and shaded side are part of it. None: no such test.
 
     Returns
     -------
@@ -248,15 +265,22 @@ def vehicle_hulls(points: np.ndarray, regions: np.ndarray, flow: np.ndarray,
         # n . x with n = (-sin theta, cos theta): the position across the motion.
         nx, ny = -float(np.sin(theta[region])), float(np.cos(theta[region]))
         across_body = None
+        across = nx * mine[:, 0] + ny * mine[:, 1]
         if body is not None:
             a, b = body_starts[region], body_starts[region + 1]
-            across_body = (nx * (body_us[a:b] + box[1].start)
-                           + ny * (body_vs[a:b] + box[0].start))
+            body_u, body_v = body_us[a:b] + box[1].start, body_vs[a:b] + box[0].start
+            across_body = nx * body_u + ny * body_v
         lines: list[float] = []
-        part = _parts(nx * mine[:, 0] + ny * mine[:, 1], across_body, MAX_CUTS, lines,
-                      side_min)
+        part = _parts(across, across_body, MAX_CUTS, lines, side_min)
+        if lines and shadow is not None:
+            if body is None:
+                lines = _without_shadows(lines, across, mine[:, 0], mine[:, 1], shadow)
+            else:
+                lines = _without_shadows(lines, across_body, body_u, body_v, shadow)
+            part = np.searchsorted(lines, across, side='right')
         if lines:
-            hulls = [cv2.convexHull(mine[part == p]) for p in range(part.max() + 1)]
+            hulls = [cv2.convexHull(mine[part == p]) for p in range(part.max() + 1)
+                     if np.any(part == p)]
             x0, y0, w, h = cv2.boundingRect(np.concatenate(hulls))
             found = [Cut(nx, ny, c, (x0, y0, x0 + w, y0 + h)) for c in lines]
             proposed.extend(found)
