@@ -1,4 +1,4 @@
-"""Shadow test on known answers: a car's dark untextured shadow is not cut off it, cars abreast are cut."""
+"""Shadow test on known answers: a car keeps its dark untextured shadow, cars abreast are cut."""
 
 import cv2
 import numpy as np

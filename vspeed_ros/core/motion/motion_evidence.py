@@ -83,10 +83,17 @@ each one measured against something the frame itself shows:
    beside a vehicle is weaker), and the mask becomes the convex hull of
    what is kept in each region of the foreground closed over gaps of
    ``W / 48`` (one vehicle's pieces: windows, wheels, a slow uniform body
-   moving only at its edges).
+   moving only at its edges). A region that holds vehicles side by side
+   gets one hull per vehicle
+   (:func:`~vspeed_ros.core.motion.vehicle_hulls.vehicle_hulls`: the
+   deepest valley of its marks across its motion, once it lasted), but no
+   vehicle is cut from its shadow
+   (:class:`~vspeed_ros.core.motion.shadow_test.ShadowTest`, against the
+   background model's image).
 
 followed by a median filter, a closing and an opening, as the seed filters,
-and a cut of every region whose flow runs both ways
+the cuts between vehicles side by side, and a cut of every region whose flow
+runs both ways
 (:func:`split_by_direction`: two vehicles passing each other).
 """
 

@@ -108,7 +108,7 @@ class ShadowTest:
         self._background = background
 
     def background(self) -> np.ndarray | None:
-        """Return the grey background (None: none known)."""
+        """Return the grey image of the background model, or None where there is none."""
         if callable(self._background):
             self._background = self._background()
         return self._background

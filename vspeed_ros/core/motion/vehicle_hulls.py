@@ -26,13 +26,18 @@ on either side across the parts' box: wider than ``sqrt(2) / 2``, so no
 8-connected path crosses it, and no closing joins the parts again.
 
 A region is cut only when each of its cuts was also proposed on
-``LASTING_FRAMES - 1`` of the last ``MEMORY_FRAMES`` frames (a box overlapping by ``SAME_BOX_IOU``, a
-normal within ``SAME_ANGLE``): vehicles abreast stay abreast for many
-frames, while a gap across one close vehicle (the foreground of its roof and
-of its lower body apart, its shadow) comes and goes. Until then the region
-keeps its one hull: a mask that shrinks where the vehicle is lets the
-background model learn the vehicle (its ghost fed back into the masks of the
-urban scene).
+``LASTING_FRAMES - 1`` of the last ``MEMORY_FRAMES`` frames (a box
+overlapping by ``SAME_BOX_IOU``, a normal within ``SAME_ANGLE``): vehicles
+abreast stay abreast for many frames, while a gap across one close vehicle
+(the foreground of its roof and of its lower body apart) comes and goes.
+Until then the region keeps its one hull: a mask that shrinks where the
+vehicle is lets the background model learn the vehicle (its ghost fed back
+into the masks of the urban scene).
+
+A vehicle's cast shadow and its own shaded side (a truck's, a van's) lie
+beside it across the motion for as long as it is in view, with a valley of
+marks between them: no cut is made beside a part that the shadow test
+(:mod:`vspeed_ros.core.motion.shadow_test`) takes for a shadow.
 """
 
 from typing import Callable, NamedTuple
@@ -77,7 +82,7 @@ class Cut(NamedTuple):
 
 
 def _profile(values: np.ndarray, low: float, bins: int) -> np.ndarray:
-    """Return the smoothed count of ``values`` per bin of ``BIN_PX`` from ``low`` (outliers out)."""
+    """Return the smoothed count of ``values`` per ``BIN_PX`` bin from ``low`` (outliers out)."""
     index = ((values - low) // BIN_PX).astype(np.intp)
     index = index[(index >= 0) & (index < bins)]
     counts = np.bincount(index, minlength=bins).astype(np.float64)
