@@ -58,8 +58,9 @@ SIDE_SHARE = 0.2
 #: Most cuts of one region.
 MAX_CUTS = 2
 #: Each side of a cut holds at least this share of the frame's pixels in marks: far
-#: vehicles (a few hundred pixels) are not cut, their tracks too short to follow apart.
-SIDE_MIN_FRAME_SHARE = 1.0 / 2000.0
+#: vehicles (a few hundred pixels) are not cut, their tracks too short to follow apart
+#: (1/2000: hd's far pairs at 200 m switched ids, highway's far queue read 0.02 km/h worse).
+SIDE_MIN_FRAME_SHARE = 1.0 / 1000.0
 #: Half the width of the band a cut clears, px (over sqrt(2) / 2: 8-connectivity).
 CUT_HALF_WIDTH = 1.0
 #: A cut is made when found on this frame and ``LASTING_FRAMES - 1`` of the ...
