@@ -2,6 +2,8 @@
 
 import cv2
 import numpy as np
+from vspeed_ros.core.motion import motion_evidence
+from vspeed_ros.core.motion.motion_evidence import MotionEvidence
 from vspeed_ros.core.motion.shadow_test import is_shadow, ShadowTest
 from vspeed_ros.core.motion.vehicle_hulls import vehicle_hulls
 
@@ -11,10 +13,10 @@ UPPER, LOWER = slice(20, 50), slice(58, 88)
 COLS = slice(60, 110)
 
 
-def road(seed: int = 0) -> np.ndarray:
+def road(seed: int = 0, shape: tuple[int, int] = (H, W)) -> np.ndarray:
     """Return an asphalt-like background: grey 110 with a fine texture (std about 12)."""
     rng = np.random.default_rng(seed)
-    noise = cv2.GaussianBlur(rng.standard_normal((H, W)).astype(np.float32), (0, 0), 1.0)
+    noise = cv2.GaussianBlur(rng.standard_normal(shape).astype(np.float32), (0, 0), 1.0)
     return (110.0 + 12.0 * noise / noise.std()).clip(0, 255)
 
 
@@ -107,3 +109,45 @@ def test_two_textured_cars_abreast_are_cut():
     # No background model yet: no shadow known, the cut stands.
     assert len(vehicle_hulls(marks, regions, flow, body=body,
                              shadow=ShadowTest(frame, lambda: None))[1]) == 1
+
+
+
+def _moving(lower: str, frames: int = 80, speed: int = 8, gap: int = 8, width: int = 480
+            ) -> list[np.ndarray]:
+    """Return the motion masks of a car and ``lower`` (its shadow, or a car) driving by."""
+    evidence = MotionEvidence()
+    background = road(shape=(H, width))
+    upper, below = car(1), car(2)
+    length = COLS.stop - COLS.start
+    rows = slice(UPPER.stop + gap, UPPER.stop + gap + UPPER.stop - UPPER.start)
+    masks = []
+    for k in range(frames):
+        frame = background.copy()
+        flow = np.zeros((H, width, 2), np.float32)
+        start = -length + speed * (k - 20)
+        a, b = max(start, 0), min(start + length, width)
+        if k >= 20 and b > a:
+            frame[UPPER, a:b] = upper[:, a - start:b - start]
+            if lower == 'car':
+                frame[rows, a:b] = below[:, a - start:b - start]
+            else:
+                frame[rows, a:b] *= 0.5
+            flow[UPPER, a:b, 0] = speed
+            flow[rows, a:b, 0] = speed
+        gray = frame.clip(0, 255).astype(np.uint8)
+        masks.append(evidence.process(flow, cv2.cvtColor(gray, cv2.COLOR_GRAY2BGR)))
+    return masks
+
+
+def test_the_motion_evidence_keeps_a_car_whole_with_its_shadow_and_cuts_cars_abreast(
+        monkeypatch):
+    def shapes(lower: str) -> list[int]:
+        # Fully in view from frame 27 on: a few frames for the cut to last.
+        return [cv2.connectedComponents(mask)[0] - 1 for mask in _moving(lower)[35:70]]
+    # At 480 px wide the foreground is closed over gaps of 10 px (W / 48): one
+    # region over the two rows of the scene.
+    assert shapes('shadow') == [1] * 35
+    assert shapes('car') == [2] * 35
+    # It is the shadow test that keeps the shadow on its car.
+    monkeypatch.setattr(motion_evidence, 'ShadowTest', lambda gray, background: None)
+    assert shapes('shadow') == [2] * 35
