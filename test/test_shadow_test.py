@@ -111,7 +111,6 @@ def test_two_textured_cars_abreast_are_cut():
                              shadow=ShadowTest(frame, lambda: None))[1]) == 1
 
 
-
 def _moving(lower: str, frames: int = 80, speed: int = 8, gap: int = 8, width: int = 480
             ) -> list[np.ndarray]:
     """Return the motion masks of a car and ``lower`` (its shadow, or a car) driving by."""
