@@ -83,10 +83,17 @@ each one measured against something the frame itself shows:
    beside a vehicle is weaker), and the mask becomes the convex hull of
    what is kept in each region of the foreground closed over gaps of
    ``W / 48`` (one vehicle's pieces: windows, wheels, a slow uniform body
-   moving only at its edges).
+   moving only at its edges). A region that holds vehicles side by side
+   gets one hull per vehicle
+   (:func:`~vspeed_ros.core.motion.vehicle_hulls.vehicle_hulls`: the
+   deepest valley of its marks across its motion, once it lasted), but no
+   vehicle is cut from its shadow
+   (:class:`~vspeed_ros.core.motion.shadow_test.ShadowTest`, against the
+   background model's image).
 
 followed by a median filter, a closing and an opening, as the seed filters,
-and a cut of every region whose flow runs both ways
+the cuts between vehicles side by side, and a cut of every region whose flow
+runs both ways
 (:func:`split_by_direction`: two vehicles passing each other).
 """
 
@@ -96,6 +103,8 @@ import numpy as np
 from vspeed_ros.core.motion.residual_kernels import camera_residual
 from vspeed_ros.core.motion.segmentation import box_labels, check_filter_sizes, \
     hysteresis_mask, in_nonzero_box, refine_half_max, structuring_element
+from vspeed_ros.core.motion.shadow_test import ShadowTest
+from vspeed_ros.core.motion.vehicle_hulls import apply_cuts, vehicle_hulls
 
 # No camera motion, [A | b] = [I | 0] (read-only).
 _IDENTITY = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
@@ -266,49 +275,6 @@ def fit_camera_motion(prev_gray: np.ndarray, gray: np.ndarray,
         return identity, 0.0
     transform[:, 2] /= scale
     return transform, float(inliers.mean())
-
-
-def hulls_by_region(points: np.ndarray, regions: np.ndarray) -> np.ndarray:
-    """
-    Fill, within each region, the convex hull of the marked pixels it holds.
-
-    Parameters
-    ----------
-    points : numpy.ndarray
-        ``(H, W)`` uint8, non-zero at the marked pixels.
-    regions : numpy.ndarray
-        ``(H, W)`` uint8 mask whose 8-connected regions group the marks.
-
-    Returns
-    -------
-    numpy.ndarray
-        ``(H, W)`` uint8, 255 inside the convex hull of each region's marks
-        (regions without marks give nothing).
-
-    """
-    out = np.zeros_like(regions)
-    # Marks outside the box of the regions are in none; within it the marks
-    # keep their raster order (so each region's hull gets the same points).
-    labelled = box_labels(regions)
-    if labelled is None:
-        return out
-    box, labels, count = labelled
-    vs, us = np.nonzero(points[box])
-    if len(vs) == 0:
-        return out
-    label_of = labels[vs, us]
-    # A stable sort keeps each region's marks in raster order; on 16-bit
-    # labels numpy's stable sort is a radix sort (3x faster, same order).
-    keys = label_of.astype(np.uint16) if count <= 1 << 16 else label_of
-    order = np.argsort(keys, kind='stable')
-    coords = np.stack([us + box[1].start, vs + box[0].start], axis=1)
-    label_of, coords = label_of[order], coords[order].astype(np.int32)
-    starts = np.flatnonzero(np.r_[True, label_of[1:] != label_of[:-1]])
-    for start, end in zip(starts, np.r_[starts[1:], len(label_of)]):
-        if label_of[start] == 0:
-            continue
-        cv2.fillConvexPoly(out, cv2.convexHull(coords[start:end]), 255)
-    return out
 
 
 def split_by_direction(mask: np.ndarray, flow: np.ndarray, *, share: float = 0.2
@@ -540,6 +506,8 @@ class MotionEvidence:
         self.median_size = int(median_size)
         self._close = structuring_element(int(close_size))
         self._open = structuring_element(int(open_size))
+        #: How far the closing and opening may grow a shape, px.
+        self.close_margin = int(close_size) + int(open_size)
         self.reset()
 
     def reset(self) -> None:
@@ -556,6 +524,10 @@ class MotionEvidence:
         self._last_mask: np.ndarray | None = None
         self._last_objects: np.ndarray | None = None
         self._prev_gray: np.ndarray | None = None
+        #: Size of the last frame the background model saw, ``(H, W)``.
+        self._last_shape: tuple[int, int] | None = None
+        #: The cuts between vehicles abreast proposed on the last frames (vehicle_hulls).
+        self._cut_history: list = []
         #: Camera motion of the last frame, ``(2, 3)`` ``[A | b]`` (the identity
         #: when none was fitted).
         self.transform = _IDENTITY
@@ -609,6 +581,7 @@ class MotionEvidence:
         foreground is upsampled bilinearly and thresholded at half.
         """
         height, width = image.shape[:2]
+        self._last_shape = (height, width)
         factor = self.background_factor(width)
         if self._subtractor is None:
             # No shadow test: it takes dark vehicles on a light road for shadows.
@@ -652,6 +625,19 @@ class MotionEvidence:
                 cv2.resize(foreground, (width, height), interpolation=cv2.INTER_LINEAR),
                 127, cv2.CMP_GT)
         return foreground
+
+    def _background_gray(self) -> np.ndarray | None:
+        """Return the background model's image, grey, at the frame's size (None: no model)."""
+        if self._subtractor is None or self._last_shape is None:
+            return None
+        background = self._subtractor.getBackgroundImage()
+        if background is None or background.size == 0:
+            return None
+        background = self._gray(background)
+        height, width = self._last_shape
+        if background.shape != (height, width):
+            background = cv2.resize(background, (width, height), interpolation=cv2.INTER_LINEAR)
+        return background
 
     def _learning_rate(self) -> float | None:
         """
@@ -918,6 +904,7 @@ class MotionEvidence:
                      else float(np.float32(self.floor)))
         moving = cv2.compare(r, threshold, cv2.CMP_GE)
         objects = None
+        cuts: list = []
         if self.background and image is not None:
             # The shape is the foreground's, the motion the flow's: keep each
             # foreground region that holds moving pixels.
@@ -945,8 +932,11 @@ class MotionEvidence:
                 # Pieces of one vehicle (windows, wheels and dark sides are often
                 # background or shadow to MOG2) join across gaps of W / 48.
                 join = structuring_element(max(5, shape[1] // 48) | 1)
-                mask = hulls_by_region(refined, in_nonzero_box(
-                    mask, join.shape[0], lambda m: cv2.morphologyEx(m, cv2.MORPH_CLOSE, join)))
+                # Vehicles abreast are cut apart, but not from their shadows.
+                mask, cuts = vehicle_hulls(refined, in_nonzero_box(
+                    mask, join.shape[0], lambda m: cv2.morphologyEx(m, cv2.MORPH_CLOSE, join)),
+                    residual, body=mask, history=self._cut_history,
+                    shadow=ShadowTest(gray, self._background_gray))
         else:
             if gray is not None and self.confidence > 0.0:
                 moving = cv2.bitwise_and(moving, self.confident(gray))
@@ -958,7 +948,10 @@ class MotionEvidence:
         if opening is not None:
             mask = in_nonzero_box(mask, opening.shape[0],
                                   lambda m: cv2.morphologyEx(m, cv2.MORPH_OPEN, opening))
-        # Last, so no closing joins them again: vehicles passing each other.
+        # Last, so no closing joins them again: vehicles side by side, and
+        # vehicles passing each other.
+        if cuts:
+            mask = apply_cuts(mask, cuts, margin=self.close_margin)
         mask = split_by_direction(mask, residual)
         if self.noise_k > 0:
             self._learn_noise(r, mask)
