@@ -88,7 +88,7 @@ each one measured against something the frame itself shows:
    (:func:`~vspeed_ros.core.motion.vehicle_hulls.vehicle_hulls`: the
    deepest valley of its marks across its motion, once it lasted), but no
    vehicle is cut from its shadow
-   (:class:`~vspeed_ros.core.motion.shadow_test.ShadowTest`, against the
+   (:class:`~vspeed_ros.core.motion.shadows.ShadowTest`, against the
    background model's image).
 
 followed by a median filter, a closing and an opening, as the seed filters,
@@ -103,7 +103,7 @@ import numpy as np
 from vspeed_ros.core.motion.residual_kernels import camera_residual
 from vspeed_ros.core.motion.segmentation import box_labels, check_filter_sizes, \
     hysteresis_mask, in_nonzero_box, refine_half_max, structuring_element
-from vspeed_ros.core.motion.shadow_test import ShadowTest
+from vspeed_ros.core.motion.shadows import ShadowTest
 from vspeed_ros.core.motion.vehicle_hulls import apply_cuts, vehicle_hulls
 
 # No camera motion, [A | b] = [I | 0] (read-only).

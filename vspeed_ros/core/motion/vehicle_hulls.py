@@ -37,7 +37,7 @@ into the masks of the urban scene).
 A vehicle's cast shadow and its own shaded side (a truck's, a van's) lie
 beside it across the motion for as long as it is in view, with a valley of
 marks between them: no cut is made beside a part that the shadow test
-(:mod:`vspeed_ros.core.motion.shadow_test`) takes for a shadow.
+(:mod:`vspeed_ros.core.motion.shadows`) takes for a shadow.
 """
 
 from typing import Callable, NamedTuple
@@ -231,7 +231,7 @@ def vehicle_hulls(points: np.ndarray, regions: np.ndarray, flow: np.ndarray,
     shadow : callable, optional
         ``shadow(us, vs)``: whether the pixels at columns ``us`` and rows
         ``vs`` (a part's foreground, or its marks without ``body``) are a
-        shadow (:class:`~vspeed_ros.core.motion.shadow_test.ShadowTest`). A
+        shadow (:class:`~vspeed_ros.core.motion.shadows.ShadowTest`). A
         cut beside a shadow is not made (nor proposed): a vehicle's shadow
         and shaded side are part of it. None: no such test.
 

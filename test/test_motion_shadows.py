@@ -4,7 +4,7 @@ import cv2
 import numpy as np
 from vspeed_ros.core.motion import motion_evidence
 from vspeed_ros.core.motion.motion_evidence import MotionEvidence
-from vspeed_ros.core.motion.shadow_test import is_shadow, ShadowTest
+from vspeed_ros.core.motion.shadows import is_shadow, ShadowTest
 from vspeed_ros.core.motion.vehicle_hulls import vehicle_hulls
 
 H, W = 120, 200
