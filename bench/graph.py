@@ -10,7 +10,8 @@ textured boxes crossing a textured road, bgr8) on ``camera/image`` at the
 camera rate with reliable QoS, stamped with the system clock at publication.
 ``intake_node`` republishes them (``source: topic:camera/image``, stamps
 kept), and the graph runs either as four processes (``separate``) or as one
-``pipeline`` process. The latency of a frame is the time its ``vehicles``
+``pipeline`` process (speed_node numbering the frames on ``camera_info``,
+as vspeed.launch.py runs it). The latency of a frame is the time its ``vehicles``
 message is received here minus its stamp; frames whose ``vehicles`` never
 arrive are lost. CPU per process is read from ``/proc/<pid>/stat``
 (``utime + stime``) over the measured span; 100 % is one core. ``CPU
@@ -44,6 +45,8 @@ from std_msgs.msg import Header
 from vspeed_ros.ros.codec import numpy_to_image
 
 NODES = ('intake_node', 'flow_node', 'blob_node', 'speed_node')
+#: Parameters of one node only, as vspeed.launch.py sets them.
+NODE_PARAMS = {'speed_node': ('-p', 'frame_index.topic:=camera_info')}
 CLOCK_TICKS = os.sysconf('SC_CLK_TCK')
 
 
@@ -152,7 +155,8 @@ def start_graph(mode: str, flow_method: str, depth: int = 30,
         name, value = param.split('=', 1)
         common[-2:-2] = ['-p', f'{name}:={value}']
     names = NODES if mode == 'separate' else ('pipeline',)
-    return {name: subprocess.Popen([executable(name)] + common, env=os.environ.copy(),
+    return {name: subprocess.Popen([executable(name)] + common + list(NODE_PARAMS.get(name, ())),
+                                   env=os.environ.copy(),
                                    stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
             for name in names}
 

@@ -43,8 +43,8 @@
     # when NAME ends in "compressed"). Read-only.
     source: ''
     # Calibration YAML (DESIGN.md format): intake_node publishes camera_info from it, speed_node
-    # maps the image to the road with it; empty: no camera_info, speeds in pixels (px/s).
-    # Read-only.
+    # maps the image to the road with it; empty: uncalibrated camera_info, speeds in pixels
+    # (px/s). Read-only.
     calibration_path: ''
     report:
       # JSON report rewritten on each finished vehicle and on shutdown; empty: no report file.
@@ -403,6 +403,13 @@
       min_measured_frames: 5
       # Shortest well-measured time span a vehicle needs for a speed, in seconds. Range [0, 10000].
       min_duration_s: 0.2
+    frame_index:
+      # The topic whose messages number the frames (the frame indices of the report): image_raw,
+      # subscribed all the time, or camera_info (one per frame with the header of the image, as
+      # intake_node publishes), with image_raw then subscribed only while overlay is (and until
+      # the first camera_info); vspeed.launch.py: camera_info. One of: image_raw, camera_info.
+      # Read-only.
+      topic: image_raw
     overlay:
       # image_raw frames kept to match the overlay to blobs by stamp. Range [1, 1000]. Read-only.
       buffer: 30

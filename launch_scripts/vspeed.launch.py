@@ -20,7 +20,8 @@ from launch_ros.substitutions import FindPackageShare
 NODES = (('intake_node', 'intake_node'), ('flow_node', 'flow_node'),
          ('blob_node', 'blob_node'), ('speed_node', 'speed_node'))
 #: The nodes that subscribe to image_raw: flow_node, blob_node (the motion evidence's
-#: frames) and speed_node.
+#: frames) and speed_node (which numbers the frames on camera_info, and holds image_raw
+#: only until the first camera_info and while overlay is subscribed).
 IMAGE_SUBSCRIBERS = 3
 
 
@@ -70,8 +71,10 @@ def generate_launch_description() -> LaunchDescription:
                         'wait_for_subscribers.count': IMAGE_SUBSCRIBERS},
         'flow_node': {'wait_for_subscribers.output': True},
         'blob_node': {'wait_for_subscribers.output': True},
+        # speed_node receives no 2.7 MB HD frame just to number it: camera_info does.
         'speed_node': {'calibration_path': LaunchConfiguration('calibration'),
-                       'report.path': LaunchConfiguration('report')},
+                       'report.path': LaunchConfiguration('report'),
+                       'frame_index.topic': 'camera_info'},
     }
     nodes = [
         Node(package='vspeed_ros', executable=executable, name=name,

@@ -108,6 +108,19 @@ def test_file_frames_published_once_with_file_timing(context, video, calibration
     assert values['frames_published'] == str(N_FRAMES) and values['dropped'] == '0'
 
 
+def test_camera_info_without_calibration_is_uncalibrated_one_per_frame(context, video):
+    # speed_node can number the frames on camera_info (frame_index.topic) without one.
+    overrides = [Parameter('source', value=str(video)), Parameter('rate', value=0.0),
+                 Parameter('exit_when_done', value=True), Parameter('width', value=32)]
+    node, got = _run_intake(context, overrides, N_FRAMES)
+    images, infos = got['image'], got['info']
+    assert len(images) == len(infos) == N_FRAMES
+    assert [i.header for i in infos] == [m.header for m in images]
+    assert {(i.width, i.height) for i in infos} == {(32, 24)}
+    assert all(not any(i.k) and not any(i.p) and not any(i.r) and not list(i.d)
+               for i in infos)
+
+
 def test_start_end_frames(context, video):
     overrides = [Parameter('source', value=str(video)), Parameter('rate', value=0.0),
                  Parameter('exit_when_done', value=True), Parameter('start_frame', value=2),

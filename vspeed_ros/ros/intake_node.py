@@ -84,8 +84,9 @@ INTAKE_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec('grayscale', False, 'Publish mono8 instead of bgr8.'),
     ParamSpec('frame_id', 'camera', 'header.frame_id of image_raw and camera_info.'),
     ParamSpec('calibration_path', '',
-              'Calibration YAML (DESIGN.md format) for camera_info; empty = no '
-              'camera_info is published.', read_only=True),
+              'Calibration YAML (DESIGN.md format) for camera_info; empty: camera_info is '
+              'published uncalibrated (K, R, P zero, the sensor_msgs convention), still one '
+              'per frame with its header.', read_only=True),
     ParamSpec('exit_when_done', False, 'Exit (status 0) after the last frame of a file '
               '(a file that fails, its decoder crashed, ends the node with status 1 '
               'either way).', read_only=True),
@@ -463,6 +464,11 @@ class IntakeNode(Node):
                     f'{msg.width}x{msg.height}: camera_info does not match the images')
             self._camera_info.header = msg.header
             self.info_pub.publish(self._camera_info)
+        else:
+            # Uncalibrated (K[0] == 0), but one per frame all the same: speed_node can
+            # number the frames on it without receiving each image.
+            self.info_pub.publish(CameraInfo(header=msg.header, width=msg.width,
+                                             height=msg.height))
         self.published += 1
         self._last_publish = time.monotonic()
 

@@ -1,5 +1,5 @@
 """
-speed_node: blobs (+ image_raw) -> vehicles, markers, overlay, /diagnostics, the report.
+speed_node: blobs (+ image_raw, camera_info) -> vehicles, markers, overlay, diagnostics, report.
 
 Each ``blobs`` table is tracked by the core
 (:class:`vspeed_ros.core.pipeline.frame_pipeline.TrackingStep`: stamp checks, Kalman
@@ -12,6 +12,16 @@ same stamp with boxes, ids, speeds and trajectories; drawn only while
 subscribed). Each finished vehicle is logged in one line and the report (the
 JSON of DESIGN.md, plus CSV) is rewritten with it; on shutdown every live
 track is ended and written too.
+
+Frame indices (the report's ``frame``) count the messages of
+``frame_index.topic`` before the frame's stamp: ``image_raw`` (subscribed
+all the time) or ``camera_info`` (one small message per frame with the
+image's header, as intake_node and camera drivers publish). With
+``camera_info`` the 2.7 MB frames of 1280x720 are not received at all while
+nobody subscribes to ``overlay``: image_raw is subscribed only while
+``overlay`` is, and at the start, from the moment camera_info is matched to
+its first message, so a source that waits for its image_raw subscribers
+(intake_node's ``wait_for_subscribers``) waits for this node too.
 """
 
 from collections import OrderedDict
@@ -20,8 +30,9 @@ import sys
 from typing import Any
 
 import numpy as np
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from sensor_msgs.msg import Image, PointCloud2
+from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
@@ -42,6 +53,11 @@ from vspeed_ros.ros.node_main import node_main
 from vspeed_ros.ros.node_params import CoreParameters, declare_specs
 from vspeed_ros.ros.node_qos import qos_from_values, subscribe_input, table_qos
 from vspeed_ros.ros.node_specs import core_specs, DIAGNOSTICS_SPECS, INPUT_SPECS, QOS_SPECS
+
+#: Choices of ``frame_index.topic``.
+FRAME_INDEX_TOPICS = ('image_raw', 'camera_info')
+#: Seconds between checks of whether image_raw must be subscribed (camera_info numbering).
+IMAGE_CHECK_PERIOD_S = 0.1
 
 #: speed_node's own parameters (all fixed at start).
 SPEED_NODE_SPECS: tuple[ParamSpec, ...] = (
@@ -65,6 +81,12 @@ SPEED_NODE_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec('report.source', '',
               'The "source" recorded in the report; empty: the blobs topic name.',
               read_only=True),
+    ParamSpec('frame_index.topic', 'image_raw',
+              'The topic whose messages number the frames (the frame indices of the '
+              'report): image_raw, subscribed all the time, or camera_info (one per frame '
+              'with the header of the image, as intake_node publishes), with image_raw then '
+              'subscribed only while overlay is (and until the first camera_info).',
+              choices=FRAME_INDEX_TOPICS, read_only=True),
     ParamSpec('overlay.buffer', 30,
               'image_raw frames kept to match the overlay to blobs by stamp.',
               min=1, max=1000, read_only=True),
@@ -94,8 +116,9 @@ class SpeedNode(Node):
     node_name : str
         Name of the node.
     subscribe : bool
-        Subscribe to ``blobs`` and ``image_raw``; the ``pipeline`` passes
-        False and calls :meth:`process_blobs` and :meth:`remember_image`.
+        Subscribe to ``blobs`` and ``image_raw`` (or ``camera_info``, see
+        ``frame_index.topic``); the ``pipeline`` passes False and calls
+        :meth:`process_blobs` and :meth:`remember_image`.
     **kwargs
         Passed to :class:`rclpy.node.Node`.
 
@@ -145,10 +168,24 @@ class SpeedNode(Node):
         self.source = local['report.source'] or self.resolve_topic_name('blobs')
         # Overlays whose image had not arrived yet: stamp -> (vehicles, blobs, header).
         self._pending: OrderedDict[int, tuple[np.ndarray, np.ndarray, Any]] = OrderedDict()
+        self._qos = qos
+        #: The image_raw subscription (None while it is not needed, camera_info numbering).
+        self.image_sub = None
+        #: The camera_info subscription numbering the frames (None: image_raw numbers them).
+        self.info_sub = None
+        self._numbers_on_info = local['frame_index.topic'] == 'camera_info'
         if subscribe:
-            # Images first: an executor serves ready subscriptions in creation order.
+            # Indices first: an executor serves ready subscriptions in creation order.
             drops = self.diagnostics.drops
-            subscribe_input(self, Image, 'image_raw', self.on_image, qos, drops)
+            if self._numbers_on_info:
+                self.info_sub = subscribe_input(self, CameraInfo, 'camera_info',
+                                                self.on_camera_info, qos, drops)
+                # The steady clock: with use_sim_time the node clock waits for /clock.
+                self.create_timer(IMAGE_CHECK_PERIOD_S, self._update_image_subscription,
+                                  clock=Clock(clock_type=ClockType.STEADY_TIME))
+            else:
+                self.image_sub = subscribe_input(self, Image, 'image_raw', self.on_image, qos,
+                                                 drops)
             subscribe_input(self, PointCloud2, 'blobs', self.on_blobs, tables, drops)
 
     # -- parameters and report ------------------------------------------------------
@@ -297,9 +334,51 @@ class SpeedNode(Node):
 
     # -- frames --------------------------------------------------------------------
 
+    def _images_needed(self) -> bool:
+        """
+        Tell whether image_raw must be subscribed while camera_info numbers the frames.
+
+        Returns
+        -------
+        bool
+            True while ``overlay`` is wanted, and from the moment camera_info
+            is matched until its first message (the source may be waiting
+            for its image_raw subscribers).
+
+        """
+        if self.overlay_out.wanted():
+            return True
+        return self._image_count == 0 and self.info_sub.get_publisher_count() > 0
+
+    def _update_image_subscription(self) -> None:
+        """Subscribe to image_raw, or unsubscribe, as :meth:`_images_needed` says (timer)."""
+        needed = self._images_needed()
+        if needed and self.image_sub is None:
+            self.image_sub = subscribe_input(self, Image, 'image_raw', self.on_image,
+                                             self._qos, self.diagnostics.drops)
+        elif not needed and self.image_sub is not None:
+            self.destroy_subscription(self.image_sub)
+            self.image_sub = None
+            self._images.clear()
+            self._pending.clear()
+
+    def on_camera_info(self, msg: CameraInfo) -> None:
+        """
+        Count a frame by its ``camera_info`` message (``frame_index.topic: camera_info``).
+
+        Parameters
+        ----------
+        msg : sensor_msgs.msg.CameraInfo
+            The frame's camera_info (only its header is read).
+
+        """
+        self.remember_image(None, msg.header)
+
     def on_image(self, msg: Image) -> None:
         """
-        Remember an ``image_raw`` frame: its index, and its pixels for the overlay.
+        Remember an ``image_raw`` frame: its pixels for the overlay, and its index.
+
+        The index only when image_raw numbers the frames (``frame_index.topic``).
 
         Parameters
         ----------
@@ -312,6 +391,10 @@ class SpeedNode(Node):
             image = decode_image(msg, self.diagnostics.drops, cause='overlay_image',
                                  max_pixels=self.local['max_pixels'], encodings=CAMERA_ENCODINGS)
             image = None if image is None else to_bgr(image, msg.encoding)
+        if self._numbers_on_info:
+            if image is not None:
+                self._keep_image(image, stamp_key(msg.header.stamp))
+            return
         self.remember_image(image, msg.header)
 
     def remember_image(self, image: np.ndarray | None, header: Any,
@@ -335,12 +418,26 @@ class SpeedNode(Node):
         while len(self._indices) > _INDEX_MEMORY:
             self._indices.popitem(last=False)
         if image is not None:
-            self._images[key] = image
-            while len(self._images) > self.local['overlay.buffer']:
-                self._images.popitem(last=False)
-            pending = self._pending.pop(key, None)
-            if pending is not None:
-                self._publish_overlay(image, *pending)
+            self._keep_image(image, key)
+
+    def _keep_image(self, image: np.ndarray, key: int) -> None:
+        """
+        Keep a frame for the overlay, and draw the overlay waiting for it.
+
+        Parameters
+        ----------
+        image : numpy.ndarray
+            BGR or mono uint8 frame.
+        key : int
+            Its stamp (:func:`stamp_key`).
+
+        """
+        self._images[key] = image
+        while len(self._images) > self.local['overlay.buffer']:
+            self._images.popitem(last=False)
+        pending = self._pending.pop(key, None)
+        if pending is not None:
+            self._publish_overlay(image, *pending)
 
     def _publish_overlay(self, image: np.ndarray, vehicles: np.ndarray, blobs: np.ndarray,
                          header: Any) -> None:
