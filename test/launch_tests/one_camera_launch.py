@@ -68,8 +68,14 @@ class TestOneCamera(unittest.TestCase):
                                       'wait_for_subscribers.count': 3, 'rate': 1.0,
                                       'qos.reliability': 'best_effort',
                                       'use_sim_time': False})
-            speed = observer.parameters('/speed_node', ['report.path', 'calibration_path'])
-            self.assertEqual(speed, {'report.path': str(report), 'calibration_path': ''})
+            speed = observer.parameters('/speed_node', ['report.path', 'calibration_path',
+                                                        'frame_index.topic'])
+            self.assertEqual(speed, {'report.path': str(report), 'calibration_path': '',
+                                     'frame_index.topic': 'camera_info'})
+            # No overlay viewer: speed_node numbers the frames on camera_info and does not
+            # take image_raw (flow_node and blob_node do).
+            self.assertEqual(observer.node.count_subscribers('/image_raw'), 2)
+            self.assertEqual(observer.node.count_subscribers('/camera_info'), 1)
             flow = observer.parameters('/flow_node', ['flow.method', 'use_sim_time'])
             self.assertEqual(flow, {'flow.method': 'hs_pyramid', 'use_sim_time': False})
         finally:
