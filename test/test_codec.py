@@ -55,6 +55,26 @@ def test_image_decode_honours_odd_step_and_endianness(encoding, pad, big):
     assert back.dtype.isnative
 
 
+@pytest.mark.parametrize('encoding', sorted(ENCODINGS))
+def test_image_decode_without_copy_is_a_view_of_the_message_where_it_can_be(encoding):
+    arr = _random_image(encoding, height=6, width=9)
+    msg = numpy_to_image(arr, encoding)
+    view = image_to_numpy(msg, copy=False)
+    np.testing.assert_array_equal(view, image_to_numpy(msg))
+    assert view.dtype.isnative and view.flags.c_contiguous
+    # The same bytes as the message: no copy (the default copies).
+    data = np.frombuffer(msg.data, np.uint8)
+    assert np.shares_memory(view, data) and not np.shares_memory(image_to_numpy(msg), data)
+    # Padded rows or big-endian data are copied to the array's layout as before.
+    for pad, big in ((3, False), (0, True)):
+        padded = _padded_message(arr, encoding, pad, big)
+        back = image_to_numpy(padded, copy=False)
+        np.testing.assert_array_equal(back, arr)
+        assert back.dtype.isnative and back.flags.c_contiguous
+        if big and arr.dtype.itemsize > 1:
+            assert not np.shares_memory(back, np.frombuffer(padded.data, np.uint8))
+
+
 def test_rgb8_returned_as_given_and_to_bgr_swaps():
     arr = np.zeros((2, 2, 3), np.uint8)
     arr[..., 0] = 10  # R

@@ -202,8 +202,9 @@ class BlobNode(Node):
             32FC2 flow in px/frame.
 
         """
+        # A view of the message's data, not a copy: the message is not used after this.
         flow = decode_image(msg, self.diagnostics.drops, max_pixels=self.local['max_pixels'],
-                            encodings=('32FC2',))
+                            encodings=('32FC2',), copy=False)
         if flow is not None:
             self.process_flow(flow, msg.header)
 

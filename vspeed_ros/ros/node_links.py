@@ -123,7 +123,8 @@ def stamp_key(stamp: Any) -> int:
 
 
 def decode_image(msg: Any, drops: DropCounter, *, max_pixels: int,
-                 encodings: tuple[str, ...] | None = None, cause: str = 'decode') -> Any:
+                 encodings: tuple[str, ...] | None = None, cause: str = 'decode',
+                 copy: bool = True) -> Any:
     """
     Decode an input image, or count it as dropped and return None.
 
@@ -139,6 +140,9 @@ def decode_image(msg: Any, drops: DropCounter, *, max_pixels: int,
         Encodings this input accepts (default: every codec encoding).
     cause : str, optional
         The drop cause counted on refusal.
+    copy : bool, optional
+        False: the array may share the message's memory (see
+        :func:`~vspeed_ros.ros.codec.image_to_numpy`).
 
     Returns
     -------
@@ -147,7 +151,7 @@ def decode_image(msg: Any, drops: DropCounter, *, max_pixels: int,
 
     """
     try:
-        return image_to_numpy(msg, max_pixels=max_pixels, encodings=encodings)
+        return image_to_numpy(msg, max_pixels=max_pixels, encodings=encodings, copy=copy)
     except ImageDecodeError as err:
         drops.drop(cause, str(err))
         return None
