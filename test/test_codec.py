@@ -1,7 +1,10 @@
 """Tests of vspeed_ros.ros.codec: Image, CompressedImage, PointCloud2 tables, CameraInfo."""
 
+import array
+
 import numpy as np
 import pytest
+from rclpy.serialization import serialize_message
 from sensor_msgs.msg import CompressedImage, Image, PointCloud2, PointField
 from std_msgs.msg import Header
 
@@ -53,6 +56,20 @@ def test_image_decode_honours_odd_step_and_endianness(encoding, pad, big):
     back = image_to_numpy(_padded_message(arr, encoding, pad, big))
     np.testing.assert_array_equal(back, arr)
     assert back.dtype.isnative
+
+
+@pytest.mark.parametrize('encoding', sorted(ENCODINGS))
+def test_encoded_data_is_what_the_message_setter_makes(encoding):
+    # numpy_to_image stores its one copy of the pixels directly: the message must be
+    # the one that assigning the bytes through the generated setter gives.
+    arr = _random_image(encoding, height=6, width=9)
+    msg = numpy_to_image(arr, encoding)
+    by_setter = Image(height=msg.height, width=msg.width, encoding=msg.encoding,
+                      is_bigendian=msg.is_bigendian, step=msg.step,
+                      data=arr.astype(arr.dtype.newbyteorder('<')).tobytes())
+    assert isinstance(msg.data, array.array) and msg.data.typecode == 'B'
+    assert msg == by_setter
+    assert serialize_message(msg) == serialize_message(by_setter)
 
 
 @pytest.mark.parametrize('encoding', sorted(ENCODINGS))

@@ -15,6 +15,7 @@ The decoders only read attributes (``height``, ``width``, ``encoding``,
 functions that build messages, so importing this module never loads rclpy.
 """
 
+import array
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -38,6 +39,8 @@ ENCODINGS: dict[str, tuple[np.dtype, int]] = {
 }
 #: Encodings of camera frames (``image_raw``): the ones a flow can be computed on.
 CAMERA_ENCODINGS: tuple[str, ...] = ('mono8', 'bgr8', 'rgb8', 'mono16')
+# Where a generated rclpy message keeps its uint8[] ``data`` (an array.array('B')).
+_DATA_SLOT = '_data'
 
 # sensor_msgs/PointField datatype constants <-> numpy element types.
 _POINTFIELD_TYPES: dict[int, np.dtype] = {
@@ -181,7 +184,15 @@ def numpy_to_image(arr: np.ndarray, encoding: str, header: Any = None) -> Any:
     msg.encoding = encoding
     msg.is_bigendian = 0
     msg.step = int(arr.shape[1]) * _bytes_per_pixel(encoding)
-    msg.data = little.tobytes()
+    # One copy, into the array.array('B') the message keeps. Through bytes and the
+    # generated setter it took two (the setter copies even an array.array unless
+    # ROS_PYTHON_CHECK_FIELDS is set): 1.0 ms more for a 1280x720 32FC2 flow.
+    data = array.array('B')
+    data.frombytes(little.reshape(-1).view(np.uint8))
+    if _DATA_SLOT in getattr(type(msg), '__slots__', ()):
+        setattr(msg, _DATA_SLOT, data)
+    else:
+        msg.data = data
     return msg
 
 
