@@ -406,8 +406,9 @@
     frame_index:
       # The topic whose messages number the frames (the frame indices of the report): image_raw,
       # subscribed all the time, or camera_info (one per frame with the header of the image, as
-      # intake_node publishes), with image_raw then subscribed only while overlay is (and until
-      # the first camera_info); vspeed.launch.py: camera_info. One of: image_raw, camera_info.
+      # intake_node publishes), with image_raw then subscribed only while overlay is (and from
+      # the match of a camera_info publisher to its first message); vspeed.launch.py:
+      # camera_info. One of: image_raw, camera_info.
       # Read-only.
       topic: image_raw
     overlay:

@@ -21,7 +21,7 @@ NODES = (('intake_node', 'intake_node'), ('flow_node', 'flow_node'),
          ('blob_node', 'blob_node'), ('speed_node', 'speed_node'))
 #: The nodes that subscribe to image_raw: flow_node, blob_node (the motion evidence's
 #: frames) and speed_node (which numbers the frames on camera_info, and holds image_raw
-#: only until the first camera_info and while overlay is subscribed).
+#: only from camera_info's match to its first message and while overlay is subscribed).
 IMAGE_SUBSCRIBERS = 3
 
 

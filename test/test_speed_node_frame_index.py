@@ -2,9 +2,10 @@
 speed_node numbering frames on camera_info: no image_raw without an overlay subscriber.
 
 With ``frame_index.topic: camera_info`` the frame indices count camera_info
-messages, image_raw is subscribed from the moment camera_info is matched to
-its first message (a source waiting for its image_raw subscribers waits for
-this node) and then only while ``overlay`` is subscribed. A frame whose
+messages, image_raw is subscribed from the moment a camera_info publisher is
+matched to its first message (a source waiting for its image_raw subscribers
+waits for this node, at the start or restarted) and otherwise only while
+``overlay`` is subscribed. A frame whose
 blobs never come (dropped between the camera and blob_node) still takes its
 index, as with image_raw numbering.
 """
@@ -119,6 +120,18 @@ def test_frames_numbered_on_camera_info_without_receiving_images(context):
         assert camera.image_pub.get_subscription_count() == 0
         assert camera.peer.count_subscribers('image_raw') == 0
         assert camera.speed.report()['frames'] == 10
+        # The camera restarts: its new camera_info publisher gets image_raw held again
+        # (it may wait for its subscribers before its first frame), until it publishes.
+        camera.peer.destroy_publisher(camera.info_pub)
+        assert camera.spin_until(lambda: camera.speed.info_sub.get_publisher_count() == 0)
+        camera.info_pub = camera.peer.create_publisher(CameraInfo, 'camera_info',
+                                                       reliable_qos(100))
+        assert camera.spin_until(lambda: camera.image_pub.get_subscription_count() >= 1)
+        camera.frame(10, image(10))
+        assert camera.spin_until(lambda: camera.speed.image_sub is None
+                                 and camera.image_pub.get_subscription_count() == 0)
+        assert camera.spin_until(lambda: len(camera.indices) == 9)
+        assert camera.indices[-1] == 10 and camera.speed.report()['frames'] == 11
     finally:
         camera.close()
 

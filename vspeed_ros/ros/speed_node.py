@@ -19,9 +19,10 @@ all the time) or ``camera_info`` (one small message per frame with the
 image's header, as intake_node and camera drivers publish). With
 ``camera_info`` the 2.7 MB frames of 1280x720 are not received at all while
 nobody subscribes to ``overlay``: image_raw is subscribed only while
-``overlay`` is, and at the start, from the moment camera_info is matched to
-its first message, so a source that waits for its image_raw subscribers
-(intake_node's ``wait_for_subscribers``) waits for this node too.
+``overlay`` is, and from the moment a camera_info publisher is matched (at
+the start, or a camera restarted) to its first message, so a source that
+waits for its image_raw subscribers (intake_node's ``wait_for_subscribers``)
+waits for this node too.
 """
 
 from collections import OrderedDict
@@ -51,7 +52,8 @@ from vspeed_ros.ros.node_diagnostics import Diagnostics
 from vspeed_ros.ros.node_links import decode_image, Fanout, stamp_key
 from vspeed_ros.ros.node_main import node_main
 from vspeed_ros.ros.node_params import CoreParameters, declare_specs
-from vspeed_ros.ros.node_qos import qos_from_values, subscribe_input, table_qos
+from vspeed_ros.ros.node_qos import qos_from_values, subscribe_input, subscription_events, \
+    table_qos
 from vspeed_ros.ros.node_specs import core_specs, DIAGNOSTICS_SPECS, INPUT_SPECS, QOS_SPECS
 
 #: Choices of ``frame_index.topic``.
@@ -85,7 +87,8 @@ SPEED_NODE_SPECS: tuple[ParamSpec, ...] = (
               'The topic whose messages number the frames (the frame indices of the '
               'report): image_raw, subscribed all the time, or camera_info (one per frame '
               'with the header of the image, as intake_node publishes), with image_raw then '
-              'subscribed only while overlay is (and until the first camera_info).',
+              'subscribed only while overlay is (and from the match of a camera_info '
+              'publisher to its first message).',
               choices=FRAME_INDEX_TOPICS, read_only=True),
     ParamSpec('overlay.buffer', 30,
               'image_raw frames kept to match the overlay to blobs by stamp.',
@@ -174,12 +177,17 @@ class SpeedNode(Node):
         #: The camera_info subscription numbering the frames (None: image_raw numbers them).
         self.info_sub = None
         self._numbers_on_info = local['frame_index.topic'] == 'camera_info'
+        # Whether image_raw is held for a newly matched camera_info publisher until
+        # its first message.
+        self._hold_images = False
         if subscribe:
             # Indices first: an executor serves ready subscriptions in creation order.
             drops = self.diagnostics.drops
             if self._numbers_on_info:
-                self.info_sub = subscribe_input(self, CameraInfo, 'camera_info',
-                                                self.on_camera_info, qos, drops)
+                events = subscription_events(self, 'camera_info', drops)
+                events.matched = self._on_info_matched
+                self.info_sub = self.create_subscription(
+                    CameraInfo, 'camera_info', self.on_camera_info, qos, event_callbacks=events)
                 # The steady clock: with use_sim_time the node clock waits for /clock.
                 self.create_timer(IMAGE_CHECK_PERIOD_S, self._update_image_subscription,
                                   clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -341,14 +349,13 @@ class SpeedNode(Node):
         Returns
         -------
         bool
-            True while ``overlay`` is wanted, and from the moment camera_info
-            is matched until its first message (the source may be waiting
-            for its image_raw subscribers).
+            True while ``overlay`` is wanted, and from the moment a new
+            camera_info publisher is matched (the node's start, a camera
+            restarted) until a camera_info message comes: the source may be
+            waiting for its image_raw subscribers before its first frame.
 
         """
-        if self.overlay_out.wanted():
-            return True
-        return self._image_count == 0 and self.info_sub.get_publisher_count() > 0
+        return self._hold_images or self.overlay_out.wanted()
 
     def _update_image_subscription(self) -> None:
         """Subscribe to image_raw, or unsubscribe, as :meth:`_images_needed` says (timer)."""
@@ -362,6 +369,21 @@ class SpeedNode(Node):
             self._images.clear()
             self._pending.clear()
 
+    def _on_info_matched(self, event: Any) -> None:
+        """
+        Hold image_raw for a newly matched camera_info publisher (matched event).
+
+        Parameters
+        ----------
+        event : rclpy matched status
+            ``total_count_change`` > 0 when a publisher was matched (since the last
+            event, even if another one left meanwhile).
+
+        """
+        if event.total_count_change > 0:
+            self._hold_images = True
+            self._update_image_subscription()
+
     def on_camera_info(self, msg: CameraInfo) -> None:
         """
         Count a frame by its ``camera_info`` message (``frame_index.topic: camera_info``).
@@ -372,6 +394,7 @@ class SpeedNode(Node):
             The frame's camera_info (only its header is read).
 
         """
+        self._hold_images = False
         self.remember_image(None, msg.header)
 
     def on_image(self, msg: Image) -> None:
