@@ -358,7 +358,7 @@ class SpeedNode(Node):
         return self._hold_images or self.overlay_out.wanted()
 
     def _update_image_subscription(self) -> None:
-        """Subscribe to image_raw, or unsubscribe, as :meth:`_images_needed` says (timer)."""
+        """Subscribe to image_raw, or unsubscribe, as :meth:`_images_needed` says."""
         needed = self._images_needed()
         if needed and self.image_sub is None:
             self.image_sub = subscribe_input(self, Image, 'image_raw', self.on_image,
