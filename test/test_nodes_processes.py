@@ -118,7 +118,9 @@ def test_separate_processes(tmp_path, estimate_speeds):
                 running([executable('speed_node')] + args + ['-p', f'report.path:={report}']) \
                 as speed:
             node = observer.node
-            ready = wait_for(lambda: observer.image_pub.get_subscription_count() >= 2 and
+            # image_raw: flow_node, blob_node and speed_node (it numbers the frames on
+            # image_raw by default; one frame lost before its match shifts every index).
+            ready = wait_for(lambda: observer.image_pub.get_subscription_count() >= 3 and
                              node.count_subscribers('flow') >= 1 and
                              node.count_subscribers('blobs') >= 1 and
                              node.count_publishers('vehicles') >= 1, 90.0,
