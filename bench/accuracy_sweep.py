@@ -23,13 +23,13 @@ import json
 from pathlib import Path
 import sys
 
-from accuracy import evaluate, parse_set, print_table, scene_roi, write_scale_params
+from accuracy import evaluate, parse_set, print_table, scene_roi
 from vspeed_ros.cli.estimate import open_input
 from vspeed_ros.cli.simulate import simulate
 from vspeed_ros.core.camera.calibration import load_calibration
 from vspeed_ros.core.formats.tables import empty_blobs
 from vspeed_ros.core.pipeline.frame_pipeline import BlobStep, FlowStep, TrackingStep
-from vspeed_ros.core.pipeline.params import load_params_yaml, validate_params
+from vspeed_ros.core.pipeline.params import validate_params
 from vspeed_ros.core.render import load_preset
 
 
@@ -83,8 +83,8 @@ def run_scene(name: str, out: Path, settings: list, variant: str, verbose: bool,
         print(f'sweep: rendering {name}', file=sys.stderr)
         simulate(scene, directory, progress=False)
     truth = json.loads((directory / 'truth.json').read_text())
-    scale_file = write_scale_params(scene, directory / 'params.yaml')
-    base = load_params_yaml(scale_file) if scale_file else validate_params({})
+    # Every scene on the defaults, as bench/accuracy.py runs them.
+    base = validate_params({})
     if roi:
         base = validate_params({'blobs.roi': scene_roi(scene, directory)}, base=base)
     mapping = load_calibration(directory / f'calibration_{variant}.yaml').mapping
@@ -106,7 +106,8 @@ def run_scene(name: str, out: Path, settings: list, variant: str, verbose: bool,
             dt = None if last_stamp is None else frame.stamp - last_stamp
             last_stamp = frame.stamp
             for blob_step, tracking, entries in (runs[index] for index in members):
-                blobs = empty_blobs() if flow is None else blob_step.process(flow, dt)[1]
+                blobs = (empty_blobs() if flow is None
+                         else blob_step.process(flow, dt, frame.image)[1])
                 tracking.process(blobs, frame.stamp, frame.index)
                 entries.extend(tracking.vehicle_entry(h) for h in tracking.pop_finished())
     results = []

@@ -30,6 +30,8 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 from std_msgs.msg import Header
 
+from graph import cpu_seconds
+
 from vspeed_ros.core.formats.tables import BLOB_DTYPE
 from vspeed_ros.core.intake.allocator import keep_freed_memory
 from vspeed_ros.ros.codec import numpy_to_image, seconds_to_stamp, table_to_cloud
@@ -39,28 +41,8 @@ from vspeed_ros.ros.node_links import decode_image
 WIDTH, HEIGHT, FPS = 1280, 720, 25.0
 QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5,
                  reliability=ReliabilityPolicy.RELIABLE)
-CLOCK_TICKS = os.sysconf('SC_CLK_TCK')
 #: Frames sent before the measured ones.
 WARMUP = 10
-
-
-def process_cpu(pid: int) -> float:
-    """
-    Return the CPU seconds (user + system) a process has used.
-
-    Parameters
-    ----------
-    pid : int
-        Process id.
-
-    Returns
-    -------
-    float
-        Seconds.
-
-    """
-    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / CLOCK_TICKS
 
 
 def own_usage() -> tuple[float, int]:
@@ -133,12 +115,12 @@ def speed_cost(frame_index: str, seconds: float) -> str:
         count = int(seconds * FPS)
         for k in paced(WARMUP + count):
             if k == WARMUP:
-                cpu0 = process_cpu(proc.pid)
+                cpu0 = cpu_seconds(proc.pid)
             header = Header(stamp=seconds_to_stamp(time.time()), frame_id='camera')
             infos.publish(CameraInfo(header=header, width=WIDTH, height=HEIGHT))
             images.publish(numpy_to_image(frame, 'bgr8', header))
             blobs.publish(table_to_cloud(empty, header))
-        cpu = process_cpu(proc.pid) - cpu0
+        cpu = cpu_seconds(proc.pid) - cpu0
     finally:
         proc.terminate()
         proc.wait(10)
