@@ -24,13 +24,12 @@ import subprocess
 import sys
 import time
 
+from graph import cpu_seconds
 import numpy as np
 import rclpy
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 from std_msgs.msg import Header
-
-from graph import cpu_seconds
 
 from vspeed_ros.core.formats.tables import BLOB_DTYPE
 from vspeed_ros.core.intake.allocator import keep_freed_memory
