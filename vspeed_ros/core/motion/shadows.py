@@ -67,11 +67,11 @@ def is_shadow(gray: np.ndarray, background: np.ndarray, gradient: np.ndarray,
     """
     if len(gray) == 0:
         return False
-    ratio = (np.asarray(gray, np.float64) + 1.0) / (np.asarray(background, np.float64) + 1.0)
+    gray, background = np.asarray(gray, np.float64), np.asarray(background, np.float64)
+    ratio = (gray + 1.0) / (background + 1.0)
     median, dark = np.quantile(ratio, [0.5, SHADOW_DARK_QUANTILE])
     if not SHADOW_DARKEST <= median <= SHADOW_LIGHTEST or dark > 1.0:
         return False
-    gray, background = np.asarray(gray, np.float64), np.asarray(background, np.float64)
     spread = gray.std() * background.std()
     if not spread > 0.0:
         return False

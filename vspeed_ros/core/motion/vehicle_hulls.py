@@ -82,11 +82,15 @@ class Cut(NamedTuple):
     box: tuple[int, int, int, int]
 
 
-def _profile(values: np.ndarray, low: float, bins: int) -> np.ndarray:
-    """Return the smoothed count of ``values`` per ``BIN_PX`` bin from ``low`` (outliers out)."""
+def _counts(values: np.ndarray, low: float, bins: int) -> np.ndarray:
+    """Return the count of ``values`` per ``BIN_PX`` bin from ``low`` (outliers out)."""
     index = ((values - low) // BIN_PX).astype(np.intp)
     index = index[(index >= 0) & (index < bins)]
-    counts = np.bincount(index, minlength=bins).astype(np.float64)
+    return np.bincount(index, minlength=bins)
+
+
+def _smooth(counts: np.ndarray) -> np.ndarray:
+    """Return counts smoothed over ``SMOOTH_BINS`` bins."""
     return np.convolve(counts, np.ones(SMOOTH_BINS) / SMOOTH_BINS, mode='same')
 
 
@@ -124,11 +128,11 @@ def profile_cut(across: np.ndarray, body: np.ndarray | None = None, valley: floa
     bins = int((float(across.max()) - low) // BIN_PX) + 1
     if bins < 3:
         return None
-    counts = np.bincount(((across - low) // BIN_PX).astype(np.intp), minlength=bins)
-    profile = np.convolve(counts, np.ones(SMOOTH_BINS) / SMOOTH_BINS, mode='same')
+    counts = _counts(across, low, bins)
+    profile = _smooth(counts)
     if body is not None:
         # The deeper of the two valleys decides nothing: both must be valleys.
-        fill = _profile(body, low, bins)
+        fill = _smooth(_counts(body, low, bins))
         profile = np.maximum(profile / max(profile.max(), 1e-9), fill / max(fill.max(), 1e-9))
     # Peaks on either side of each bin: running maxima from the left and right.
     left = np.maximum.accumulate(profile)
@@ -147,26 +151,21 @@ def profile_cut(across: np.ndarray, body: np.ndarray | None = None, valley: floa
     return low + (best + 0.5) * BIN_PX
 
 
-def _parts(across: np.ndarray, body: np.ndarray | None, cuts_left: int,
-           cuts: list[float], side_min: int = 0) -> np.ndarray:
-    """Return each mark's part index, cutting at most ``cuts_left`` times (cuts appended)."""
-    part = np.zeros(len(across), np.intp)
+def _cut_lines(across: np.ndarray, body: np.ndarray | None, cuts_left: int,
+               side_min: int = 0) -> list[float]:
+    """Return the cuts of a set of marks, at most ``cuts_left``, in increasing order."""
     if cuts_left <= 0:
-        return part
+        return []
     cut = profile_cut(across, body, side_min=side_min)
     if cut is None:
-        return part
-    cuts.append(cut)
+        return []
     lower = across < cut
     below = above = None
     if body is not None:
         below, above = body[body < cut], body[body >= cut]
-    low_parts = _parts(across[lower], below, cuts_left - 1, cuts, side_min)
-    high_parts = _parts(across[~lower], above, cuts_left - 1 - int(low_parts.max()), cuts,
-                        side_min)
-    part[lower] = low_parts
-    part[~lower] = high_parts + low_parts.max() + 1
-    return part
+    low_cuts = _cut_lines(across[lower], below, cuts_left - 1, side_min)
+    high_cuts = _cut_lines(across[~lower], above, cuts_left - 1 - len(low_cuts), side_min)
+    return low_cuts + [cut] + high_cuts
 
 
 def _by_region(mask: np.ndarray, labels: np.ndarray, count: int
@@ -196,7 +195,7 @@ def _without_shadows(lines: list[float], across: np.ndarray, us: np.ndarray, vs:
                      shadow: Callable[[np.ndarray, np.ndarray], bool]) -> list[float]:
     """Return the cuts, in order, less every cut beside a part that is a shadow."""
     ordered = sorted(lines)
-    # Part k lies between cut k - 1 and cut k (at a cut: above it, as _parts).
+    # Part k lies between cut k - 1 and cut k (at a cut: above it, as _cut_lines).
     part = np.searchsorted(ordered, across, side='right')
     dark = [shadow(us[part == k], vs[part == k]) for k in range(len(ordered) + 1)]
     return [cut for k, cut in enumerate(ordered) if not (dark[k] or dark[k + 1])]
@@ -276,15 +275,15 @@ def vehicle_hulls(points: np.ndarray, regions: np.ndarray, flow: np.ndarray,
             a, b = body_starts[region], body_starts[region + 1]
             body_u, body_v = body_us[a:b] + box[1].start, body_vs[a:b] + box[0].start
             across_body = nx * body_u + ny * body_v
-        lines: list[float] = []
-        part = _parts(across, across_body, MAX_CUTS, lines, side_min)
+        lines = _cut_lines(across, across_body, MAX_CUTS, side_min)
         if lines and shadow is not None:
             if body is None:
                 lines = _without_shadows(lines, across, mine[:, 0], mine[:, 1], shadow)
             else:
                 lines = _without_shadows(lines, across_body, body_u, body_v, shadow)
-            part = np.searchsorted(lines, across, side='right')
         if lines:
+            # Part k lies between cut k - 1 and cut k (at a cut: above it).
+            part = np.searchsorted(lines, across, side='right')
             hulls = [cv2.convexHull(mine[part == p]) for p in range(part.max() + 1)
                      if np.any(part == p)]
             x0, y0, w, h = cv2.boundingRect(np.concatenate(hulls))
